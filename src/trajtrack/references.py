@@ -1,0 +1,216 @@
+"""Periodic reference trajectories.
+
+A reference is a closed curve traversed once per ``period`` seconds. It gives the
+position r(t) in m and the velocity ṙ(t) in m/s; the reference heading is
+α(t) = atan2(ṙ_y, ṙ_x). The scenario samples it at t = k·Δ into a table of
+``period / Δ`` rows, and step k reads row ``k mod n``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any, ClassVar
+
+import numpy as np
+
+from .errors import ConfigError
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Base class: subclasses give ``position`` and ``velocity`` for times t (s)."""
+
+    kind: ClassVar[str] = ""
+    period: float = 50.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.period) and self.period > 0):
+            raise ConfigError("reference.period", f"must be a positive number of seconds, got {self.period!r}")
+
+    def position(self, t: np.ndarray) -> np.ndarray:
+        """Positions (len(t), 2) in m at times t (s)."""
+        raise NotImplementedError
+
+    def velocity(self, t: np.ndarray) -> np.ndarray:
+        """Velocities (len(t), 2) in m/s at times t (s)."""
+        raise NotImplementedError
+
+    def states(self, t: np.ndarray) -> np.ndarray:
+        """Reference states (len(t), 3): x, y in m and heading α in rad, α ∈ [−π, π)."""
+        t = np.asarray(t, dtype=float)
+        p = self.position(t)
+        v = self.velocity(t)
+        alpha = np.arctan2(v[:, 1], v[:, 0])
+        alpha = np.where(alpha >= math.pi, alpha - 2 * math.pi, alpha)
+        return np.column_stack([p, alpha])
+
+    def to_dict(self) -> dict[str, Any]:
+        """The TOML form of this reference (``kind`` plus its fields)."""
+        out: dict[str, Any] = {"kind": self.kind}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            out[f.name] = [list(v) for v in value] if f.name == "points" else (
+                list(value) if isinstance(value, tuple) else value)
+        return out
+
+
+@dataclass(frozen=True)
+class Lissajous(Reference):
+    """r(t) = (A sin(a t + δ), B sin(b t)) with a = 2π/period and b = ratio·a (SPEC §1)."""
+
+    kind: ClassVar[str] = "lissajous"
+    A: float = 2.0
+    B: float = 2.0
+    ratio: int = 3
+    delta: float = math.pi / 2
+
+    def _freqs(self) -> tuple[float, float]:
+        a = 2 * math.pi / self.period
+        return a, self.ratio * a
+
+    def position(self, t: np.ndarray) -> np.ndarray:
+        a, b = self._freqs()
+        return np.column_stack([self.A * np.sin(a * t + self.delta), self.B * np.sin(b * t)])
+
+    def velocity(self, t: np.ndarray) -> np.ndarray:
+        a, b = self._freqs()
+        return np.column_stack([self.A * a * np.cos(a * t + self.delta), self.B * b * np.cos(b * t)])
+
+
+@dataclass(frozen=True)
+class Circle(Reference):
+    """A circle of ``radius`` m about ``center``, counter-clockwise, starting at angle 0."""
+
+    kind: ClassVar[str] = "circle"
+    radius: float = 1.5
+    center: tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not self.radius > 0:
+            raise ConfigError("reference.radius", f"must be positive, got {self.radius!r}")
+
+    def position(self, t: np.ndarray) -> np.ndarray:
+        w = 2 * math.pi / self.period
+        return np.column_stack([self.center[0] + self.radius * np.cos(w * t),
+                                self.center[1] + self.radius * np.sin(w * t)])
+
+    def velocity(self, t: np.ndarray) -> np.ndarray:
+        w = 2 * math.pi / self.period
+        return np.column_stack([-self.radius * w * np.sin(w * t), self.radius * w * np.cos(w * t)])
+
+
+@dataclass(frozen=True)
+class FigureEight(Reference):
+    """Gerono lemniscate r(t) = (A sin(w t), B sin(2 w t)/2), w = 2π/period."""
+
+    kind: ClassVar[str] = "figure_eight"
+    A: float = 2.0
+    B: float = 2.0
+
+    def position(self, t: np.ndarray) -> np.ndarray:
+        w = 2 * math.pi / self.period
+        return np.column_stack([self.A * np.sin(w * t), 0.5 * self.B * np.sin(2 * w * t)])
+
+    def velocity(self, t: np.ndarray) -> np.ndarray:
+        w = 2 * math.pi / self.period
+        return np.column_stack([self.A * w * np.cos(w * t), self.B * w * np.cos(2 * w * t)])
+
+
+@dataclass(frozen=True)
+class Line(Reference):
+    """A shuttle along the segment ``start``–``end`` and back: r(t) = m + d·sin(w t),
+    with m the midpoint and d half the segment. The heading is the direction of travel
+    and turns by π at each end, where the speed is zero."""
+
+    kind: ClassVar[str] = "line"
+    start: tuple[float, float] = (-2.0, -1.0)
+    end: tuple[float, float] = (2.0, 1.0)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.start == self.end:
+            raise ConfigError("reference.end", "must differ from reference.start")
+
+    def _md(self) -> tuple[np.ndarray, np.ndarray]:
+        s, e = np.asarray(self.start, float), np.asarray(self.end, float)
+        return (s + e) / 2, (e - s) / 2
+
+    def position(self, t: np.ndarray) -> np.ndarray:
+        m, d = self._md()
+        return m + np.sin(2 * math.pi * t / self.period)[:, None] * d
+
+    def velocity(self, t: np.ndarray) -> np.ndarray:
+        m, d = self._md()
+        w = 2 * math.pi / self.period
+        return (w * np.cos(w * t))[:, None] * d
+
+
+@dataclass(frozen=True)
+class Waypoints(Reference):
+    """A closed curve through ``points`` (a periodic cubic spline, parameterised by
+    chord length and traversed at constant parameter speed)."""
+
+    kind: ClassVar[str] = "waypoints"
+    points: tuple[tuple[float, float], ...] = ((2.0, 0.0), (0.0, 2.0), (-2.0, 0.0), (0.0, -2.0))
+    _spline: Any = field(default=None, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        pts = np.asarray(self.points, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 3:
+            raise ConfigError("reference.points", "must be a list of at least 3 [x, y] points")
+        if not np.all(np.isfinite(pts)):
+            raise ConfigError("reference.points", "must be finite numbers")
+        closed = np.vstack([pts, pts[:1]])
+        chord = np.linalg.norm(np.diff(closed, axis=0), axis=1)
+        if np.any(chord <= 0):
+            raise ConfigError("reference.points", "consecutive points must differ")
+        from scipy.interpolate import CubicSpline
+
+        s = np.concatenate([[0.0], np.cumsum(chord)]) / chord.sum()
+        object.__setattr__(self, "_spline", CubicSpline(s, closed, bc_type="periodic"))
+        object.__setattr__(self, "points", tuple((float(x), float(y)) for x, y in pts))
+
+    def position(self, t: np.ndarray) -> np.ndarray:
+        return self._spline((np.asarray(t) / self.period) % 1.0)
+
+    def velocity(self, t: np.ndarray) -> np.ndarray:
+        return self._spline((np.asarray(t) / self.period) % 1.0, 1) / self.period
+
+
+REFERENCES: dict[str, type[Reference]] = {
+    cls.kind: cls for cls in (Lissajous, Circle, FigureEight, Line, Waypoints)
+}
+
+
+def reference_from_dict(data: dict[str, Any]) -> Reference:
+    """Build a reference from its TOML table: ``kind`` plus the fields of that kind."""
+    kind = data.get("kind", "lissajous")
+    if kind not in REFERENCES:
+        raise ConfigError("reference.kind", f"unknown reference {kind!r} (choose from {', '.join(REFERENCES)})")
+    cls = REFERENCES[kind]
+    names = {f.name for f in fields(cls) if f.init}
+    kwargs: dict[str, Any] = {}
+    for key, value in data.items():
+        if key == "kind":
+            continue
+        if key not in names:
+            raise ConfigError(f"reference.{key}", f"unknown key for reference {kind!r} (allowed: {', '.join(sorted(names))})")
+        if key == "points":
+            try:
+                value = tuple((float(p[0]), float(p[1])) for p in value)
+            except (TypeError, ValueError, IndexError):
+                raise ConfigError("reference.points", "must be a list of [x, y] pairs") from None
+        elif isinstance(value, list):
+            if len(value) != 2 or not all(isinstance(v, (int, float)) for v in value):
+                raise ConfigError(f"reference.{key}", "must be a pair of numbers")
+            value = (float(value[0]), float(value[1]))
+        elif key == "ratio":
+            if not isinstance(value, int) or value < 1:
+                raise ConfigError("reference.ratio", "must be a positive integer")
+        elif not isinstance(value, (int, float)) or isinstance(value, bool):
+            raise ConfigError(f"reference.{key}", f"must be a number, got {value!r}")
+        kwargs[key] = value
+    return cls(**kwargs)
