@@ -49,6 +49,8 @@ class Reference:
         """The TOML form of this reference (``kind`` plus its fields)."""
         out: dict[str, Any] = {"kind": self.kind}
         for f in fields(self):
+            if not f.init:
+                continue
             value = getattr(self, f.name)
             out[f.name] = [list(v) for v in value] if f.name == "points" else (
                 list(value) if isinstance(value, tuple) else value)

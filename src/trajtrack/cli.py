@@ -1,0 +1,131 @@
+"""The ``trajtrack`` command: a thin layer over the Python API.
+
+Bad input ends with exit status 2 and one line on stderr naming the field.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tomllib
+from pathlib import Path
+from typing import Any, Sequence
+
+from . import __version__
+from .controllers import REGISTRY
+from .errors import ConfigError
+from .scenario import Scenario
+
+
+class UsageError(Exception):
+    """A bad command line (argparse's complaint, kept to one line)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, no usage dump
+        raise UsageError(message)
+
+
+def _load_scenario(path: str | None) -> Scenario:
+    return Scenario.from_toml(path) if path else Scenario.default()
+
+
+def _parse_options(pairs: Sequence[str]) -> dict[str, Any]:
+    """``KEY=VALUE`` pairs, VALUE in TOML syntax (bare words are strings)."""
+    options: dict[str, Any] = {}
+    for pair in pairs:
+        key, sep, text = pair.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ConfigError("--opt", f"expected KEY=VALUE, got {pair!r}")
+        try:
+            options[key] = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            options[key] = text
+    return options
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.3f}" if abs(x) < 10 else f"{x:.2f}"
+
+
+def summary_lines(m: dict[str, Any]) -> list[str]:
+    """The short table ``trajtrack run`` prints for one run's metrics."""
+    st = m["step_time_ms"]
+    lines = [
+        f"controller {m['controller']}   seed {m['seed']}   noise {'on' if m['noise'] else 'off'}   steps {m['steps']}",
+        f"  {'':10s}{'error_trans':>14s}{'error_rot':>12s}",
+        f"  {'official':10s}{_fmt(m['official']['error_trans']):>14s}{_fmt(m['official']['error_rot']):>12s}"
+        f"   avg iteration {m['official']['avg_iter_ms']:.3f} ms",
+        f"  {'aligned':10s}{_fmt(m['aligned']['error_trans']):>14s}{_fmt(m['aligned']['error_rot']):>12s}",
+        f"  cost {_fmt(m['cost'])}   mean stage cost {_fmt(m['mean_stage_cost'])}",
+        f"  collisions {m['collisions']}   out of bounds {m['out_of_bounds']}   clipped controls {m['clipped_controls']}",
+        f"  step time median {st['median']:.3f} ms   p99 {st['p99']:.3f} ms   max {st['max']:.3f} ms"
+        f"   build {m['build_time_s']:.2f} s",
+        "  status " + ", ".join(f"{k} {v}" for k, v in m["solver"].items()),
+    ]
+    return lines
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from .experiments import run, write_run
+
+    scenario = _load_scenario(args.config)
+    options = _parse_options(args.opt)
+    if args.no_cache:
+        options["cache"] = False
+    result = run(scenario, args.controller, seed=args.seed, noise=not args.no_noise, options=options,
+                 progress=sys.stderr.isatty())
+    out = Path(args.out or f"runs/{args.controller}-{args.seed}")
+    paths = write_run(scenario, result, out, gif=args.gif, options=options)
+    print("\n".join(summary_lines(result.metrics)))
+    print(f"wrote {', '.join(str(p) for p in paths)}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="trajtrack", description=(
+        "Safe trajectory tracking for a differential-drive robot: a proportional baseline, "
+        "receding-horizon CEC and GPI on a discretised stochastic model."))
+    parser.add_argument("--version", action="version", version=f"trajtrack {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    p = sub.add_parser("run", help="simulate one controller on a scenario and write its metrics and figures",
+                       description="Simulate one closed-loop run and write metrics.json, trajectory.png, "
+                                   "errors.png (and run.gif with --gif) into --out.")
+    p.add_argument("--controller", default="simple", metavar="NAME",
+                   help=f"controller to run: {', '.join(REGISTRY)} (default: simple)")
+    p.add_argument("--config", metavar="FILE", help="scenario TOML file overriding the default scenario")
+    p.add_argument("--seed", type=int, default=0, help="noise seed (default: 0)")
+    p.add_argument("--no-noise", action="store_true", help="run without motion noise")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: runs/<controller>-<seed>/)")
+    p.add_argument("--gif", action="store_true", help="also write an animation run.gif")
+    p.add_argument("--opt", action="append", default=[], metavar="KEY=VALUE",
+                   help="controller option, VALUE in TOML syntax, e.g. --opt horizon=15 (repeatable)")
+    p.add_argument("--no-cache", action="store_true", help="do not read or write cached solutions (gpi)")
+    p.set_defaults(func=cmd_run)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the exit status (0 ok, 2 bad input)."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if getattr(args, "controller", None) is not None and args.controller not in REGISTRY:
+            raise ConfigError("--controller", f"unknown controller {args.controller!r} (choose from {', '.join(REGISTRY)})")
+        return args.func(args)
+    except (UsageError, ConfigError) as exc:
+        print(f"trajtrack: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # e.g. an output folder that cannot be written
+        print(f"trajtrack: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("trajtrack: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,97 @@
+import json
+import subprocess
+import sys
+
+import pytest
+from PIL import Image
+
+from trajtrack.cli import main
+
+
+def _run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_run_simple_writes_metrics_and_figures(tmp_path, capsys):
+    out = tmp_path / "run"
+    code, stdout, err = _run(capsys, "run", "--controller", "simple", "--seed", "2", "--out", str(out), "--gif")
+    assert code == 0, err
+    assert "official" in stdout and "aligned" in stdout
+    m = json.loads((out / "metrics.json").read_text())
+    for key in ("controller", "seed", "steps", "official", "aligned", "cost", "mean_stage_cost",
+                "collisions", "out_of_bounds", "step_time_ms", "build_time_s"):
+        assert key in m
+    assert m["controller"] == "simple" and m["seed"] == 2 and m["steps"] == 240
+    assert set(m["official"]) == {"error_trans", "error_rot", "avg_iter_ms"}
+    assert set(m["step_time_ms"]) == {"median", "p99", "max"}
+    for name in ("trajectory.png", "errors.png"):
+        with Image.open(out / name) as im:
+            assert im.size[0] > 400 and im.size[1] > 300
+    with Image.open(out / "run.gif") as im:
+        assert im.n_frames > 100
+
+
+def test_no_noise_and_config(tmp_path, capsys):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('steps = 30\n[reference]\nkind = "circle"\nradius = 1.5\nperiod = 30.0\n')
+    code, _, err = _run(capsys, "run", "--config", str(cfg), "--no-noise", "--out", str(tmp_path / "o"))
+    assert code == 0, err
+    m = json.loads((tmp_path / "o" / "metrics.json").read_text())
+    assert m["steps"] == 30 and m["noise"] is False
+    assert m["scenario"]["reference"]["kind"] == "circle"
+
+
+def test_controller_options_reach_the_controller(tmp_path, capsys):
+    code, _, err = _run(capsys, "run", "--opt", "k_v=0.0", "--out", str(tmp_path))
+    assert code == 0, err
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    assert m["options"] == {"k_v": 0.0}
+    assert m["official"]["error_trans"] > 240 * 0.4  # with k_v = 0 the robot never moves
+
+
+BAD_FILES = {
+    "negative sigma": ("sigma = [-0.04, 0.04, 0.004]", "sigma"),
+    "zero dt": ("dt = 0", "dt"),
+    "v_max < v_min": ("[controls]\nv_max = -0.5", "controls.v_max"),
+    "radius <= 0": ("[[obstacles]]\ncenter = [0.0, 0.0]\nradius = -1.0", "obstacles[0].radius"),
+    "start in obstacle": ("x0 = [-2.0, -2.0, 0.0]", "x0"),
+    "unknown reference": ('[reference]\nkind = "spiral"', "reference.kind"),
+    "malformed": ("dt = [1, ", "malformed TOML"),
+}
+
+
+@pytest.mark.parametrize("case", BAD_FILES, ids=list(BAD_FILES))
+def test_bad_config_exits_2_with_one_line(tmp_path, capsys, case):
+    text, field = BAD_FILES[case]
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(text + "\n")
+    code, stdout, err = _run(capsys, "run", "--config", str(cfg), "--out", str(tmp_path / "o"))
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1 and field in err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["run", "--config", "/no/such/file.toml"], "no such file"),
+    (["run", "--controller", "nope"], "--controller"),
+    (["run", "--seed", "x"], "--seed"),
+    (["run", "--opt", "gain"], "--opt"),
+    (["run", "--opt", "gain=1"], "option gain"),
+    (["fly"], "fly"),
+])
+def test_bad_command_line_exits_2_with_one_line(tmp_path, capsys, argv, needle):
+    code, _, err = _run(capsys, *argv, *(["--out", str(tmp_path)] if argv[0] == "run" else []))
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1 and needle in err
+
+
+def test_entry_point_has_help_and_no_traceback(tmp_path):
+    exe = [sys.executable, "-m", "trajtrack.cli"]
+    helped = subprocess.run(exe + ["run", "--help"], capture_output=True, text=True)
+    assert helped.returncode == 0
+    for flag in ("--controller", "--config", "--seed", "--no-noise", "--out", "--gif"):
+        assert flag in helped.stdout
+    bad = subprocess.run(exe + ["run", "--config", str(tmp_path / "x.toml")], capture_output=True, text=True)
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr
