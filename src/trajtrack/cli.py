@@ -83,6 +83,41 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _print_study(study, out: Path, paths: list[Path]) -> None:
+    print(study.table())
+    print(f"report: {out / 'report.md'}  ({len(paths)} files in {out})")
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from .experiments import compare
+
+    scenario = _load_scenario(args.config)
+    names = [c.strip() for c in args.controllers.split(",") if c.strip()]
+    for name in names:
+        if name not in REGISTRY:
+            raise ConfigError("--controllers", f"unknown controller {name!r} (choose from {', '.join(REGISTRY)})")
+    if not names:
+        raise ConfigError("--controllers", "name at least one controller")
+    if args.seeds < 1:
+        raise ConfigError("--seeds", f"must be a positive integer, got {args.seeds}")
+    study = compare(scenario, names, seeds=args.seeds, noise=not args.no_noise, progress=True)
+    out = Path(args.out)
+    _print_study(study, out, study.write(out))
+    return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from .experiments import sweep
+
+    if args.seeds is not None and args.seeds < 1:
+        raise ConfigError("--seeds", f"must be a positive integer, got {args.seeds}")
+    scenario = _load_scenario(args.config)
+    study = sweep(args.file, seeds=args.seeds, scenario=scenario, progress=True)
+    out = Path(args.out or f"runs/sweep-{Path(args.file).stem}")
+    _print_study(study, out, study.write(out))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="trajtrack", description=(
         "Safe trajectory tracking for a differential-drive robot: a proportional baseline, "
@@ -105,6 +140,26 @@ def build_parser() -> argparse.ArgumentParser:
                    help="controller option, VALUE in TOML syntax, e.g. --opt horizon=15 (repeatable)")
     p.add_argument("--no-cache", action="store_true", help="do not read or write cached solutions (gpi)")
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("compare", help="run several controllers over many seeds and write a report",
+                       description="Run every controller over seeds 0..N-1 and write results.json, report.md, "
+                                   "trajectories.png, errors.png and timing.png into --out.")
+    p.add_argument("--controllers", default=",".join(c for c in ("simple", "cec", "gpi") if c in REGISTRY),
+                   metavar="A,B", help="comma-separated controllers (default: all registered)")
+    p.add_argument("--seeds", type=int, default=20, metavar="N", help="number of noise seeds (default: 20)")
+    p.add_argument("--config", metavar="FILE", help="scenario TOML file overriding the default scenario")
+    p.add_argument("--no-noise", action="store_true", help="run without motion noise")
+    p.add_argument("--out", default="runs/compare", metavar="DIR", help="output folder (default: runs/compare)")
+    p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("sweep", help="run named variants of a controller from a sweep file",
+                       description="Run the [[variant]] tables of FILE (each overrides controller options or "
+                                   "the controller's cost weights) and write the compare files plus sweep.png.")
+    p.add_argument("file", metavar="FILE.toml", help="sweep file, e.g. examples/sweeps/cec_tuning.toml")
+    p.add_argument("--seeds", type=int, default=None, metavar="N", help="number of noise seeds (default: the file's, else 5)")
+    p.add_argument("--config", metavar="FILE", help="scenario TOML file (the sweep file's [scenario] table goes on top)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: runs/sweep-<file name>)")
+    p.set_defaults(func=cmd_sweep)
     return parser
 
 

@@ -64,14 +64,15 @@ def _title(result: SimResult) -> str:
 
 
 def plot_trajectory(scenario: Scenario, results: SimResult | Sequence[SimResult], title: str | None = None,
-                    ax: plt.Axes | None = None) -> plt.Figure:
-    """Trajectory figure: workspace, discs, reference, one path per result."""
+                    ax: plt.Axes | None = None, labels: Sequence[str] | None = None) -> plt.Figure:
+    """Trajectory figure: workspace, discs, reference, one path per result (legend: ``labels``,
+    default the controller names)."""
     results = [results] if isinstance(results, SimResult) else list(results)
     fig = ax.figure if ax is not None else plt.figure(figsize=(6.4, 6.4))
     ax = ax or fig.add_subplot()
     draw_scene(ax, scenario, paths=[r.states for r in results])
-    for r in results:
-        draw_path(ax, r)
+    for r, label in zip(results, labels or [r.controller for r in results]):
+        draw_path(ax, r, label=label)
     ax.legend(loc="upper right", fontsize=8)
     ax.set_title(title or (_title(results[0]) if len(results) == 1 else "trajectories"), fontsize=9)
     return fig

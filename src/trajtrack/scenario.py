@@ -179,13 +179,13 @@ class Scenario:
             if key in data:
                 changes[key] = data.pop(key)
         if "controls" in data:
-            controls = _table("controls", data.pop("controls"))
+            controls = as_table("controls", data.pop("controls"))
             for key, value in controls.items():
                 if key not in ("v_min", "v_max", "omega_min", "omega_max"):
                     raise ConfigError(f"controls.{key}", "unknown key (allowed: v_min, v_max, omega_min, omega_max)")
                 changes[key] = _finite(f"controls.{key}", value)
         if "workspace" in data:
-            wsd = _table("workspace", data.pop("workspace"))
+            wsd = as_table("workspace", data.pop("workspace"))
             ws = list(base.workspace)
             for key, value in wsd.items():
                 if key not in ("x", "y"):
@@ -199,7 +199,7 @@ class Scenario:
                 raise ConfigError("obstacles", "must be an array of tables ([[obstacles]])")
             obstacles = []
             for i, ob in enumerate(raw):
-                ob = _table(f"obstacles[{i}]", ob)
+                ob = as_table(f"obstacles[{i}]", ob)
                 unknown = set(ob) - {"center", "radius"}
                 if unknown:
                     raise ConfigError(f"obstacles[{i}].{sorted(unknown)[0]}", "unknown key (allowed: center, radius)")
@@ -211,9 +211,9 @@ class Scenario:
                     raise ConfigError(exc.field.replace("obstacle", f"obstacles[{i}]", 1), exc.problem) from None
             changes["obstacles"] = tuple(obstacles)
         if "reference" in data:
-            changes["reference"] = reference_from_dict(_table("reference", data.pop("reference")))
+            changes["reference"] = reference_from_dict(as_table("reference", data.pop("reference")))
         if "weights" in data:
-            wd = _table("weights", data.pop("weights"))
+            wd = as_table("weights", data.pop("weights"))
             allowed = {f.name for f in fields(Weights)}
             for key in wd:
                 if key not in allowed:
@@ -246,7 +246,8 @@ class Scenario:
         return dumps_toml(self.to_dict())
 
 
-def _table(name: str, value: Any) -> dict[str, Any]:
+def as_table(name: str, value: Any) -> dict[str, Any]:
+    """``value`` if it is a TOML table (dict), else ConfigError naming ``name``."""
     if not isinstance(value, dict):
         raise ConfigError(name, "must be a table")
     return value

@@ -1,0 +1,100 @@
+"""A Gymnasium environment of the tracking problem, registered as ``trajtrack/Tracking-v0``.
+
+Observation (4,) float64: the error state (p̃x, p̃y in m, θ̃ in rad) and the phase of the
+reference (k mod period) / period ∈ [0, 1). Action (2,): (v, ω) in a Box of U.
+Reward: minus the stage cost of the scenario's weights. Terminated on a collision or on
+leaving the workspace; truncated after ``scenario.steps`` steps. The noise of a run
+seeded by ``reset(seed=s)`` equals that of ``simulate(..., seed=s)``; ``info`` carries
+the step index ``t`` and the world ``state`` so a trajtrack controller can act on it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from .dynamics import inside_discs, outside_box, step, to_error
+from .metrics import obstacle_arrays, stage_cost
+from .scenario import Scenario
+
+ENV_ID = "trajtrack/Tracking-v0"
+
+
+class TrackingEnv(gym.Env):
+    """The closed loop of :func:`trajtrack.simulate` as a Gymnasium environment."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(self, scenario: Scenario | None = None, noise: bool = True, render_mode: str | None = None) -> None:
+        self.scenario = scenario or Scenario.default()
+        self.noise = bool(noise)
+        self.render_mode = render_mode
+        sc = self.scenario
+        x0, x1, y0, y1 = sc.workspace
+        span = 2.0 * max(x1 - x0, y1 - y0)
+        self.observation_space = spaces.Box(
+            low=np.array([-span, -span, -np.pi, 0.0]), high=np.array([span, span, np.pi, 1.0]), dtype=np.float64)
+        self.action_space = spaces.Box(low=sc.u_min, high=sc.u_max, dtype=np.float64)
+        self._centers, self._radii = obstacle_arrays(sc)
+        self._sigma = np.asarray(sc.sigma)
+        self.t = 0
+        self.state = np.asarray(sc.x0, dtype=float)
+        self._path: list[np.ndarray] = []
+
+    def _obs(self) -> np.ndarray:
+        sc = self.scenario
+        e = to_error(self.state, sc.ref(self.t))
+        span = self.observation_space.high[0]
+        return np.array([np.clip(e[0], -span, span), np.clip(e[1], -span, span), e[2],
+                         (self.t % sc.period_steps) / sc.period_steps])
+
+    def _info(self) -> dict[str, Any]:
+        return {"t": self.t, "state": self.state.copy(), "reference": self.scenario.ref(self.t).copy()}
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        self.t = 0
+        self.state = np.asarray(self.scenario.x0, dtype=float)
+        self._path = [self.state.copy()]
+        return self._obs(), self._info()
+
+    def step(self, action):
+        sc = self.scenario
+        u = np.clip(np.asarray(action, dtype=float).reshape(2), sc.u_min, sc.u_max)
+        reward = -float(stage_cost(to_error(self.state, sc.ref(self.t)), u, sc.weights))
+        w = self.np_random.standard_normal(3) * self._sigma if self.noise else None
+        self.state = step(self.state, u, sc.dt, w)
+        self.t += 1
+        self._path.append(self.state.copy())
+        p = self.state[:2]
+        terminated = bool(inside_discs(p, self._centers, self._radii) or outside_box(p, sc.workspace))
+        truncated = self.t >= sc.steps
+        return self._obs(), reward, terminated, truncated, self._info()
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        from . import plots
+
+        fig = plots.plt.figure(figsize=(4, 4), dpi=80)
+        ax = fig.add_subplot()
+        path = np.array(self._path)
+        plots.draw_scene(ax, self.scenario, paths=[path])
+        ax.plot(path[:, 0], path[:, 1], "-", color="tab:blue")
+        ax.add_patch(plots.Polygon(plots.robot_triangle(self.state), closed=True, fc="tab:blue"))
+        fig.canvas.draw()
+        img = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+        plots.plt.close(fig)
+        return img
+
+
+def register() -> None:
+    """Register ``trajtrack/Tracking-v0`` with Gymnasium (idempotent)."""
+    if ENV_ID not in gym.registry:
+        gym.register(id=ENV_ID, entry_point="trajtrack.envs:TrackingEnv")
+
+
+register()
