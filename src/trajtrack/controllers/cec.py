@@ -1,0 +1,280 @@
+"""Receding-horizon certainty-equivalent control (CEC, SPEC §2) with CasADi.
+
+The noise-free T-step problem is a multiple-shooting NLP built once (SX, exact Hessian)
+and solved every step with fatrop or ipopt, warm-started from the previous solution
+shifted one step. A failed solve is retried with the other solver, then replaced by the
+previous plan shifted one step, then by a safe control (stop and turn to the reference).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from typing import Any, NamedTuple
+
+import casadi as ca
+import numpy as np
+
+from ..dynamics import wrap
+from ..errors import ConfigError
+from ..metrics import obstacle_arrays
+from ..scenario import Scenario, Weights
+
+SOLVERS = ("fatrop", "ipopt")
+
+
+def tuned_weights(weights: Weights) -> Weights:
+    """The controller's default weights: the scenario's with Q ×2, q ×½ and R ×⅒ (tuned on
+    the default scenario for tighter tracking under noise; γ and h are kept)."""
+    return dataclasses.replace(weights, Q=tuple(2.0 * v for v in weights.Q), q=0.5 * weights.q,
+                               R=tuple(0.1 * v for v in weights.R))
+
+
+class Plan(NamedTuple):
+    """A predicted plan: states (T+1, 3) x_0..x_T and controls (T, 2) u_0..u_{T-1}."""
+
+    states: np.ndarray
+    controls: np.ndarray
+
+
+def _int_option(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ConfigError(name, f"must be a positive integer, got {value!r}")
+    return int(value)
+
+
+def _float_option(name: str, value: Any, positive: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+            or value < 0 or (positive and value == 0):
+        raise ConfigError(name, f"must be a {'positive' if positive else 'non-negative'} finite number, got {value!r}")
+    return float(value)
+
+
+def _bool_option(name: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise ConfigError(name, f"must be true or false, got {value!r}")
+    return value
+
+
+class CEC:
+    """CEC tracker: ``ctrl(t, state) -> (v, ω)``.
+
+    Problem at step t, with x_0 the measured state, r_k = r_{t+k} (headings unwrapped
+    around θ_0) and e_k = x_k − r_k::
+
+        min  Σ_{k<T} γ^k (ℓ(e_k, u_k) + ρ (s_k + s_k²)) + γ^T·w_T·(p̃_Tᵀ Q p̃_T + q h(θ̃_T))
+        s.t. x_{k+1} = F(x_k, u_k) (noise-free Euler step), u_k ∈ U, s_k ≥ 0,
+             ‖p_{k+1} − c_i‖² ≥ (r_i + margin)² − s_k  for every obstacle disc i,
+             p_{k+1} inside the workspace shrunk by margin, up to s_k,
+
+    ℓ being the SPEC §1 stage cost with ``weights`` (h per ``weights.heading_cost``).
+    Terminal cost: the state part of ℓ scaled by ``terminal_weight`` = w_T, a cheap
+    stand-in for the discounted tail Σ_{k≥T} γ^k ℓ (w_T ≈ 1/(1 − γ) would price it as
+    an error held forever). Constraints on x_{k+1} are written through F(x_k, u_k), so
+    every constraint and cost term lives in one stage (fatrop's structure). The slack
+    s_k (m², part of stage k's control) keeps the NLP feasible after noise pushes the
+    robot into the margin; its exact L1 penalty ρ = ``slack_weight`` keeps it zero
+    whenever the hard problem is feasible. ``soft=False`` drops the slack (hard
+    constraints). Variables are stage-ordered (x_0, u_0, s_0, x_1, …, x_T).
+
+    Options: ``horizon`` T (steps), ``solver`` "fatrop" or "ipopt" (MUMPS),
+    ``weights`` (the controller's cost weights; default :func:`tuned_weights` of the
+    scenario's; reported costs always use the scenario's), ``margin`` (m),
+    ``max_iter`` (primary solver's iteration cap), ``retry`` (retry a failed solve
+    with the other solver, capped at ``retry_max_iter``), ``terminal_weight``,
+    ``slack_weight``, ``soft``, ``rebuild_every_step`` (rebuild the NLP every step,
+    as the seed did; for benchmarks).
+
+    After each call, ``status`` is one of ``statuses``; ``plan`` is the last
+    successfully solved :class:`Plan` (None before the first); ``n_builds`` counts NLP
+    constructions; ``build_time_s`` is the first construction's time (s).
+    """
+
+    name = "cec"
+    statuses = ("ok", "retried", "fallback_plan", "fallback_safe")
+
+    def __init__(self, scenario: Scenario, horizon: int = 10, solver: str = "fatrop",
+                 weights: Weights | None = None, margin: float = 0.12, max_iter: int = 50,
+                 retry: bool = True, retry_max_iter: int = 300, terminal_weight: float = 5.0,
+                 slack_weight: float = 1e3, soft: bool = True, rebuild_every_step: bool = False) -> None:
+        self.scenario = scenario
+        self.horizon = _int_option("horizon", horizon)
+        if solver not in SOLVERS:
+            raise ConfigError("solver", f"must be one of {', '.join(SOLVERS)}, got {solver!r}")
+        self.solver = solver
+        if weights is not None and not isinstance(weights, Weights):
+            raise ConfigError("weights", f"must be a trajtrack.Weights, got {type(weights).__name__}")
+        self.weights = weights or tuned_weights(scenario.weights)
+        self.margin = _float_option("margin", margin)
+        self.max_iter = _int_option("max_iter", max_iter)
+        self.retry = _bool_option("retry", retry)
+        self.retry_max_iter = _int_option("retry_max_iter", retry_max_iter)
+        self.terminal_weight = _float_option("terminal_weight", terminal_weight)
+        self.slack_weight = _float_option("slack_weight", slack_weight, positive=True)
+        self.soft = _bool_option("soft", soft)
+        self.rebuild_every_step = _bool_option("rebuild_every_step", rebuild_every_step)
+
+        T = self.horizon
+        self._nu = 3 if self.soft else 2           # (v, ω[, s]) per stage
+        self._ns = 3 + self._nu                    # variables per stage
+        self._n = T * self._ns + 3                 # all variables
+        P = scenario.period_steps
+        reps = -(-(P + T + 1) // P)
+        table = np.tile(scenario.reference_table, (reps, 1))[:P + T + 1].copy()
+        table[:, 2] = np.unwrap(table[:, 2])       # continuous headings along any window
+        self._table = table
+        self.n_builds = 0
+        t0 = time.perf_counter()
+        self._build()
+        self.build_time_s = time.perf_counter() - t0
+        self.reset()
+
+    # ------------------------------------------------------------------ build
+    def _build(self) -> None:
+        """Build the NLP and its solvers (the primary and, with ``retry``, the other)."""
+        sc, w, T = self.scenario, self.weights, self.horizon
+        dt = sc.dt
+        X = [ca.SX.sym(f"x{k}", 3) for k in range(T + 1)]
+        U = [ca.SX.sym(f"u{k}", self._nu) for k in range(T)]
+        x_init = ca.SX.sym("x_init", 3)
+        R = ca.SX.sym("r", 3, T + 1)               # reference window, column k = r_{t+k}
+        centers, radii = obstacle_arrays(sc)
+        x_lo, x_hi, y_lo, y_hi = sc.workspace
+        m = self.margin
+
+        def h(th_err: ca.SX) -> ca.SX:
+            c = 1 - ca.cos(th_err)
+            return c * c if w.heading_cost == "(1-cos)^2" else c
+
+        def state_cost(x: ca.SX, r: ca.SX) -> ca.SX:
+            return w.Q[0] * (x[0] - r[0]) ** 2 + w.Q[1] * (x[1] - r[1]) ** 2 + w.q * h(x[2] - r[2])
+
+        J = 0
+        g, lbg, ubg, eq = [], [], [], []
+        variables = []
+        for k in range(T):
+            x, u = X[k], U[k]
+            variables += [x, u]
+            if k == 0:
+                g.append(x - x_init)
+                lbg += [0.0] * 3
+                ubg += [0.0] * 3
+                eq += [True] * 3
+            nxt = x + dt * ca.vertcat(u[0] * ca.cos(x[2]), u[0] * ca.sin(x[2]), u[1])
+            s = u[2] if self.soft else 0
+            path = [(nxt[0] - c[0]) ** 2 + (nxt[1] - c[1]) ** 2 - (r + m) ** 2 + s
+                    for c, r in zip(centers, radii)]
+            path += [nxt[0] - (x_lo + m) + s, (x_hi - m) - nxt[0] + s,
+                     nxt[1] - (y_lo + m) + s, (y_hi - m) - nxt[1] + s]
+            g.append(X[k + 1] - nxt)               # fatrop: the gap first, then the path rows
+            lbg += [0.0] * 3
+            ubg += [0.0] * 3
+            eq += [True] * 3
+            g += path
+            lbg += [0.0] * len(path)
+            ubg += [math.inf] * len(path)
+            eq += [False] * len(path)
+            J += w.gamma ** k * (state_cost(x, R[:, k]) + w.R[0] * u[0] ** 2 + w.R[1] * u[1] ** 2
+                                 + self.slack_weight * (s + s * s))
+        variables.append(X[T])
+        J += w.gamma ** T * self.terminal_weight * state_cost(X[T], R[:, T])
+        nlp = {"x": ca.vertcat(*variables), "p": ca.vertcat(x_init, ca.vec(R)), "f": J, "g": ca.vertcat(*g)}
+
+        lbx = np.full(self._n, -np.inf)
+        ubx = np.full(self._n, np.inf)
+        for k in range(T):
+            i = k * self._ns + 3
+            lbx[i:i + 2] = sc.u_min
+            ubx[i:i + 2] = sc.u_max
+            if self.soft:
+                lbx[i + 2] = 0.0
+        self._bounds = {"lbx": lbx, "ubx": ubx, "lbg": np.array(lbg), "ubg": np.array(ubg)}
+        names = [self.solver] + ([s for s in SOLVERS if s != self.solver] if self.retry else [])
+        caps = [self.max_iter, self.retry_max_iter]
+        self._solvers = [ca.nlpsol(f"cec_{n}", n, nlp, self._solver_options(n, cap, eq))
+                         for n, cap in zip(names, caps)]
+        self.n_builds += 1
+
+    def _solver_options(self, solver: str, max_iter: int, equality: list[bool]) -> dict[str, Any]:
+        common = {"expand": True, "print_time": False, "error_on_fail": False}
+        if solver == "fatrop":
+            return {**common, "structure_detection": "auto", "equality": equality,
+                    "fatrop": {"print_level": 0, "max_iter": max_iter, "tol": 1e-6, "mu_init": 1e-2,
+                               "bound_push": 1e-4, "bound_frac": 1e-4}}
+        return {**common, "ipopt": {"print_level": 0, "sb": "yes", "max_iter": max_iter,
+                                    "linear_solver": "mumps", "warm_start_init_point": "yes",
+                                    "mu_init": 1e-3}}
+
+    # ------------------------------------------------------------------ run
+    def reset(self) -> None:
+        """Forget the warm start and the plan."""
+        self._guess: np.ndarray | None = None
+        self._age = 0                              # steps since the last successful solve
+        self.plan: Plan | None = None
+        self.status = "ok"
+
+    def _shifted_guess(self, state: np.ndarray) -> np.ndarray:
+        """The stored solution shifted one stage, its last stage rolled forward, x_0 = state."""
+        ns, n = self._ns, self._n
+        if self._guess is None:
+            g = np.zeros(n)
+            g[np.arange(self.horizon + 1) * ns] = state[0]
+            g[np.arange(self.horizon + 1) * ns + 1] = state[1]
+            g[np.arange(self.horizon + 1) * ns + 2] = state[2]
+            return g
+        old = self._guess
+        g = np.empty(n)
+        g[:n - ns] = old[ns:]
+        x_last, u_last = old[n - 3:], old[n - 3 - self._nu:n - 3]
+        g[n - ns:n - 3] = u_last
+        dt = self.scenario.dt
+        g[n - 3:] = x_last + dt * np.array([u_last[0] * math.cos(x_last[2]), u_last[0] * math.sin(x_last[2]),
+                                            u_last[1]])
+        theta = g[2::ns]
+        theta -= 2 * math.pi * round((theta[0] - state[2]) / (2 * math.pi))
+        g[:3] = state
+        return g
+
+    def __call__(self, t: int, state: np.ndarray) -> np.ndarray:
+        if self.rebuild_every_step:
+            self._build()
+        state = np.asarray(state, dtype=float)
+        T, P = self.horizon, self.scenario.period_steps
+        k = t % P
+        ref = self._table[k:k + T + 1].copy()
+        ref[:, 2] -= 2 * math.pi * round((ref[0, 2] - state[2]) / (2 * math.pi))
+        guess = self._shifted_guess(state) if np.all(np.isfinite(state)) else None
+        if guess is not None:
+            p = np.concatenate([state, ref.ravel()])
+            for i, solver in enumerate(self._solvers):
+                sol = solver(x0=guess, p=p, **self._bounds)
+                w = sol["x"].full().ravel()
+                if solver.stats()["success"] and np.all(np.isfinite(w)):
+                    self._accept(w)
+                    self.status = "ok" if i == 0 else "retried"
+                    return self.plan.controls[0].copy()
+        if guess is not None and self.plan is not None and self._age + 1 < T:
+            self._age += 1
+            self._guess = guess
+            self.status = "fallback_plan"
+            return self.plan.controls[self._age].copy()
+        self.status = "fallback_safe"
+        return self._safe_control(state, ref[0])
+
+    def _accept(self, w: np.ndarray) -> None:
+        ns, T = self._ns, self.horizon
+        self._guess = w
+        self._age = 0
+        states = np.concatenate([w[:T * ns].reshape(T, ns)[:, :3], w[None, -3:]])
+        controls = w[:T * ns].reshape(T, ns)[:, 3:5].copy()
+        self.plan = Plan(states, controls)
+
+    def _safe_control(self, state: np.ndarray, ref: np.ndarray) -> np.ndarray:
+        """Stop (v = 0) and turn toward the reference point (its heading when within 5 cm)."""
+        sc = self.scenario
+        dx, dy = ref[0] - state[0], ref[1] - state[1]
+        target = math.atan2(dy, dx) if math.hypot(dx, dy) > 0.05 else ref[2]
+        om = wrap(target - state[2]) / sc.dt
+        om = min(max(om, sc.omega_min), sc.omega_max) if math.isfinite(om) else 0.0
+        return np.array([min(max(0.0, sc.v_min), sc.v_max), om])
