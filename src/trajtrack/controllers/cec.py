@@ -28,7 +28,7 @@ def tuned_weights(weights: Weights) -> Weights:
     """The controller's default weights: the scenario's with Q ×2, q ×½ and R ×⅒ (tuned on
     the default scenario for tighter tracking under noise; γ and h are kept)."""
     return dataclasses.replace(weights, Q=tuple(2.0 * v for v in weights.Q), q=0.5 * weights.q,
-                               R=tuple(0.1 * v for v in weights.R))
+                               R=tuple(v / 10.0 for v in weights.R))
 
 
 class Plan(NamedTuple):
@@ -215,20 +215,20 @@ class CEC:
         self.status = "ok"
 
     def _shifted_guess(self, state: np.ndarray) -> np.ndarray:
-        """The stored solution shifted one stage, its last stage rolled forward, x_0 = state."""
-        ns, n = self._ns, self._n
+        """The stored solution shifted one stage, its last stage rolled forward, x_0 = state.
+
+        Without one (cold start): every x_k = state, controls mid-range, slack 0.5 m².
+        """
+        ns, n, sc = self._ns, self._n, self.scenario
         if self._guess is None:
-            g = np.zeros(n)
-            g[np.arange(self.horizon + 1) * ns] = state[0]
-            g[np.arange(self.horizon + 1) * ns + 1] = state[1]
-            g[np.arange(self.horizon + 1) * ns + 2] = state[2]
-            return g
+            stage = np.concatenate([state, 0.5 * (sc.u_min + sc.u_max), [0.5] * (self._nu - 2)])
+            return np.tile(stage, self.horizon + 1)[:n]
         old = self._guess
         g = np.empty(n)
         g[:n - ns] = old[ns:]
         x_last, u_last = old[n - 3:], old[n - 3 - self._nu:n - 3]
         g[n - ns:n - 3] = u_last
-        dt = self.scenario.dt
+        dt = sc.dt
         g[n - 3:] = x_last + dt * np.array([u_last[0] * math.cos(x_last[2]), u_last[0] * math.sin(x_last[2]),
                                             u_last[1]])
         theta = g[2::ns]

@@ -1,0 +1,160 @@
+"""The CEC controller: its NLP, tracking, constraints, failure chain, reuse and options."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from trajtrack import ConfigError, Scenario, Weights, simulate
+from trajtrack.controllers import CEC, REGISTRY
+from trajtrack.dynamics import step, wrap
+from trajtrack.metrics import obstacle_arrays
+from trajtrack.references import Circle
+
+
+@pytest.fixture(scope="module")
+def sc() -> Scenario:
+    return Scenario.default()
+
+
+@pytest.fixture(scope="module")
+def ctrl(sc: Scenario) -> CEC:
+    return CEC(sc)
+
+
+def test_registered():
+    assert REGISTRY["cec"] is CEC
+
+
+@pytest.mark.parametrize("solver", ["fatrop", "ipopt"])
+def test_plan_follows_package_dynamics(sc, solver):
+    c = CEC(sc, solver=solver)
+    x = np.array([0.5, -0.3, 2.0])
+    c(7, x)
+    assert c.status == "ok"
+    states, controls = c.plan
+    assert states.shape == (c.horizon + 1, 3) and controls.shape == (c.horizon, 2)
+    np.testing.assert_allclose(states[0], x, atol=1e-8)
+    nxt = step(states[:-1], controls, sc.dt)
+    np.testing.assert_allclose(nxt[:, :2], states[1:, :2], atol=1e-6)
+    np.testing.assert_allclose(wrap(nxt[:, 2] - states[1:, 2]), 0.0, atol=1e-6)
+    assert np.all(controls >= sc.u_min - 1e-7) and np.all(controls <= sc.u_max + 1e-7)
+
+
+def test_solvers_agree(sc):
+    x = sc.ref(30) + np.array([0.1, -0.1, 0.2])  # near the reference: one clear optimum
+    plans = []
+    for solver in ("fatrop", "ipopt"):
+        c = CEC(sc, solver=solver)
+        c(30, x)
+        plans.append(c.plan.controls)
+    np.testing.assert_allclose(plans[0], plans[1], atol=1e-3)
+
+
+def test_tracks_circle_without_noise(sc):
+    circle = sc.replace(reference=Circle(radius=1.5, period=50.0), obstacles=(), x0=(1.3, -0.2, 1.3))
+    r = simulate(circle, CEC(circle), noise=False, steps=100)
+    err = np.linalg.norm(r.states[1:, :2] - r.refs[1:, :2], axis=1)
+    assert err[10:].max() < 0.02
+    assert np.abs(wrap(r.states[11:, 2] - r.refs[11:, 2])).max() < 0.05
+    assert r.metrics["solver"]["ok"] == 100
+
+
+def test_plan_keeps_clear_of_obstacles(sc, ctrl):
+    centers, radii = obstacle_arrays(sc)
+    # Heading straight at the disc at (-2, -2) while the reference passes inside it.
+    for t, x in [(55, (-2.0, -1.2, -math.pi / 2)), (56, (-1.3, -2.0, math.pi)), (20, (1.0, 1.2, math.pi / 2))]:
+        ctrl.reset()
+        ctrl(t, np.array(x))
+        assert ctrl.status == "ok"
+        p = ctrl.plan.states[1:, :2]
+        d = np.linalg.norm(p[:, None, :] - centers, axis=-1)
+        assert np.all(d >= radii + ctrl.margin - 1e-6)
+        x0, x1, y0, y1 = sc.workspace
+        assert np.all((p[:, 0] >= x0 + ctrl.margin - 1e-6) & (p[:, 0] <= x1 - ctrl.margin + 1e-6))
+        assert np.all((p[:, 1] >= y0 + ctrl.margin - 1e-6) & (p[:, 1] <= y1 - ctrl.margin + 1e-6))
+
+
+def test_default_scenario_run_is_safe(sc, ctrl):
+    r = simulate(sc, ctrl, seed=3, steps=120)
+    m = r.metrics
+    assert m["collisions"] == 0 and m["out_of_bounds"] == 0
+    assert m["solver"]["ok"] == 120
+    assert m["aligned"]["error_trans"] < 15.0
+
+
+def test_heading_branch_does_not_matter(sc, ctrl):
+    ctrl.reset()
+    u1 = ctrl(40, np.array([0.2, -1.0, 3.1]))
+    ctrl.reset()
+    u2 = ctrl(40, np.array([0.2, -1.0, 3.1 - 2 * math.pi]))
+    np.testing.assert_allclose(u1, u2, atol=1e-5)
+
+
+def test_solver_is_built_once(sc):
+    c = CEC(sc, horizon=5)
+    simulate(sc, c, seed=0, steps=15)
+    assert c.n_builds == 1 and c.build_time_s > 0
+    rebuilt = CEC(sc, horizon=5, rebuild_every_step=True)
+    r = simulate(sc, rebuilt, seed=0, steps=5)
+    assert rebuilt.n_builds == 6
+    assert r.metrics["solver"]["ok"] == 5
+
+
+def test_iteration_cap_is_retried_with_other_solver(sc):
+    r = simulate(sc, CEC(sc, max_iter=1), seed=0, steps=20)
+    assert r.metrics["solver"] == {"ok": 0, "retried": 20, "fallback_plan": 0, "fallback_safe": 0}
+    assert r.metrics["collisions"] == 0
+
+
+def test_no_plan_means_safe_stop(sc):
+    r = simulate(sc, CEC(sc, max_iter=1, retry_max_iter=1), seed=0, steps=8)
+    assert r.metrics["solver"]["fallback_safe"] == 8
+    assert np.all(r.controls[:, 0] == 0.0)
+    assert np.all(np.abs(r.controls[:, 1]) > 0)  # turning toward the reference
+
+
+def test_infeasible_start_falls_back_to_plan_then_safe(sc):
+    c = CEC(sc, soft=False)
+    u0 = c(0, np.array(sc.x0))
+    assert c.status == "ok"
+    plan = c.plan
+    np.testing.assert_allclose(u0, plan.controls[0])
+    # Inside the margin of the disc at (1, 2), facing its centre: no feasible hard plan.
+    trapped = np.array([1.0, 1.45, math.pi / 2])
+    for k in range(1, c.horizon):
+        u = c(k, trapped)
+        assert c.status == "fallback_plan"
+        np.testing.assert_allclose(u, plan.controls[k])
+    u = c(c.horizon, trapped)
+    assert c.status == "fallback_safe" and u[0] == 0.0
+    assert c.plan is plan
+    c.reset()
+    assert c.plan is None
+
+
+def test_soft_constraints_recover_from_margin(sc):
+    c = CEC(sc)
+    c(0, np.array([1.0, 1.45, math.pi / 2]))
+    assert c.status == "ok"
+    d = np.linalg.norm(c.plan.states[1:, :2] - np.array([1.0, 2.0]), axis=1)
+    assert np.all(d > 0.5)
+
+
+def test_weights(sc):
+    assert CEC(sc).weights == Weights(Q=(8.0, 8.0), q=1.0, R=(0.01, 0.01))
+    own = Weights(q=0.3)
+    assert CEC(sc, weights=own, horizon=3).weights is own
+
+
+@pytest.mark.parametrize("option, value", [
+    ("horizon", 0), ("horizon", 2.5), ("horizon", True), ("solver", "snopt"), ("weights", {"q": 1}),
+    ("margin", -0.1), ("margin", math.nan), ("max_iter", 0), ("retry_max_iter", -3), ("retry", "yes"),
+    ("terminal_weight", -1.0), ("slack_weight", 0.0), ("soft", 1), ("rebuild_every_step", None),
+])
+def test_bad_options(sc, option, value):
+    with pytest.raises(ConfigError) as exc:
+        CEC(sc, **{option: value})
+    assert exc.value.field == option
