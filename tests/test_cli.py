@@ -95,3 +95,14 @@ def test_entry_point_has_help_and_no_traceback(tmp_path):
         assert flag in helped.stdout
     bad = subprocess.run(exe + ["run", "--config", str(tmp_path / "x.toml")], capture_output=True, text=True)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
+
+
+def test_config_controller_table_sets_defaults_and_opt_overrides(tmp_path, capsys):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("steps = 20\n[controller.simple]\nk_v = 0.0\nk_omega = 0.5\n")
+    assert main(["run", "--config", str(cfg), "--opt", "k_omega=0.7", "--out", str(tmp_path / "o")]) == 0
+    m = json.loads((tmp_path / "o" / "metrics.json").read_text())
+    assert m["options"] == {"k_v": 0.0, "k_omega": 0.7}
+    cfg.write_text("[controller.warp]\nspeed = 1\n")
+    assert main(["run", "--config", str(cfg), "--out", str(tmp_path / "p")]) == 2
+    assert "controller.warp" in capsys.readouterr().err

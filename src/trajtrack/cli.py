@@ -14,7 +14,6 @@ from typing import Any, Sequence
 from . import __version__
 from .controllers import REGISTRY
 from .errors import ConfigError
-from .scenario import Scenario
 
 
 class UsageError(Exception):
@@ -24,10 +23,6 @@ class UsageError(Exception):
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, no usage dump
         raise UsageError(message)
-
-
-def _load_scenario(path: str | None) -> Scenario:
-    return Scenario.from_toml(path) if path else Scenario.default()
 
 
 def _parse_options(pairs: Sequence[str]) -> dict[str, Any]:
@@ -68,10 +63,10 @@ def summary_lines(m: dict[str, Any]) -> list[str]:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from .experiments import run, write_run
+    from .experiments import load_config, run, write_run
 
-    scenario = _load_scenario(args.config)
-    options = _parse_options(args.opt)
+    scenario, defaults = load_config(args.config)
+    options = {**defaults.get(args.controller, {}), **_parse_options(args.opt)}
     if args.no_cache:
         options["cache"] = False
     result = run(scenario, args.controller, seed=args.seed, noise=not args.no_noise, options=options,
@@ -89,9 +84,9 @@ def _print_study(study, out: Path, paths: list[Path]) -> None:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from .experiments import compare
+    from .experiments import compare, load_config
 
-    scenario = _load_scenario(args.config)
+    scenario, defaults = load_config(args.config)
     names = [c.strip() for c in args.controllers.split(",") if c.strip()]
     for name in names:
         if name not in REGISTRY:
@@ -100,19 +95,19 @@ def cmd_compare(args: argparse.Namespace) -> int:
         raise ConfigError("--controllers", "name at least one controller")
     if args.seeds < 1:
         raise ConfigError("--seeds", f"must be a positive integer, got {args.seeds}")
-    study = compare(scenario, names, seeds=args.seeds, noise=not args.no_noise, progress=True)
+    study = compare(scenario, names, seeds=args.seeds, options=defaults, noise=not args.no_noise, progress=True)
     out = Path(args.out)
     _print_study(study, out, study.write(out))
     return 0
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from .experiments import sweep
+    from .experiments import load_config, sweep
 
     if args.seeds is not None and args.seeds < 1:
         raise ConfigError("--seeds", f"must be a positive integer, got {args.seeds}")
-    scenario = _load_scenario(args.config)
-    study = sweep(args.file, seeds=args.seeds, scenario=scenario, progress=True)
+    scenario, defaults = load_config(args.config)
+    study = sweep(args.file, seeds=args.seeds, scenario=scenario, defaults=defaults, progress=True)
     out = Path(args.out or f"runs/sweep-{Path(args.file).stem}")
     _print_study(study, out, study.write(out))
     return 0

@@ -25,7 +25,7 @@ from . import plots
 from .controllers import REGISTRY, make_controller
 from .errors import ConfigError
 from .fileio import atomic_write, write_json
-from .scenario import Scenario, as_table, read_toml
+from .scenario import Scenario, Weights, as_table, read_toml
 from .simulate import SimResult, simulate
 
 # Metrics summarised per variant, as dotted paths into SimResult.metrics.
@@ -35,6 +35,35 @@ SUMMARY_METRICS = (
     "collisions", "out_of_bounds", "clipped_controls",
     "step_time_ms.median", "step_time_ms.p99", "step_time_ms.max", "build_time_s",
 )
+
+
+def controller_options(raw: dict[str, Any], scenario: Scenario, where: str) -> dict[str, Any]:
+    """Controller keyword options from a TOML table; a ``weights`` table becomes a Weights
+    over the scenario's. ``where`` names the table in errors."""
+    options = dict(as_table(where, raw))
+    if "weights" in options:
+        wd = as_table(f"{where}.weights", options["weights"])
+        unknown = sorted(set(wd) - {f.name for f in dataclasses.fields(Weights)})
+        if unknown:
+            raise ConfigError(f"{where}.weights.{unknown[0]}", "unknown key (allowed: Q, q, R, gamma, heading_cost)")
+        options["weights"] = dataclasses.replace(scenario.weights, **wd)
+    return options
+
+
+def load_config(path: str | Path | None) -> tuple[Scenario, dict[str, dict[str, Any]]]:
+    """A scenario file and its optional ``[controller.NAME]`` tables of controller options
+    (what ``trajtrack tune`` writes). No path: the default scenario, no options."""
+    if path is None:
+        return Scenario.default(), {}
+    data = read_toml(path)
+    tables = as_table("controller", data.pop("controller", {}))
+    scenario = Scenario.from_dict(data)
+    options = {}
+    for name, raw in tables.items():
+        if name not in REGISTRY:
+            raise ConfigError(f"controller.{name}", f"unknown controller (choose from {', '.join(REGISTRY)})")
+        options[name] = controller_options(raw, scenario, f"controller.{name}")
+    return scenario, options
 
 
 def run(scenario: Scenario, controller: str, seed: int = 0, noise: bool = True,
@@ -277,11 +306,13 @@ def compare(scenario: Scenario, controllers: Sequence[str] = ("simple", "cec", "
     return Study(scenario, variants, list(range(seeds)), noise=noise).run(progress=progress)
 
 
-def load_sweep(path: str | Path, scenario: Scenario | None = None) -> tuple[list[Variant], dict[str, Any]]:
+def load_sweep(path: str | Path, scenario: Scenario | None = None,
+               defaults: dict[str, dict[str, Any]] | None = None) -> tuple[list[Variant], dict[str, Any]]:
     """Read a sweep file: top-level ``controller`` and ``options`` for all variants, and
     ``[[variant]]`` tables with ``name`` and optional ``controller``, ``options`` (controller
     keyword options) and ``weights`` (the controller's cost weights, over the scenario's).
 
+    ``defaults[controller]`` (e.g. from :func:`load_config`) go under each variant's options.
     Returns the variants and the file's other settings (``seeds``, ``description``).
     """
     data = read_toml(path)
@@ -307,11 +338,8 @@ def load_sweep(path: str | Path, scenario: Scenario | None = None) -> tuple[list
             raise ConfigError(f"variant[{i}].controller", "no controller given (set controller at the top or per variant)")
         options = {**common, **as_table(f"variant[{i}].options", item.pop("options", {}))}
         if "weights" in item:
-            wd = as_table(f"variant[{i}].weights", item.pop("weights"))
-            try:
-                options["weights"] = dataclasses.replace(base.weights, **wd)
-            except TypeError:
-                raise ConfigError(f"variant[{i}].weights", "unknown key (allowed: Q, q, R, gamma, heading_cost)") from None
+            options["weights"] = item.pop("weights")
+        options = {**(defaults or {}).get(ctrl, {}), **controller_options(options, base, f"variant[{i}]")}
         if item:
             raise ConfigError(f"variant[{i}].{sorted(item)[0]}", "unknown key (allowed: name, controller, options, weights)")
         variants.append(Variant(name, ctrl, base, options))
@@ -322,9 +350,9 @@ def load_sweep(path: str | Path, scenario: Scenario | None = None) -> tuple[list
 
 
 def sweep(path: str | Path, seeds: int | None = None, scenario: Scenario | None = None,
-          progress: bool = True) -> Study:
+          defaults: dict[str, dict[str, Any]] | None = None, progress: bool = True) -> Study:
     """Run the variants of a sweep file over seeds 0..seeds−1 (default: the file's, else 5)."""
-    variants, settings = load_sweep(path, scenario)
+    variants, settings = load_sweep(path, scenario, defaults)
     n = int(seeds if seeds is not None else settings.get("seeds", 5))
     if n < 1:
         raise ConfigError("seeds", f"must be a positive integer, got {n}")
