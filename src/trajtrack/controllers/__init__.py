@@ -9,11 +9,13 @@ from ..errors import ConfigError
 from ..scenario import Scenario
 from .base import Controller
 from .cec import CEC
+from .gpi import GPI
 from .simple import SimpleController
 
 REGISTRY: dict[str, type] = {
     "simple": SimpleController,
     "cec": CEC,
+    "gpi": GPI,
 }
 
 
@@ -34,4 +36,4 @@ def make_controller(name: str, scenario: Scenario, **options: Any) -> Controller
     return cls(scenario, **options)
 
 
-__all__ = ["CEC", "Controller", "SimpleController", "REGISTRY", "make_controller"]
+__all__ = ["CEC", "Controller", "GPI", "SimpleController", "REGISTRY", "make_controller"]

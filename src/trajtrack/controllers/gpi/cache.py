@@ -1,0 +1,33 @@
+"""On-disk cache of solved policies, keyed by a hash of everything that determines them.
+
+Directory: $TRAJTRACK_CACHE_DIR, else ~/.cache/trajtrack. Files are written atomically
+(temporary file in the same directory, then os.replace); a file that cannot be read, or
+whose stored key differs from the expected one, counts as a miss.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+FORMAT_VERSION = 1
+
+
+def cache_dir() -> Path:
+    """The cache directory (not created here)."""
+    env = os.environ.get("TRAJTRACK_CACHE_DIR")
+    return Path(env) if env else Path.home() / ".cache" / "trajtrack"
+
+
+def cache_key(parts: dict[str, Any]) -> str:
+    """SHA-256 hex digest of the JSON form of ``parts`` plus the format version."""
+    text = json.dumps({"format": FORMAT_VERSION, **parts}, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def cache_path(key: str) -> Path:
+    """Where the solution with ``key`` is stored."""
+    return cache_dir() / f"gpi-{key[:24]}.npz"

@@ -1,0 +1,253 @@
+"""The discretised stochastic model: separable transition tables and stage costs.
+
+Error-state motion (SPEC §1) from grid node (t, θ̃_a, p̃x_i, p̃y_j) under control
+(v_k, ω_l): the mean is x' = p̃x_i + sx(t, a, k), y' = p̃y_j + sy(t, a, k),
+θ' = wrap(θ̃_a + Δω_l + α_t − α_{t+1}); the shifts do not depend on p̃, and the noise is
+diagonal, so the successor distribution factors per axis:
+
+    P(i', j', a' | t, a, i, j, k, l) = X[t, a, k, i](i') · Y[t, a, k, j](j') · Θ[t, a, l](a')
+
+Each factor is stored as a window of consecutive nodes: ``lo`` (first node, int32),
+``cnt`` (window length, int32) and ``w`` (weights, float64, zero-padded to K). θ̃ windows
+wrap modulo ntheta; position windows are clamped to the grid (mass leaving the grid lands
+on its border node).
+
+Schemes: ``gaussian``: the 3 nodes around the nearest node to the mean, weighted by the
+N(mean, σ²) likelihood and normalised (beyond the border, virtual nodes one border
+spacing out whose mass is put on the border node); ``interp``: the expectation, over the
+noise, of the piecewise-linear (hat function) interpolation weights of the mean — the
+multilinear cell weights widened by the noise — over the window of nodes that brackets
+mean ± 4σ (tail mass beyond the window lands on its end nodes).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.special import ndtr
+
+from ...dynamics import error_step, inside_discs, outside_box
+from ...errors import ConfigError
+from ...metrics import obstacle_arrays, stage_cost
+from ...scenario import Scenario, Weights
+from .grid import Grid, nearest_index
+
+SCHEMES = ("gaussian", "interp")
+TAIL_SIGMAS = 4.0
+
+
+@dataclass(frozen=True)
+class Axis:
+    """Per-axis transition factor: lo, cnt (shape S, int32) and w (S + (K,), float64)."""
+
+    lo: np.ndarray
+    cnt: np.ndarray
+    w: np.ndarray
+
+    @property
+    def nbytes(self) -> int:
+        return self.lo.nbytes + self.cnt.nbytes + self.w.nbytes
+
+
+def _ramp_mean(mu: np.ndarray, z: np.ndarray, sigma: float) -> np.ndarray:
+    """E[(X − z)⁺] for X ~ N(mu, sigma²)."""
+    d = mu - z
+    if sigma == 0:
+        return np.maximum(d, 0.0)
+    s = d / sigma
+    return d * ndtr(s) + sigma * np.exp(-0.5 * s * s) / np.sqrt(2 * np.pi)
+
+
+def _interp_window(mu: np.ndarray, nodes: np.ndarray, sigma: float) -> Axis:
+    n = len(nodes)
+    lo = np.clip(np.searchsorted(nodes, mu - TAIL_SIGMAS * sigma, side="right") - 1, 0, n - 1)
+    hi = np.clip(np.searchsorted(nodes, mu + TAIL_SIGMAS * sigma, side="left"), 0, n - 1)
+    hi = np.maximum(hi, lo)
+    cnt = hi - lo + 1
+    K = int(cnt.max())
+    # S_k = E[clip((X − x_{lo+k}) / h, 0, 1)] over the window's K − 1 cells (0 past its end)
+    S = np.zeros(mu.shape + (K,))
+    for k in range(K - 1):
+        inside = k < cnt - 1
+        a = np.minimum(lo + k, n - 1)
+        b = np.minimum(lo + k + 1, n - 1)
+        h = np.where(inside, nodes[b] - nodes[a], 1.0)
+        S[..., k] = np.where(inside, (_ramp_mean(mu, nodes[a], sigma) - _ramp_mean(mu, nodes[b], sigma)) / h, 0.0)
+    w = np.empty_like(S)
+    w[..., 0] = 1.0 - S[..., 0]
+    w[..., 1:] = S[..., :-1] - S[..., 1:]
+    w = np.maximum(w, 0.0)                                        # rounding in the tails
+    w /= w.sum(axis=-1, keepdims=True)
+    return Axis(lo.astype(np.int32), cnt.astype(np.int32), w)
+
+
+def _gaussian_window(mu: np.ndarray, nodes: np.ndarray, sigma: float) -> Axis:
+    n = len(nodes)
+    ext = np.concatenate([[2 * nodes[0] - nodes[1]], nodes, [2 * nodes[-1] - nodes[-2]]])
+    cand = nearest_index(nodes, mu)[..., None] + np.arange(-1, 2)   # node indices j−1, j, j+1
+    d = ext[cand + 1] - mu[..., None]
+    if sigma == 0:
+        raw = (np.arange(-1, 2) == 0) * np.ones_like(d)
+    else:
+        logw = -0.5 * (d / sigma) ** 2
+        raw = np.exp(logw - logw.max(axis=-1, keepdims=True))
+    raw /= raw.sum(axis=-1, keepdims=True)
+    idx = np.clip(cand, 0, n - 1)
+    lo = idx[..., 0]
+    off = idx - lo[..., None]
+    w = np.zeros(mu.shape + (3,))
+    for k in range(3):
+        for o in range(3):
+            w[..., o] += np.where(off[..., k] == o, raw[..., k], 0.0)
+    cnt = off[..., 2] + 1
+    return Axis(lo.astype(np.int32), cnt.astype(np.int32), w)
+
+
+def axis_weights(mu: np.ndarray, nodes: np.ndarray, sigma: float, scheme: str, period: float | None = None) -> Axis:
+    """Transition factor of one axis for means ``mu`` (any shape) over increasing ``nodes``.
+
+    With ``period`` (θ̃: uniform nodes covering one period, mu in [nodes[0], nodes[0] + period))
+    windows wrap and ``lo`` is taken modulo len(nodes).
+    """
+    mu = np.asarray(mu, dtype=float)
+    window = _gaussian_window if scheme == "gaussian" else _interp_window
+    if period is None:
+        return window(mu, nodes, sigma)
+    n = len(nodes)
+    ext = np.concatenate([nodes - period, nodes, nodes + period])
+    ax = window(mu, ext, sigma)
+    if ax.cnt.max() > n:
+        raise ConfigError("sigma", f"θ noise {sigma} rad spans more than the whole θ̃ grid")
+    return Axis(((ax.lo % n).astype(np.int32)), ax.cnt, ax.w)
+
+
+def _pad(parts: list[Axis]) -> Axis:
+    K = max(p.w.shape[-1] for p in parts)
+    w = np.zeros((len(parts),) + parts[0].w.shape[:-1] + (K,))
+    for t, p in enumerate(parts):
+        w[t, ..., :p.w.shape[-1]] = p.w
+    return Axis(np.stack([p.lo for p in parts]), np.stack([p.cnt for p in parts]), w)
+
+
+@dataclass(frozen=True)
+class Model:
+    """Transition factors and stage costs on a grid. nt time nodes, na = ntheta, etc.
+
+    x: Axis over (nt, na, nv, nx); y: Axis over (nt, na, nv, ny); th: Axis over
+    (nt, na, nomega). Costs: ``state_cost`` (na, nx, ny) = p̃ᵀQp̃ + q·h(θ̃);
+    ``penalty`` (nt, nx, ny) = collision_penalty where p̃ + r_t lies in a disc grown by
+    the margin or outside the workspace shrunk by it; ``control_cost`` (nv, nomega) = uᵀRu.
+    The stage cost of (t, a, i, j, k, l) is state_cost[a, i, j] + penalty[t, i, j]
+    + control_cost[k, l].
+    """
+
+    grid: Grid
+    scheme: str
+    gamma: float
+    x: Axis
+    y: Axis
+    th: Axis
+    state_cost: np.ndarray
+    penalty: np.ndarray
+    control_cost: np.ndarray
+    v: np.ndarray
+    omega: np.ndarray
+
+    @property
+    def shape(self) -> tuple[int, int, int, int]:
+        """Value-table shape (nt, ntheta, nx, ny)."""
+        return (self.penalty.shape[0], self.grid.ntheta, self.grid.nx, self.grid.ny)
+
+    @property
+    def n_controls(self) -> int:
+        return len(self.v) * len(self.omega)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the tables."""
+        return (self.x.nbytes + self.y.nbytes + self.th.nbytes + self.state_cost.nbytes
+                + self.penalty.nbytes + self.control_cost.nbytes)
+
+    @property
+    def explicit_entries(self) -> int:
+        """Entries of the explicit (nt, nx, ny, nθ, nv, nω, K) tensor, K = Kx·Ky·Kθ."""
+        K = self.x.w.shape[-1] * self.y.w.shape[-1] * self.th.w.shape[-1]
+        return int(np.prod(self.shape)) * self.n_controls * K
+
+    @property
+    def explicit_bytes(self) -> int:
+        """Bytes of the explicit tensor with a float64 probability and an int32 index per entry."""
+        return 12 * self.explicit_entries
+
+
+def build_model(scenario: Scenario, grid: Grid, scheme: str = "interp", weights: Weights | None = None,
+                collision_penalty: float = 1e3, margin: float = 0.2) -> Model:
+    """Precompute the transition factors and stage costs of ``scenario`` on ``grid``."""
+    if scheme not in SCHEMES:
+        raise ConfigError("transitions", f"must be one of {', '.join(SCHEMES)}, got {scheme!r}")
+    weights = weights or scenario.weights
+    nt = scenario.period_steps
+    ref = scenario.reference_table
+    r, r_next = ref, np.roll(ref, -1, axis=0)
+    th_nodes, xn, yn = grid.theta_nodes, grid.x_nodes, grid.y_nodes
+    v, om = grid.controls(scenario)
+    sx, sy, st = scenario.sigma
+    xs, ys, ths = [], [], []
+    for t in range(nt):
+        e0 = np.zeros((grid.ntheta, 1, 3))
+        e0[:, 0, 2] = th_nodes
+        # position shift per (θ̃, v): error_step of p̃ = 0 with ω = 0
+        uv = np.stack([v, np.zeros_like(v)], axis=-1)[None]
+        shift = error_step(e0, uv, r[t], r_next[t], scenario.dt)                # (na, nv, 3)
+        xs.append(axis_weights(shift[..., 0, None] + xn, xn, sx, scheme))
+        ys.append(axis_weights(shift[..., 1, None] + yn, yn, sy, scheme))
+        uw = np.stack([np.zeros_like(om), om], axis=-1)[None]
+        heading = error_step(e0, uw, r[t], r_next[t], scenario.dt)[..., 2]    # (na, nomega)
+        ths.append(axis_weights(heading, th_nodes, st, scheme, period=2 * np.pi))
+    E = np.stack(np.broadcast_arrays(xn[None, :, None], yn[None, None, :], th_nodes[:, None, None]), axis=-1)
+    state_cost = stage_cost(E, np.zeros(2), weights)
+    U = np.stack(np.meshgrid(v, om, indexing="ij"), axis=-1)
+    control_cost = stage_cost(np.zeros(3), U, weights)
+    P = np.stack(np.broadcast_arrays(xn[None, :, None], yn[None, None, :]), axis=-1) + ref[:, None, None, :2]
+    centers, radii = obstacle_arrays(scenario)
+    hit = inside_discs(P, centers, radii, margin) | outside_box(P, scenario.workspace, margin)
+    return Model(grid, scheme, weights.gamma, _pad(xs), _pad(ys), _pad(ths), state_cost,
+                 collision_penalty * hit.astype(float), control_cost, v, om)
+
+
+# ---------------------------------------------------------------- explicit reference
+def _flat(model: Model, t, a, i, j) -> np.ndarray:
+    nt, na, nx, ny = model.shape
+    return ((t * na + a) * nx + i) * ny + j
+
+
+def transition_matrix(model: Model, k: int, l: int) -> sp.csr_matrix:
+    """Explicit transition matrix (N, N), N = nt·na·nx·ny in (t, θ̃, x, y) order, under the
+    fixed control (v_k, ω_l). For small grids only (tests, the naive baseline)."""
+    nt, na, nx, ny = model.shape
+    rows, cols, vals = [], [], []
+    t, a, i, j = np.meshgrid(np.arange(nt), np.arange(na), np.arange(nx), np.arange(ny), indexing="ij")
+    for ka in range(model.th.w.shape[-1]):
+        wa = model.th.w[t, a, l, ka]
+        a2 = (model.th.lo[t, a, l] + ka) % na
+        for kx in range(model.x.w.shape[-1]):
+            wx = model.x.w[t, a, k, i, kx]
+            i2 = np.minimum(model.x.lo[t, a, k, i] + kx, nx - 1)
+            for ky in range(model.y.w.shape[-1]):
+                wy = model.y.w[t, a, k, j, ky]
+                j2 = np.minimum(model.y.lo[t, a, k, j] + ky, ny - 1)
+                p = wa * wx * wy
+                keep = p != 0
+                rows.append(_flat(model, t, a, i, j)[keep])
+                cols.append(_flat(model, (t + 1) % nt, a2, i2, j2)[keep])
+                vals.append(p[keep])
+    N = nt * na * nx * ny
+    return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(N, N))
+
+
+def cost_vector(model: Model, k: int, l: int) -> np.ndarray:
+    """Stage costs (N,) in (t, θ̃, x, y) order under control (v_k, ω_l)."""
+    c = model.state_cost[None] + model.penalty[:, None] + model.control_cost[k, l]
+    return c.reshape(-1)
