@@ -1,0 +1,260 @@
+"""GPI: transition tables, kernels against the explicit matrix, the solver, the cache,
+the controller. Small grids and short reference periods keep this fast."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from trajtrack import ConfigError, Obstacle, Scenario, Weights, simulate
+from trajtrack.controllers import GPI, REGISTRY
+from trajtrack.controllers.gpi import Grid, PRESETS, Solution, build_model, cost_vector, solve_policy, transition_matrix
+from trajtrack.controllers.gpi.kernels import NumbaKernel, NumpyKernel
+from trajtrack.controllers.gpi.model import axis_weights
+from trajtrack.references import Circle, Lissajous
+
+ROOT = Path(__file__).resolve().parents[1]
+SMALL = Grid(nx=5, ny=6, ntheta=6, nv=2, nomega=3, lookahead_nv=3, lookahead_nomega=5)
+
+
+@pytest.fixture(autouse=True)
+def _cache_dir(tmp_path, monkeypatch):
+    monkeypatch.setenv("TRAJTRACK_CACHE_DIR", str(tmp_path / "cache"))
+
+
+@pytest.fixture(scope="module")
+def short():
+    """The default scenario with a 5 s (10-step) reference period."""
+    return Scenario(reference=Lissajous(period=5.0))
+
+
+def matrix_backup(model):
+    """Q (n_controls, N) = c_u + γ P_u V for every control, by the explicit scipy matrices."""
+    nv, nw = model.control_cost.shape
+    return lambda V: np.stack([cost_vector(model, k, l) + model.gamma * (transition_matrix(model, k, l) @ V.reshape(-1))
+                               for k in range(nv) for l in range(nw)])
+
+
+# ---------------------------------------------------------------- transitions
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(nx=st.integers(3, 6), ny=st.integers(3, 6), ntheta=st.integers(3, 8), nv=st.integers(1, 3),
+       nomega=st.integers(1, 3), spacing=st.sampled_from(["uniform", "quadratic"]),
+       extent=st.floats(0.5, 4.0), scheme=st.sampled_from(["gaussian", "interp"]),
+       sigma=st.sampled_from([(0.0, 0.0, 0.0), (0.04, 0.04, 0.004), (0.3, 0.1, 0.2)]),
+       control=st.integers(0, 8))
+def test_transition_rows_are_distributions(nx, ny, ntheta, nv, nomega, spacing, extent, scheme, sigma, control):
+    sc = Scenario(reference=Lissajous(period=2.0), sigma=sigma)
+    model = build_model(sc, Grid(nx=nx, ny=ny, ntheta=ntheta, nv=nv, nomega=nomega, extent=extent, spacing=spacing), scheme)
+    for ax in (model.x, model.y, model.th):
+        assert ax.w.min() >= 0
+        np.testing.assert_allclose(ax.w.sum(axis=-1), 1.0, atol=1e-12)
+        assert np.all(ax.w[..., ax.cnt.max():] == 0)
+    k, l = divmod(control % (nv * nomega), nomega)
+    P = transition_matrix(model, k, l)
+    assert P.data.min() >= 0
+    np.testing.assert_allclose(np.asarray(P.sum(axis=1)).ravel(), 1.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("scheme", ["gaussian", "interp"])
+def test_theta_wraps_across_pi(scheme):
+    nodes = Grid(ntheta=8).theta_nodes                  # −π, −3π/4, ..., 3π/4
+    ax = axis_weights(np.array([math.pi - 0.01]), nodes, 0.004, scheme, period=2 * math.pi)
+    lo, cnt, w = int(ax.lo[0]), int(ax.cnt[0]), ax.w[0]
+    mass = {(lo + k) % 8: w[k] for k in range(cnt)}
+    assert lo == 7                                      # the window starts at 3π/4 and wraps to −π
+    assert mass[0] > 0.95 if scheme == "gaussian" else mass[0] == pytest.approx(1 - 0.01 / (math.pi / 4), abs=1e-3)
+    assert sum(mass.values()) == pytest.approx(1.0)
+
+
+def test_position_mass_is_clamped_to_the_border():
+    nodes = Grid(nx=5, spacing="uniform").x_nodes
+    for scheme in ("gaussian", "interp"):
+        ax = axis_weights(np.array([3.4, -9.0]), nodes, 0.04, scheme)
+        assert ax.lo[0] + ax.cnt[0] - 1 == 4 and ax.w[0, ax.cnt[0] - 1] > 0.999
+        assert ax.lo[1] == 0 and ax.w[1, 0] == pytest.approx(1.0)
+
+
+def test_interp_is_linear_interpolation_without_noise():
+    nodes = np.array([-1.0, 0.0, 0.5, 2.0])
+    ax = axis_weights(np.array([0.125]), nodes, 0.0, "interp")
+    assert ax.lo[0] == 1 and ax.cnt[0] == 2
+    np.testing.assert_allclose(ax.w[0, :2], [0.75, 0.25])
+
+
+def test_collision_penalty_marks_discs_and_outside():
+    sc = Scenario.default()
+    model = build_model(sc, PRESETS["default"], "gaussian", collision_penalty=7.0, margin=0.0)
+    xn, yn = PRESETS["default"].x_nodes, PRESETS["default"].y_nodes
+    r = sc.reference_table
+    t = int(np.argmin(np.hypot(r[:, 0] + 2, r[:, 1] + 2)))      # reference closest to the disc (−2, −2)
+    i, j = np.argmin(np.abs(r[t, 0] + xn + 2)), np.argmin(np.abs(r[t, 1] + yn + 2))
+    assert model.penalty[t, i, j] == 7.0
+    assert model.penalty[t, 0, 0] == 7.0                            # (−3, −3) off it: outside the workspace
+    assert model.penalty[t, len(xn) // 2, len(yn) // 2] == 7.0        # the reference itself is in the disc
+    assert model.penalty[0, len(xn) // 2, len(yn) // 2] == 0.0        # but free at t = 0
+
+
+# ---------------------------------------------------------------- kernels
+@pytest.mark.parametrize("scheme", ["gaussian", "interp"])
+def test_kernels_match_the_sparse_matrix(short, scheme):
+    model = build_model(short, SMALL, scheme)
+    rng = np.random.default_rng(1)
+    V = 50 * rng.random(model.shape)
+    nt, na = model.shape[:2]
+    Q = matrix_backup(model)(V).reshape((-1,) + model.shape)
+    policy = rng.integers(0, model.n_controls, model.shape).astype(np.int32)
+    Q_pol = np.take_along_axis(Q, policy[None], axis=0)[0]
+    none = np.full(model.shape[1:], -1, dtype=np.int32)
+    for kernel in (NumpyKernel(model), NumbaKernel(model)):
+        for t in range(nt):
+            Vt, Pt = kernel.improve(t, V[(t + 1) % nt], np.arange(na), none)
+            np.testing.assert_allclose(Vt, Q[:, t].min(axis=0), rtol=0, atol=1e-9)
+            np.testing.assert_allclose(np.take_along_axis(Q[:, t], Pt[None], 0)[0], Vt, rtol=0, atol=1e-9)
+            Ve = kernel.evaluate(t, V[(t + 1) % nt], np.arange(na), policy[t])
+            np.testing.assert_allclose(Ve, Q_pol[t], rtol=0, atol=1e-9)
+        shard = np.array([4, 1])                        # a θ̃ shard gives the same rows
+        Vs, Ps = kernel.improve(3, V[4], shard, none)
+        np.testing.assert_allclose(Vs, Q[:, 3, shard].min(axis=0), rtol=0, atol=1e-9)
+
+
+def test_improvement_keeps_the_old_control_on_ties(short):
+    model = build_model(short, SMALL, "interp", weights=Weights(R=(0.0, 0.0)))
+    V_next = np.zeros(model.shape[1:])                  # free controls, V = 0: every control ties
+    for kernel in (NumpyKernel(model), NumbaKernel(model)):
+        for old, expected in ((4, 4), (-1, 0)):         # keep the old one; without one, the first
+            _, P = kernel.improve(0, V_next, np.arange(6), np.full(model.shape[1:], old, dtype=np.int32))
+            assert np.all(P == expected)
+
+
+# ---------------------------------------------------------------- solver
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_solution_satisfies_bellman(short, backend):
+    tol = 1e-6
+    sol = solve_policy(short, grid=SMALL, transitions="interp", backend=backend, tol=tol, cache=False, progress=False)
+    assert sol.stats["converged"]
+    model = build_model(short, SMALL, "interp")
+    Q = matrix_backup(model)(sol.V)
+    assert np.max(np.abs(Q.min(axis=0) - sol.V.reshape(-1))) <= tol
+    Q_pol = np.take_along_axis(Q, sol.policy.reshape(1, -1), axis=0)[0]
+    assert np.max(Q_pol - Q.min(axis=0)) <= 1e-6    # the policy is greedy for its value
+    s = sol.stats
+    assert s["sweeps"]["improve"] >= 2 and s["residuals"][-1]["changed"] == 0
+    assert s["time_s"]["solve"] > 0 and s["memory_bytes"]["explicit_tensor"] > s["memory_bytes"]["tables"]
+
+
+def test_value_iteration_and_gpi_agree(short):
+    a = solve_policy(short, grid=SMALL, evaluations=0, tol=1e-8, cache=False, progress=False)
+    b = solve_policy(short, grid=SMALL, evaluations=5, tol=1e-8, cache=False, progress=False)
+    assert a.stats["sweeps"]["evaluate"] == 0 and b.stats["sweeps"]["evaluate"] > 0
+    np.testing.assert_allclose(a.V, b.V, atol=1e-7)
+
+
+def test_policy_avoids_a_disc_on_the_reference():
+    disc = Obstacle((0.0, 1.5), 0.3)                    # on the circle the reference follows
+    sc = Scenario(reference=Circle(radius=1.5, period=25.0), obstacles=(disc,), steps=80, x0=(1.5, 0.0, math.pi / 2))
+    r = sc.ref(np.arange(sc.steps))
+    assert np.min(np.hypot(r[:, 0] - 0.0, r[:, 1] - 1.5)) < disc.radius / 2   # a perfect tracker collides
+    grid = Grid(nx=11, ny=11, ntheta=16, nv=3, nomega=5, lookahead_nv=5, lookahead_nomega=9)
+    collisions = {}
+    for penalty in (0.0, 1e3):
+        ctrl = GPI(sc, grid=grid, cache=False, progress=False, collision_penalty=penalty, margin=0.1)
+        collisions[penalty] = sum(simulate(sc, ctrl, seed=s).metrics["collisions"] for s in range(2))
+    assert collisions[0.0] > 0 and collisions[1e3] == 0
+
+
+# ---------------------------------------------------------------- cache
+def test_cache_hit_miss_and_corruption(short, tmp_path):
+    kw = dict(grid=SMALL, transitions="gaussian", progress=False)
+    first = solve_policy(short, **kw)
+    files = list((tmp_path / "cache").glob("gpi-*.npz"))
+    assert first.stats["cache"] == "miss" and len(files) == 1
+    hit = solve_policy(short, **kw)
+    assert hit.stats["cache"] == "hit" and "load" in hit.stats["time_s"]
+    np.testing.assert_array_equal(hit.V, first.V)
+    np.testing.assert_array_equal(hit.policy, first.policy)
+    assert solve_policy(short, **kw, tol=1e-4).stats["cache"] == "miss"          # other options, other key
+    path = files[0]
+    for damage in (lambda b: b[: len(b) // 2], lambda b: b"garbage" * 10):
+        path.write_bytes(damage(path.read_bytes()))
+        again = solve_policy(short, **kw)
+        assert again.stats["cache"] == "miss"
+        np.testing.assert_array_equal(again.V, first.V)
+        assert Solution.load(path, first.key).stats["cache"] == "miss"         # rewritten whole
+    with pytest.raises(ValueError):
+        Solution.load(path, "another key")
+    assert solve_policy(short, **kw, cache=False).stats["cache"] == "off"
+
+
+def test_save_load_round_trip(short, tmp_path):
+    sol = solve_policy(short, grid=SMALL, cache=False, progress=False)
+    sol.save(tmp_path / "s.npz")
+    back = Solution.load(tmp_path / "s.npz")
+    assert back.grid == SMALL and back.transitions == sol.transitions
+    np.testing.assert_array_equal(back.controls(), sol.controls())
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+# ---------------------------------------------------------------- controller
+def test_controller_protocol_and_lookups(short):
+    ctrl = GPI(short, grid=SMALL, lookup="nearest", progress=False)
+    assert REGISTRY["gpi"] is GPI and ctrl.name == "gpi" and ctrl.statuses == ("ok",)
+    assert ctrl.build_time_s > 0 and ctrl.weights == short.weights
+    sol = ctrl.solution
+    t, a, i, j = 3, 2, 1, 4
+    e = np.array([SMALL.x_nodes[i] + 0.01, SMALL.y_nodes[j] - 0.01, SMALL.theta_nodes[a] + 0.02])
+    state = short.ref(t) + e
+    np.testing.assert_array_equal(ctrl(t, state), sol.controls()[t, a, i, j])
+    look = GPI(short, grid=SMALL, progress=False)                              # cache hit
+    assert look.solution.stats["cache"] == "hit"
+    u = look(t, state)
+    q = look.q_values(t, e)
+    assert u.shape == (2,) and short.v_min <= u[0] <= short.v_max and short.omega_min <= u[1] <= short.omega_max
+    assert q.shape == (SMALL.lookahead_nv, SMALL.lookahead_nomega)
+    k, l = np.unravel_index(np.argmin(q), q.shape)
+    assert u[0] == SMALL.lookahead_controls(short)[0][k] and u[1] == SMALL.lookahead_controls(short)[1][l]
+
+
+def test_lookahead_expectation_is_the_interpolated_value(short):
+    """With no noise and V linear in p̃x, the lookahead's E V equals V at the mean."""
+    sc = short.replace(sigma=(0.0, 0.0, 0.0))
+    ctrl = GPI(sc, grid=Grid(**{**SMALL.to_dict(), "spacing": "uniform"}), progress=False, cache=False)
+    ctrl.solution.V[:] = ctrl.solution.grid.x_nodes[None, None, :, None] * 2.0
+    e = np.array([0.3, -0.2, 0.4])
+    q = ctrl.q_values(0, e)
+    v = SMALL.lookahead_controls(sc)[0]
+    r0, r1 = sc.ref(0), sc.ref(1)
+    x_next = e[0] + sc.dt * v * np.cos(e[2] + r0[2]) + r0[0] - r1[0]
+    expected = ctrl._ucost + sc.weights.gamma * 2.0 * np.clip(x_next, -3, 3)[:, None]
+    np.testing.assert_allclose(q, expected, atol=1e-12)
+
+
+@pytest.mark.parametrize("option, value", [
+    ("lookup", "greedy"), ("transitions", "exact"), ("backend", "cuda"), ("grid", "huge"),
+    ("evaluations", -1), ("tol", 0.0), ("max_iterations", 0), ("cache", "yes"), ("progress", 1),
+    ("weights", {"q": 1}), ("margin", -0.1), ("collision_penalty", float("nan")),
+])
+def test_bad_options_name_the_option(short, option, value):
+    with pytest.raises(ConfigError) as err:
+        GPI(short, **{option: value})
+    assert err.value.field == option
+
+
+def test_grid_files(tmp_path):
+    assert Grid.from_toml(ROOT / "examples/grids/default.toml") == PRESETS["default"]
+    assert Grid.from_toml(ROOT / "examples/grids/fine.toml") == PRESETS["fine"]
+    bad = tmp_path / "g.toml"
+    bad.write_text("[grid]\nnx = 2\n")
+    with pytest.raises(ConfigError) as err:
+        Grid.from_toml(bad)
+    assert err.value.field == "grid.nx"
+    bad.write_text("nz = 4\n")
+    with pytest.raises(ConfigError, match="grid.nz"):
+        Grid.from_toml(bad)
+    nodes = Grid(nx=5, extent=2.0).x_nodes
+    np.testing.assert_allclose(nodes, [-2.0, -0.5, 0.0, 0.5, 2.0])                # 2·s|s|
+    assert len(Grid(ntheta=40).theta_nodes) == 40 and Grid(ntheta=40).theta_nodes.max() < math.pi
