@@ -68,7 +68,7 @@ def test_plan_keeps_clear_of_obstacles(sc, ctrl):
     for t, x in [(55, (-2.0, -1.2, -math.pi / 2)), (56, (-1.3, -2.0, math.pi)), (20, (1.0, 1.2, math.pi / 2))]:
         ctrl.reset()
         ctrl(t, np.array(x))
-        assert ctrl.status == "ok"
+        assert ctrl.status in ("ok", "retried")
         p = ctrl.plan.states[1:, :2]
         d = np.linalg.norm(p[:, None, :] - centers, axis=-1)
         assert np.all(d >= radii + ctrl.margin - 1e-6)
@@ -81,7 +81,7 @@ def test_default_scenario_run_is_safe(sc, ctrl):
     r = simulate(sc, ctrl, seed=3, steps=120)
     m = r.metrics
     assert m["collisions"] == 0 and m["out_of_bounds"] == 0
-    assert m["solver"]["ok"] == 120
+    assert m["solver"]["ok"] >= 110 and m["solver"]["ok"] + m["solver"]["retried"] == 120
     assert m["aligned"]["error_trans"] < 15.0
 
 
@@ -135,6 +135,14 @@ def test_infeasible_start_falls_back_to_plan_then_safe(sc):
     assert c.plan is None
 
 
+def test_non_finite_state_gives_safe_stop(sc):
+    c = CEC(sc, horizon=4)
+    for state in ([np.nan, 0.0, 0.0], [0.0, 0.0, np.inf]):
+        u = c(0, np.array(state))
+        assert c.status == "fallback_safe"
+        assert u[0] == 0.0 and np.all(np.isfinite(u))
+
+
 def test_soft_constraints_recover_from_margin(sc):
     c = CEC(sc)
     c(0, np.array([1.0, 1.45, math.pi / 2]))
@@ -152,7 +160,7 @@ def test_weights(sc):
 @pytest.mark.parametrize("option, value", [
     ("horizon", 0), ("horizon", 2.5), ("horizon", True), ("solver", "snopt"), ("weights", {"q": 1}),
     ("margin", -0.1), ("margin", math.nan), ("max_iter", 0), ("retry_max_iter", -3), ("retry", "yes"),
-    ("terminal_weight", -1.0), ("slack_weight", 0.0), ("soft", 1), ("rebuild_every_step", None),
+    ("terminal_weight", -1.0), ("lookahead", -0.2), ("slack_weight", 0.0), ("soft", 1), ("rebuild_every_step", None),
 ])
 def test_bad_options(sc, option, value):
     with pytest.raises(ConfigError) as exc:

@@ -66,6 +66,9 @@ class CEC:
         min  Σ_{k<T} γ^k (ℓ(e_k, u_k) + ρ (s_k + s_k²)) + γ^T·w_T·(p̃_Tᵀ Q p̃_T + q h(θ̃_T))
         s.t. x_{k+1} = F(x_k, u_k) (noise-free Euler step), u_k ∈ U, s_k ≥ 0,
              ‖p_{k+1} − c_i‖² ≥ (r_i + margin)² − s_k  for every obstacle disc i,
+             ‖p_{k+1} + L·(cos θ_{k+1}, sin θ_{k+1}) − c_i‖² ≥ (r_i + margin)² − s_k (a "nose"
+             L = ``lookahead`` m ahead: the robot may not wait at the margin facing a disc,
+             where it cannot back away from noise; 0 drops it),
              p_{k+1} inside the workspace shrunk by margin, up to s_k,
 
     ℓ being the SPEC §1 stage cost with ``weights`` (h per ``weights.heading_cost``).
@@ -81,7 +84,7 @@ class CEC:
     Options: ``horizon`` T (steps), ``solver`` "fatrop" or "ipopt" (MUMPS),
     ``weights`` (the controller's cost weights; default :func:`tuned_weights` of the
     scenario's; reported costs always use the scenario's), ``margin`` (m),
-    ``max_iter`` (primary solver's iteration cap), ``retry`` (retry a failed solve
+    ``lookahead`` (m), ``max_iter`` (primary solver's iteration cap), ``retry`` (retry a failed solve
     with the other solver, capped at ``retry_max_iter``), ``terminal_weight``,
     ``slack_weight``, ``soft``, ``rebuild_every_step`` (rebuild the NLP every step,
     as the seed did; for benchmarks).
@@ -97,6 +100,7 @@ class CEC:
     def __init__(self, scenario: Scenario, horizon: int = 10, solver: str = "fatrop",
                  weights: Weights | None = None, margin: float = 0.12, max_iter: int = 50,
                  retry: bool = True, retry_max_iter: int = 300, terminal_weight: float = 5.0,
+                 lookahead: float = 0.2,
                  slack_weight: float = 1e3, soft: bool = True, rebuild_every_step: bool = False) -> None:
         self.scenario = scenario
         self.horizon = _int_option("horizon", horizon)
@@ -111,6 +115,7 @@ class CEC:
         self.retry = _bool_option("retry", retry)
         self.retry_max_iter = _int_option("retry_max_iter", retry_max_iter)
         self.terminal_weight = _float_option("terminal_weight", terminal_weight)
+        self.lookahead = _float_option("lookahead", lookahead)
         self.slack_weight = _float_option("slack_weight", slack_weight, positive=True)
         self.soft = _bool_option("soft", soft)
         self.rebuild_every_step = _bool_option("rebuild_every_step", rebuild_every_step)
@@ -163,8 +168,9 @@ class CEC:
                 eq += [True] * 3
             nxt = x + dt * ca.vertcat(u[0] * ca.cos(x[2]), u[0] * ca.sin(x[2]), u[1])
             s = u[2] if self.soft else 0
-            path = [(nxt[0] - c[0]) ** 2 + (nxt[1] - c[1]) ** 2 - (r + m) ** 2 + s
-                    for c, r in zip(centers, radii)]
+            nose = nxt[:2] + self.lookahead * ca.vertcat(ca.cos(nxt[2]), ca.sin(nxt[2]))
+            path = [(q[0] - c[0]) ** 2 + (q[1] - c[1]) ** 2 - (r + m) ** 2 + s
+                    for c, r in zip(centers, radii) for q in ((nxt, nose) if self.lookahead else (nxt,))]
             path += [nxt[0] - (x_lo + m) + s, (x_hi - m) - nxt[0] + s,
                      nxt[1] - (y_lo + m) + s, (y_hi - m) - nxt[1] + s]
             g.append(X[k + 1] - nxt)               # fatrop: the gap first, then the path rows
@@ -189,7 +195,8 @@ class CEC:
             ubx[i:i + 2] = sc.u_max
             if self.soft:
                 lbx[i + 2] = 0.0
-        self._bounds = {"lbx": lbx, "ubx": ubx, "lbg": np.array(lbg), "ubg": np.array(ubg)}
+        # nlpsol inputs lbx, ubx, lbg, ubg (fixed) and empty multiplier guesses lam_x0, lam_g0
+        self._bounds = [ca.DM(b) for b in (lbx, ubx, lbg, ubg)] + [ca.DM(), ca.DM()]
         names = [self.solver] + ([s for s in SOLVERS if s != self.solver] if self.retry else [])
         caps = [self.max_iter, self.retry_max_iter]
         self._solvers = [ca.nlpsol(f"cec_{n}", n, nlp, self._solver_options(n, cap, eq))
@@ -243,18 +250,22 @@ class CEC:
         T, P = self.horizon, self.scenario.period_steps
         k = t % P
         ref = self._table[k:k + T + 1].copy()
+        if not np.all(np.isfinite(state)):        # nothing to plan from: stand still
+            self.status = "fallback_safe"
+            return self._safe_control(state, ref[0])
         ref[:, 2] -= 2 * math.pi * round((ref[0, 2] - state[2]) / (2 * math.pi))
-        guess = self._shifted_guess(state) if np.all(np.isfinite(state)) else None
-        if guess is not None:
-            p = np.concatenate([state, ref.ravel()])
-            for i, solver in enumerate(self._solvers):
-                sol = solver(x0=guess, p=p, **self._bounds)
-                w = sol["x"].full().ravel()
-                if solver.stats()["success"] and np.all(np.isfinite(w)):
-                    self._accept(w)
-                    self.status = "ok" if i == 0 else "retried"
-                    return self.plan.controls[0].copy()
-        if guess is not None and self.plan is not None and self._age + 1 < T:
+        guess = self._shifted_guess(state)
+        p = ca.DM(np.concatenate([state, ref.ravel()]))
+        for i, solver in enumerate(self._solvers):
+            try:
+                w = solver.call([ca.DM(guess), p, *self._bounds])[0].full().ravel()
+            except RuntimeError:                   # e.g. an evaluation error inside the solver
+                continue
+            if solver.stats()["success"] and np.all(np.isfinite(w)):
+                self._accept(w)
+                self.status = "ok" if i == 0 else "retried"
+                return self.plan.controls[0].copy()
+        if self.plan is not None and self._age + 1 < T:
             self._age += 1
             self._guess = guess
             self.status = "fallback_plan"
@@ -275,6 +286,6 @@ class CEC:
         sc = self.scenario
         dx, dy = ref[0] - state[0], ref[1] - state[1]
         target = math.atan2(dy, dx) if math.hypot(dx, dy) > 0.05 else ref[2]
-        om = wrap(target - state[2]) / sc.dt
-        om = min(max(om, sc.omega_min), sc.omega_max) if math.isfinite(om) else 0.0
+        turn = target - state[2]
+        om = min(max(wrap(turn) / sc.dt, sc.omega_min), sc.omega_max) if math.isfinite(turn) else 0.0
         return np.array([min(max(0.0, sc.v_min), sc.v_max), om])

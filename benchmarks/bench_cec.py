@@ -1,0 +1,91 @@
+"""Benchmark CEC on the default scenario with noise: per solver and horizon T, the step
+times, build time, tracking errors, cost, safety and fallback counts over seeds 0..N−1;
+and, on a few seeds, the same controller rebuilt every step (the seed's CEC) as baseline.
+
+    python benchmarks/bench_cec.py [--seeds 20] [--rebuild-seeds 2] [--horizons 5 10 20]
+                                   [--solvers fatrop ipopt] [--out benchmarks/results/cec.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+
+from trajtrack import Scenario, simulate
+from trajtrack.controllers import CEC
+
+
+def _runs(sc: Scenario, ctrl: CEC, seeds: range) -> list[dict]:
+    return [simulate(sc, ctrl, seed=s).metrics for s in seeds]
+
+
+def _ms(xs: list[float]) -> str:
+    return f"{np.mean(xs):.2f} ± {np.std(xs):.2f}"
+
+
+def row(solver: str, horizon: int, runs: list[dict], rebuilt: list[dict]) -> str:
+    """One markdown table row; step times are medians over runs of the per-run statistic."""
+    st = {k: float(np.median([m["step_time_ms"][k] for m in runs])) for k in ("median", "p99", "max")}
+    st["max"] = max(m["step_time_ms"]["max"] for m in runs)
+    fb = {k: sum(m["solver"][k] for m in runs) for k in ("retried", "fallback_plan", "fallback_safe")}
+    base = float(np.median([m["step_time_ms"]["median"] for m in rebuilt])) if rebuilt else float("nan")
+    return (f"| {solver} | {horizon} | {st['median']:.3f} | {st['p99']:.2f} | {st['max']:.1f} "
+            f"| {np.median([m['build_time_s'] for m in runs]):.3f} "
+            f"| {_ms([m['official']['error_trans'] for m in runs])} "
+            f"| {_ms([m['aligned']['error_trans'] for m in runs])} "
+            f"| {np.mean([m['mean_stage_cost'] for m in runs]):.4f} "
+            f"| {sum(m['collisions'] for m in runs)} | {sum(m['out_of_bounds'] for m in runs)} "
+            f"| {fb['retried']} / {fb['fallback_plan']} / {fb['fallback_safe']} "
+            f"| {base:.1f} | {base / st['median']:.0f}× |")
+
+
+def main(argv: list[str] | None = None) -> str:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=20, help="seeds 0..N-1 per configuration")
+    ap.add_argument("--rebuild-seeds", type=int, default=2, help="seeds for the rebuilt-every-step baseline (0: none)")
+    ap.add_argument("--horizons", type=int, nargs="+", default=[5, 10, 20])
+    ap.add_argument("--solvers", nargs="+", default=["fatrop", "ipopt"])
+    ap.add_argument("--out", help="also write the report (markdown) to this file")
+    args = ap.parse_args(argv)
+    sc = Scenario.default()
+    lines = [
+        "# CEC benchmark", "",
+        f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"{platform.system()} {platform.release()}, Python {platform.python_version()}.  ",
+        f"Command: `python benchmarks/bench_cec.py {' '.join(argv if argv is not None else sys.argv[1:])}`  ",
+        f"Default scenario with noise, seeds 0..{args.seeds - 1}; controller defaults "
+        f"(weights {CEC(sc, horizon=1).weights}) apart from solver and T. "
+        "Step times in ms: medians over seeds of each run's median and p99; max over all runs. "
+        "Errors: mean ± std over seeds. Collisions, out-of-bounds and fallbacks: totals over seeds. "
+        f"Rebuilt: median step time of the same controller rebuilding its NLP every step "
+        f"(retry off, so one solver is built per step), seeds 0..{args.rebuild_seeds - 1}; ratio = rebuilt / built once.",
+        "",
+        "| solver | T | median ms | p99 ms | max ms | build s | official error_trans | aligned error_trans "
+        "| mean stage cost | collisions | out of bounds | retried / fb_plan / fb_safe | rebuilt median ms | ratio |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    print("\n".join(lines), flush=True)
+    t0 = time.perf_counter()
+    for solver in args.solvers:
+        for horizon in args.horizons:
+            runs = _runs(sc, CEC(sc, horizon=horizon, solver=solver), range(args.seeds))
+            rebuilt = _runs(sc, CEC(sc, horizon=horizon, solver=solver, retry=False, rebuild_every_step=True),
+                            range(args.rebuild_seeds))
+            lines.append(row(solver, horizon, runs, rebuilt))
+            print(lines[-1], flush=True)
+    lines += ["", f"Total wall time {time.perf_counter() - t0:.0f} s."]
+    print(lines[-1])
+    report = "\n".join(lines) + "\n"
+    if args.out:
+        with open(args.out, "w", encoding="utf-8") as f:
+            f.write(report)
+    return report
+
+
+if __name__ == "__main__":
+    main()
