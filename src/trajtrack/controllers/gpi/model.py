@@ -183,7 +183,7 @@ class Model:
 
 
 def build_model(scenario: Scenario, grid: Grid, scheme: str = "interp", weights: Weights | None = None,
-                collision_penalty: float = 1e3, margin: float = 0.2) -> Model:
+                collision_penalty: float = 100.0, margin: float = 0.0) -> Model:
     """Precompute the transition factors and stage costs of ``scenario`` on ``grid``."""
     if scheme not in SCHEMES:
         raise ConfigError("transitions", f"must be one of {', '.join(SCHEMES)}, got {scheme!r}")

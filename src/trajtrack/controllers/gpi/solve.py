@@ -31,7 +31,7 @@ from .model import SCHEMES, Model, build_model
 
 DEFAULTS: dict[str, Any] = {
     "grid": "default", "transitions": "interp", "backend": "numba", "evaluations": 4,
-    "tol": 1e-3, "max_iterations": 50, "collision_penalty": 1e3, "margin": 0.2,
+    "tol": 1e-3, "max_iterations": 50, "collision_penalty": 100.0, "margin": 0.0,
 }
 
 
