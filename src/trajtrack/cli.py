@@ -78,6 +78,22 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _start_ray(args: argparse.Namespace) -> None:
+    """Start or join Ray first when --ray is given, so a bad --address fails before any work."""
+    if args.address and not args.ray:
+        raise ConfigError("--address", "needs --ray")
+    if args.ray:
+        from .distributed import connect
+
+        connect(args.address)
+
+
+def _add_ray_flags(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--ray", action="store_true", help=f"run {what} on Ray (a local instance unless --address)")
+    p.add_argument("--address", metavar="HOST:PORT", default=None,
+                   help="join this Ray cluster (default: $RAY_ADDRESS, else start a local one)")
+
+
 def _print_study(study, out: Path, paths: list[Path]) -> None:
     print(study.table())
     print(f"report: {out / 'report.md'}  ({len(paths)} files in {out})")
@@ -95,7 +111,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
         raise ConfigError("--controllers", "name at least one controller")
     if args.seeds < 1:
         raise ConfigError("--seeds", f"must be a positive integer, got {args.seeds}")
-    study = compare(scenario, names, seeds=args.seeds, options=defaults, noise=not args.no_noise, progress=True)
+    _start_ray(args)
+    study = compare(scenario, names, seeds=args.seeds, options=defaults, noise=not args.no_noise,
+                    progress=True, use_ray=args.ray)
     out = Path(args.out)
     _print_study(study, out, study.write(out))
     return 0
@@ -107,7 +125,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.seeds is not None and args.seeds < 1:
         raise ConfigError("--seeds", f"must be a positive integer, got {args.seeds}")
     scenario, defaults = load_config(args.config)
-    study = sweep(args.file, seeds=args.seeds, scenario=scenario, defaults=defaults, progress=True)
+    _start_ray(args)
+    study = sweep(args.file, seeds=args.seeds, scenario=scenario, defaults=defaults, progress=True, use_ray=args.ray)
     out = Path(args.out or f"runs/sweep-{Path(args.file).stem}")
     _print_study(study, out, study.write(out))
     return 0
@@ -145,6 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", metavar="FILE", help="scenario TOML file overriding the default scenario")
     p.add_argument("--no-noise", action="store_true", help="run without motion noise")
     p.add_argument("--out", default="runs/compare", metavar="DIR", help="output folder (default: runs/compare)")
+    _add_ray_flags(p, "each (controller, seed) as a task")
     p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("sweep", help="run named variants of a controller from a sweep file",
@@ -154,6 +174,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=int, default=None, metavar="N", help="number of noise seeds (default: the file's, else 5)")
     p.add_argument("--config", metavar="FILE", help="scenario TOML file (the sweep file's [scenario] table goes on top)")
     p.add_argument("--out", metavar="DIR", help="output folder (default: runs/sweep-<file name>)")
+    _add_ray_flags(p, "each (variant, seed) as a task")
     p.set_defaults(func=cmd_sweep)
     return parser
 

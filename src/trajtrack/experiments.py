@@ -146,23 +146,36 @@ class Study:
     kind: str = "compare"
     results: dict[str, list[SimResult]] = field(default_factory=dict)
 
-    def run(self, progress: bool = True) -> "Study":
-        """Build each variant's controller once and simulate it for every seed."""
+    def run(self, progress: bool = True, use_ray: bool = False) -> "Study":
+        """Build each variant's controller once, then simulate it for every seed: in this
+        process, or with ``use_ray`` as one Ray task per (variant, seed), the built
+        controllers shared through the object store (see trajtrack.distributed)."""
         bar = _bar(len(self.variants) * len(self.seeds), "runs") if progress else None
+        built = {}
         for v in self.variants:
             if bar is not None:
                 bar.set_postfix_str(f"{v.name}: building")
-            ctrl = v.build()
-            runs = []
-            for seed in self.seeds:
-                if bar is not None:
-                    bar.set_postfix_str(f"{v.name} seed {seed}")
-                runs.append(simulate(v.scenario, ctrl, seed=seed, noise=self.noise))
-                if bar is not None:
-                    bar.update(1)
-            self.results[v.name] = runs
+            built[v.name] = v.build()
+        jobs = [(v.scenario, built[v.name], seed, self.noise) for v in self.variants for seed in self.seeds]
+
+        def done(i: int, result: SimResult) -> None:
+            if bar is not None:
+                bar.set_postfix_str(f"{self.variants[i // len(self.seeds)].name} seed {result.seed}")
+                bar.update(1)
+
+        if use_ray:
+            from .distributed import simulate_many
+
+            results = simulate_many(jobs, on_done=done)
+        else:
+            results = []
+            for i, (scenario, ctrl, seed, noise) in enumerate(jobs):
+                results.append(simulate(scenario, ctrl, seed=seed, noise=noise))
+                done(i, results[-1])
         if bar is not None:
             bar.close()
+        n = len(self.seeds)
+        self.results = {v.name: results[k * n:(k + 1) * n] for k, v in enumerate(self.variants)}
         return self
 
     def scenario_of(self, name: str) -> Scenario:
@@ -298,12 +311,12 @@ def summary_table(summary: dict[str, dict[str, Any]]) -> str:
 
 def compare(scenario: Scenario, controllers: Sequence[str] = ("simple", "cec", "gpi"), seeds: int = 20,
             options: dict[str, dict[str, Any]] | None = None, noise: bool = True,
-            progress: bool = True) -> Study:
+            progress: bool = True, use_ray: bool = False) -> Study:
     """Run each controller (default options, or ``options[name]``) over seeds 0..seeds−1."""
     if seeds < 1:
         raise ConfigError("--seeds", f"must be a positive integer, got {seeds}")
     variants = [Variant(c, c, scenario, dict((options or {}).get(c, {}))) for c in controllers]
-    return Study(scenario, variants, list(range(seeds)), noise=noise).run(progress=progress)
+    return Study(scenario, variants, list(range(seeds)), noise=noise).run(progress=progress, use_ray=use_ray)
 
 
 def load_sweep(path: str | Path, scenario: Scenario | None = None,
@@ -350,13 +363,14 @@ def load_sweep(path: str | Path, scenario: Scenario | None = None,
 
 
 def sweep(path: str | Path, seeds: int | None = None, scenario: Scenario | None = None,
-          defaults: dict[str, dict[str, Any]] | None = None, progress: bool = True) -> Study:
+          defaults: dict[str, dict[str, Any]] | None = None, progress: bool = True,
+          use_ray: bool = False) -> Study:
     """Run the variants of a sweep file over seeds 0..seeds−1 (default: the file's, else 5)."""
     variants, settings = load_sweep(path, scenario, defaults)
     n = int(seeds if seeds is not None else settings.get("seeds", 5))
     if n < 1:
         raise ConfigError("seeds", f"must be a positive integer, got {n}")
-    return Study(variants[0].scenario, variants, list(range(n)), kind="sweep").run(progress=progress)
+    return Study(variants[0].scenario, variants, list(range(n)), kind="sweep").run(progress=progress, use_ray=use_ray)
 
 
 def environment() -> dict[str, str]:

@@ -1,0 +1,113 @@
+"""Ray: a local instance started once for this module."""
+
+import os
+import signal
+import socket
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ray = pytest.importorskip("ray")
+
+from trajtrack import Scenario  # noqa: E402
+from trajtrack.cli import main  # noqa: E402
+from trajtrack.controllers import REGISTRY, SimpleController  # noqa: E402
+from trajtrack.distributed import connect  # noqa: E402
+from trajtrack.experiments import compare, flatten  # noqa: E402
+
+TIMING = ("official.avg_iter_ms", "step_time_ms.median", "step_time_ms.p99", "step_time_ms.max", "build_time_s")
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])  # workers cannot import tests
+    connect(num_cpus=2)
+    yield ray
+    ray.shutdown()
+
+
+def same_runs(a, b):
+    """Equal metrics and trajectories, timings aside."""
+    assert a.results.keys() == b.results.keys()
+    for name in a.results:
+        for ra, rb in zip(a.results[name], b.results[name], strict=True):
+            fa, fb = flatten(ra.metrics), flatten(rb.metrics)
+            for k in TIMING:
+                fa.pop(k), fb.pop(k)
+            assert fa == fb
+            np.testing.assert_array_equal(ra.states, rb.states)
+
+
+def test_compare_on_ray_equals_serial(local_ray):
+    sc = Scenario.default().replace(steps=60)
+    names = ["simple", "cec"] if "cec" in REGISTRY else ["simple"]
+    serial = compare(sc, names, seeds=3, progress=False)
+    remote = compare(sc, names, seeds=3, progress=False, use_ray=True)
+    same_runs(serial, remote)
+    assert serial.table() .splitlines()[0] == remote.table().splitlines()[0]
+
+
+class Sleepy(SimpleController):
+    """Slow enough to be killed mid-run; writes its worker's PID to ``pid_dir`` on step 5."""
+
+    name = "sleepy"
+
+    def __init__(self, scenario, pid_dir=""):
+        super().__init__(scenario)
+        self.pid_dir = pid_dir
+
+    def __call__(self, t, state):
+        if t == 5 and self.pid_dir and os.getpid() != int(Path(self.pid_dir, "driver").read_text()):
+            Path(self.pid_dir, f"{os.getpid()}").write_text("")
+        time.sleep(0.005)
+        return super().__call__(t, state)
+
+
+def test_killed_worker_mid_compare_still_gives_complete_equal_results(local_ray, tmp_path, monkeypatch):
+    monkeypatch.setitem(REGISTRY, "sleepy", Sleepy)
+    (tmp_path / "driver").write_text(str(os.getpid()))
+    sc = Scenario.default().replace(steps=80)
+    serial = compare(sc, ["sleepy"], seeds=4, progress=False)
+    killed = []
+
+    def killer():
+        deadline = time.time() + 60
+        while time.time() < deadline and not killed:
+            for p in tmp_path.iterdir():
+                if p.name.isdigit():
+                    os.kill(int(p.name), signal.SIGKILL)
+                    killed.append(int(p.name))
+                    return
+            time.sleep(0.01)
+
+    thread = threading.Thread(target=killer)
+    thread.start()
+    remote = compare(sc, ["sleepy"], seeds=4, options={"sleepy": {"pid_dir": str(tmp_path)}},
+                     progress=False, use_ray=True)
+    thread.join()
+    assert killed, "no worker was killed"
+    assert len(remote.results["sleepy"]) == 4
+    same_runs(serial, remote)
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.parametrize("address", ["not an address", "localhost:99999", None])
+def test_bad_address_exits_2_with_one_line(capsys, address):
+    address = address or f"127.0.0.1:{_free_port()}"
+    assert main(["compare", "--controllers", "simple", "--seeds", "1", "--ray", "--address", address]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "--address" in err
+
+
+def test_address_without_ray_flag_is_rejected(capsys):
+    assert main(["compare", "--address", "127.0.0.1:6379"]) == 2
+    assert "needs --ray" in capsys.readouterr().err
