@@ -166,3 +166,15 @@ def test_bad_options(sc, option, value):
     with pytest.raises(ConfigError) as exc:
         CEC(sc, **{option: value})
     assert exc.value.field == option
+
+
+def test_pickle_round_trip_gives_the_same_run(sc):
+    import pickle
+
+    c = CEC(sc, horizon=5)
+    c(0, np.array(sc.x0))                          # a warm start and a plan travel too
+    clone = pickle.loads(pickle.dumps(c))
+    assert clone.horizon == 5 and clone.weights == c.weights and clone.n_builds == c.n_builds
+    a, b = simulate(sc, c, seed=1, steps=40), simulate(sc, clone, seed=1, steps=40)
+    np.testing.assert_allclose(a.states, b.states, atol=1e-9)
+    assert a.status == b.status

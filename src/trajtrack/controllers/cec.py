@@ -86,7 +86,8 @@ class CEC:
     scenario's; reported costs always use the scenario's), ``margin`` (m),
     ``lookahead`` (m), ``max_iter`` (primary solver's iteration cap), ``retry`` (retry a failed solve
     with the other solver, capped at ``retry_max_iter``), ``terminal_weight``,
-    ``slack_weight``, ``soft``, ``rebuild_every_step`` (rebuild the NLP every step,
+    ``slack_weight`` (1e4: at 1e3 a T = 20 plan preferred cutting into the margin to
+    lagging behind the reference, and collided), ``soft``, ``rebuild_every_step`` (rebuild the NLP every step,
     as the seed did; for benchmarks).
 
     After each call, ``status`` is one of ``statuses``; ``plan`` is the last
@@ -101,7 +102,7 @@ class CEC:
                  weights: Weights | None = None, margin: float = 0.12, max_iter: int = 50,
                  retry: bool = True, retry_max_iter: int = 300, terminal_weight: float = 5.0,
                  lookahead: float = 0.2,
-                 slack_weight: float = 1e3, soft: bool = True, rebuild_every_step: bool = False) -> None:
+                 slack_weight: float = 1e4, soft: bool = True, rebuild_every_step: bool = False) -> None:
         self.scenario = scenario
         self.horizon = _int_option("horizon", horizon)
         if solver not in SOLVERS:
@@ -205,9 +206,11 @@ class CEC:
 
     def _solver_options(self, solver: str, max_iter: int, equality: list[bool]) -> dict[str, Any]:
         common = {"expand": True, "print_time": False, "error_on_fail": False}
+        # fatrop tol 1e-4: at 1e-6 about 1.5 % of the steps (the obstacle entering the
+        # horizon) crawled to the iteration cap and went to ipopt; at 1e-4 none did.
         if solver == "fatrop":
             return {**common, "structure_detection": "auto", "equality": equality,
-                    "fatrop": {"print_level": 0, "max_iter": max_iter, "tol": 1e-6, "mu_init": 1e-2,
+                    "fatrop": {"print_level": 0, "max_iter": max_iter, "tol": 1e-4, "mu_init": 1e-2,
                                "bound_push": 1e-4, "bound_frac": 1e-4}}
         return {**common, "ipopt": {"print_level": 0, "sb": "yes", "max_iter": max_iter,
                                     "linear_solver": "mumps", "warm_start_init_point": "yes",
@@ -257,11 +260,9 @@ class CEC:
         guess = self._shifted_guess(state)
         p = ca.DM(np.concatenate([state, ref.ravel()]))
         for i, solver in enumerate(self._solvers):
-            try:
-                w = solver.call([ca.DM(guess), p, *self._bounds])[0].full().ravel()
-            except RuntimeError:                   # e.g. an evaluation error inside the solver
-                continue
-            if solver.stats()["success"] and np.all(np.isfinite(w)):
+            sol = self._solve(solver, guess, p)
+            if sol is not None:
+                w, _ = sol
                 self._accept(w)
                 self.status = "ok" if i == 0 else "retried"
                 return self.plan.controls[0].copy()
@@ -272,6 +273,18 @@ class CEC:
             return self.plan.controls[self._age].copy()
         self.status = "fallback_safe"
         return self._safe_control(state, ref[0])
+
+    def _solve(self, solver: ca.Function, guess: np.ndarray, p: ca.DM) -> tuple[np.ndarray, float] | None:
+        """One solve: (solution, objective), or None on failure."""
+        try:
+            out = solver.call([ca.DM(guess), p, *self._bounds])
+        except RuntimeError:                       # e.g. an evaluation error inside the solver
+            return None
+        w = out[0].full().ravel()
+        f = float(out[1])
+        if not (solver.stats()["success"] and np.all(np.isfinite(w)) and math.isfinite(f)):
+            return None
+        return w, f
 
     def _accept(self, w: np.ndarray) -> None:
         ns, T = self._ns, self.horizon
