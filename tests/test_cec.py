@@ -160,7 +160,7 @@ def test_weights(sc):
 @pytest.mark.parametrize("option, value", [
     ("horizon", 0), ("horizon", 2.5), ("horizon", True), ("solver", "snopt"), ("weights", {"q": 1}),
     ("margin", -0.1), ("margin", math.nan), ("max_iter", 0), ("retry_max_iter", -3), ("retry", "yes"),
-    ("terminal_weight", -1.0), ("lookahead", -0.2), ("slack_weight", 0.0), ("soft", 1), ("rebuild_every_step", None),
+    ("terminal_weight", -1.0), ("lookahead", -0.2), ("lag", -0.5), ("slack_weight", 0.0), ("soft", 1), ("rebuild_every_step", None),
 ])
 def test_bad_options(sc, option, value):
     with pytest.raises(ConfigError) as exc:
@@ -178,3 +178,8 @@ def test_pickle_round_trip_gives_the_same_run(sc):
     a, b = simulate(sc, c, seed=1, steps=40), simulate(sc, clone, seed=1, steps=40)
     np.testing.assert_allclose(a.states, b.states, atol=1e-9)
     assert a.status == b.status
+
+
+def test_lag_delays_the_reference(sc):
+    c0, c1 = CEC(sc, horizon=3), CEC(sc, horizon=3, lag=1.0)
+    np.testing.assert_allclose(c1._table[1:60], c0._table[:59], atol=1e-12)

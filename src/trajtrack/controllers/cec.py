@@ -84,7 +84,9 @@ class CEC:
     Options: ``horizon`` T (steps), ``solver`` "fatrop" or "ipopt" (MUMPS),
     ``weights`` (the controller's cost weights; default :func:`tuned_weights` of the
     scenario's; reported costs always use the scenario's), ``margin`` (m),
-    ``lookahead`` (m), ``max_iter`` (primary solver's iteration cap), ``retry`` (retry a failed solve
+    ``lookahead`` (m), ``lag`` (steps: the plan tracks r(t + k − lag), the reference
+    delayed by a fraction of a step, a deliberate trade between state-vs-same-time and
+    state-vs-previous-reference error), ``max_iter`` (primary solver's iteration cap), ``retry`` (retry a failed solve
     with the other solver, capped at ``retry_max_iter``), ``terminal_weight``,
     ``slack_weight`` (1e4: at 1e3 a T = 20 plan preferred cutting into the margin to
     lagging behind the reference, and collided), ``soft``, ``rebuild_every_step`` (rebuild the NLP every step,
@@ -101,7 +103,7 @@ class CEC:
     def __init__(self, scenario: Scenario, horizon: int = 10, solver: str = "fatrop",
                  weights: Weights | None = None, margin: float = 0.12, max_iter: int = 50,
                  retry: bool = True, retry_max_iter: int = 300, terminal_weight: float = 5.0,
-                 lookahead: float = 0.2,
+                 lookahead: float = 0.2, lag: float = 0.0,
                  slack_weight: float = 1e4, soft: bool = True, rebuild_every_step: bool = False) -> None:
         self.scenario = scenario
         self.horizon = _int_option("horizon", horizon)
@@ -117,6 +119,7 @@ class CEC:
         self.retry_max_iter = _int_option("retry_max_iter", retry_max_iter)
         self.terminal_weight = _float_option("terminal_weight", terminal_weight)
         self.lookahead = _float_option("lookahead", lookahead)
+        self.lag = _float_option("lag", lag)
         self.slack_weight = _float_option("slack_weight", slack_weight, positive=True)
         self.soft = _bool_option("soft", soft)
         self.rebuild_every_step = _bool_option("rebuild_every_step", rebuild_every_step)
@@ -127,7 +130,9 @@ class CEC:
         self._n = T * self._ns + 3                 # all variables
         P = scenario.period_steps
         reps = -(-(P + T + 1) // P)
-        table = np.tile(scenario.reference_table, (reps, 1))[:P + T + 1].copy()
+        base = scenario.reference_table if self.lag == 0 else \
+            scenario.reference.states((np.arange(P) - self.lag) * scenario.dt)
+        table = np.tile(base, (reps, 1))[:P + T + 1].copy()
         table[:, 2] = np.unwrap(table[:, 2])       # continuous headings along any window
         self._table = table
         self.n_builds = 0
