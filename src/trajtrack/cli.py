@@ -132,6 +132,78 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bytes(n: float) -> str:
+    for unit in ("B", "KB", "MB", "GB", "TB"):
+        if n < 1000 or unit == "TB":
+            return f"{n:.1f} {unit}"
+        n /= 1000
+    return f"{n:.1f} TB"
+
+
+def gpi_stats_lines(stats: dict[str, Any]) -> list[str]:
+    """What ``trajtrack gpi solve`` prints about a solution's statistics."""
+    t = stats["time_s"]
+    lines = [f"cache {stats['cache']}   converged {stats['converged']}   sweeps: "
+             + ", ".join(f"{k} {v}" for k, v in stats["sweeps"].items())]
+    lines.append("time [s]: " + ", ".join(f"{k} {v:.3f}" for k, v in t.items()))
+    mem = stats["memory_bytes"]
+    lines.append(f"memory: tables {_bytes(mem['tables'])}, value+policy {_bytes(mem['value'])}; "
+                 f"an explicit transition tensor would take {_bytes(mem['explicit_tensor'])}")
+    lines.append("residuals (sup-norm change of V per sweep):")
+    for r in stats["residuals"]:
+        changed = f", {r['changed']} controls changed" if r["kind"] == "improve" else ""
+        lines.append(f"  {r['sweep']:3d} {r['kind']:<9s} {r['residual']:.3e}{changed}")
+    return lines
+
+
+def cmd_gpi_solve(args: argparse.Namespace) -> int:
+    from .controllers.gpi import solve_policy
+    from .experiments import load_config
+
+    scenario, defaults = load_config(args.config)
+    options = dict(defaults.get("gpi", {}))
+    options.pop("lookup", None)  # an online option, not the solver's
+    if args.grid:
+        options["grid"] = args.grid
+    if args.transitions:
+        options["transitions"] = args.transitions
+    if args.ray:
+        _start_ray(args)
+        options.update(backend="ray", workers=args.workers)
+    elif args.backend:
+        options["backend"] = args.backend
+    sol = solve_policy(scenario, cache=not args.no_cache, progress=sys.stderr.isatty(), **options)
+    g = sol.grid
+    print(f"gpi solve: grid nt={sol.V.shape[0]} ntheta={g.ntheta} nx={g.nx} ny={g.ny}, "
+          f"controls {g.nv}x{g.nomega}, transitions {sol.transitions}")
+    print("\n".join(gpi_stats_lines(sol.stats)))
+    if args.out:
+        sol.save(args.out)
+        print(f"wrote {args.out}")
+    return 0
+
+
+def cmd_tune(args: argparse.Namespace) -> int:
+    from .experiments import load_config
+    from .tuning import tune_controller, write_best
+
+    scenario, defaults = load_config(args.config)
+    result = tune_controller(scenario, args.controller, metric=args.metric, samples=args.samples, seeds=args.seeds,
+                             seed=args.seed, options=defaults.get(args.controller), address=args.address,
+                             progress=True)
+    w = result.best_options["weights"]
+    safe = sum(1 for t in result.trials if t["unsafe"] == 0)
+    print(f"tune {args.controller}: {len(result.trials)} trials, {safe} collision-free; best mean "
+          f"{args.metric} = {result.best_value:.4f} over {args.seeds} seed(s)")
+    print(f"  weights Q = {list(w.Q)}, q = {w.q}, R = {list(w.R)}, gamma = {w.gamma}")
+    extra = {k: v for k, v in result.best_options.items() if k != "weights"}
+    if extra:
+        print("  options " + ", ".join(f"{k} = {v}" for k, v in extra.items()))
+    out = write_best(result, scenario, args.out or f"runs/tune-{args.controller}.toml")
+    print(f"wrote {out}  (use: trajtrack run --controller {args.controller} --config {out})")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="trajtrack", description=(
         "Safe trajectory tracking for a differential-drive robot: a proportional baseline, "
@@ -155,6 +227,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-cache", action="store_true", help="do not read or write cached solutions (gpi)")
     p.set_defaults(func=cmd_run)
 
+    gp = sub.add_parser("gpi", help="GPI tools: solve a policy ahead of time",
+                        description="Generalized policy iteration tools.")
+    gsub = gp.add_subparsers(dest="gpi_command", metavar="COMMAND", parser_class=_Parser)
+    gsub.required = True
+    p = gsub.add_parser("solve", help="solve (or load from the cache) a GPI policy and print its statistics",
+                        description="Solve the GPI problem of a scenario and print sweeps, residuals, times and "
+                                    "memory. The solution goes to the cache (see TRAJTRACK_CACHE_DIR) that "
+                                    "`trajtrack run --controller gpi` reads, and to --out if given.")
+    p.add_argument("--config", metavar="FILE", help="scenario TOML file ([controller.gpi] options are used)")
+    p.add_argument("--grid", metavar="default|fine|FILE", help="grid preset or grid TOML file (default: default)")
+    p.add_argument("--transitions", choices=("interp", "gaussian"), help="transition scheme (default: interp)")
+    p.add_argument("--backend", choices=("numba", "numpy"), help="sweep kernel (default: numba)")
+    p.add_argument("--out", metavar="FILE", help="also save the solution to this .npz file")
+    p.add_argument("--no-cache", action="store_true", help="neither read nor write the cache")
+    _add_ray_flags(p, "the sweeps on Ray actors")
+    p.add_argument("--workers", type=int, default=2, metavar="N", help="Ray actors with --ray (default: 2)")
+    p.set_defaults(func=cmd_gpi_solve)
+
     p = sub.add_parser("compare", help="run several controllers over many seeds and write a report",
                        description="Run every controller over seeds 0..N-1 and write results.json, report.md, "
                                    "trajectories.png, errors.png and timing.png into --out.")
@@ -176,6 +266,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", help="output folder (default: runs/sweep-<file name>)")
     _add_ray_flags(p, "each (variant, seed) as a task")
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("tune", help="search a controller's cost weights with Ray Tune",
+                       description="Search the cost weights (Q and R diagonals, q; for CEC also horizon and "
+                                   "margin) with Ray Tune, score each trial on K seeds, reject any trial with a "
+                                   "collision, print the best and write it as a scenario TOML.")
+    p.add_argument("--controller", default="cec", choices=("cec", "gpi"), help="controller to tune (default: cec)")
+    p.add_argument("--metric", default="aligned.error_trans", help="metric to minimise (default: aligned.error_trans)")
+    p.add_argument("--samples", type=int, default=16, metavar="N", help="number of trials (default: 16)")
+    p.add_argument("--seeds", type=int, default=3, metavar="K", help="noise seeds per trial (default: 3)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the search itself (default: 0)")
+    p.add_argument("--config", metavar="FILE", help="scenario TOML file to tune on")
+    p.add_argument("--out", metavar="FILE", help="output TOML (default: runs/tune-<controller>.toml)")
+    p.add_argument("--address", metavar="HOST:PORT", default=None,
+                   help="join this Ray cluster (default: $RAY_ADDRESS, else start a local one)")
+    p.set_defaults(func=cmd_tune)
     return parser
 
 

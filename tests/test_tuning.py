@@ -1,0 +1,75 @@
+"""Ray Tune: a local Ray instance started once for this module."""
+
+import math
+
+import pytest
+
+pytest.importorskip("ray")
+
+from trajtrack import ConfigError, Scenario, Weights  # noqa: E402
+from trajtrack.cli import main  # noqa: E402
+from trajtrack.controllers import SimpleController  # noqa: E402
+from trajtrack.experiments import load_config  # noqa: E402
+from trajtrack.simulate import simulate  # noqa: E402
+from trajtrack.tuning import REJECTED, evaluate, score, trial_options, tune_controller  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    import ray
+
+    from trajtrack.distributed import connect
+
+    connect(num_cpus=2)
+    yield
+    ray.shutdown()
+
+
+def test_score_rejects_any_collision():
+    sc = Scenario.default().replace(steps=60)
+    runs = [simulate(sc, SimpleController(sc), seed=s) for s in range(2)]
+    assert any(r.metrics["collisions"] for r in runs)
+    s, value, unsafe = score(runs, "aligned.error_trans")
+    assert s == REJECTED and unsafe > 0
+    assert value == pytest.approx(sum(r.metrics["aligned"]["error_trans"] for r in runs) / 2)
+    safe = [simulate(sc.replace(obstacles=(), steps=20), SimpleController(sc), seed=0)]
+    assert score(safe, "aligned.error_trans")[0] == safe[0].metrics["aligned"]["error_trans"]
+
+
+def test_trial_options_map_to_weights():
+    sc = Scenario.default()
+    opts = trial_options({"Qx": 1.0, "Qy": 2.0, "q": 0.5, "Rv": 0.1, "Rw": 0.2, "horizon": 7.0, "margin": 0.1}, sc)
+    assert opts["weights"] == Weights(Q=(1.0, 2.0), q=0.5, R=(0.1, 0.2), gamma=sc.weights.gamma)
+    assert opts["horizon"] == 7 and isinstance(opts["horizon"], int)
+
+
+def test_bad_tune_arguments():
+    sc = Scenario.default()
+    with pytest.raises(ConfigError, match="--controller"):
+        tune_controller(sc, "simple")
+    with pytest.raises(ConfigError, match="--metric"):
+        tune_controller(sc, "cec", metric="speed")
+    with pytest.raises(ConfigError, match="--samples"):
+        tune_controller(sc, "cec", samples=0)
+
+
+def test_tune_cec_writes_a_config_that_run_accepts(local_ray, tmp_path, capsys):
+    sc = Scenario.default().replace(steps=40)
+    cfg = tmp_path / "short.toml"
+    cfg.write_text("steps = 40\n")
+    out = tmp_path / "best.toml"
+    code = main(["tune", "--controller", "cec", "--samples", "3", "--seeds", "1", "--config", str(cfg),
+                 "--out", str(out)])
+    assert code == 0, capsys.readouterr().err
+    printed = capsys.readouterr().out
+    assert "best mean aligned.error_trans" in printed
+    scenario, options = load_config(out)
+    assert scenario == sc
+    best = options["cec"]
+    assert isinstance(best["weights"], Weights) and 5 <= best["horizon"] <= 20
+    # the reported best is what the written options give when run again
+    s, value, unsafe = evaluate(scenario, "cec", best, "aligned.error_trans", 1)
+    assert unsafe == 0 and math.isfinite(s)
+    reported = float(printed.split("aligned.error_trans = ")[1].split()[0])
+    assert value == pytest.approx(reported, abs=1e-3)
+    assert main(["run", "--controller", "cec", "--config", str(out), "--out", str(tmp_path / "run")]) == 0
