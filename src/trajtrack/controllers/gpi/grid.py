@@ -128,12 +128,15 @@ PRESETS: dict[str, Grid] = {
 }
 
 
-def resolve_grid(grid: "Grid | str | Path") -> Grid:
-    """A Grid from a Grid, a preset name, or a path to a TOML grid file."""
+def resolve_grid(grid: "Grid | str | Path | dict") -> Grid:
+    """A Grid from a Grid, a preset name, a path to a TOML grid file, or a grid table
+    (a dict of Grid fields, e.g. an inline table of a sweep file)."""
     if isinstance(grid, Grid):
         return grid
+    if isinstance(grid, dict):
+        return Grid.from_dict(grid)
     if isinstance(grid, Path) or (isinstance(grid, str) and grid.endswith(".toml")):
         return Grid.from_toml(grid)
     if isinstance(grid, str):
         return Grid.preset(grid)
-    raise ConfigError("grid", f"must be 'default', 'fine', a Grid or a .toml path, got {grid!r}")
+    raise ConfigError("grid", f"must be 'default', 'fine', a Grid, a .toml path or a grid table, got {grid!r}")
