@@ -16,7 +16,7 @@ def _run(capsys, *argv):
 
 def test_run_simple_writes_metrics_and_figures(tmp_path, capsys):
     out = tmp_path / "run"
-    code, stdout, err = _run(capsys, "run", "--controller", "simple", "--seed", "2", "--out", str(out), "--gif")
+    code, stdout, err = _run(capsys, "run", "--controller", "simple", "--seed", "2", "--out", str(out))
     assert code == 0, err
     assert "official" in stdout and "aligned" in stdout
     m = json.loads((out / "metrics.json").read_text())
@@ -29,8 +29,16 @@ def test_run_simple_writes_metrics_and_figures(tmp_path, capsys):
     for name in ("trajectory.png", "errors.png"):
         with Image.open(out / name) as im:
             assert im.size[0] > 400 and im.size[1] > 300
-    with Image.open(out / "run.gif") as im:
-        assert im.n_frames > 100
+    assert not (out / "run.gif").exists()
+
+
+def test_gif_has_a_frame_every_other_step(tmp_path, capsys):
+    cfg = tmp_path / "short.toml"
+    cfg.write_text("steps = 30\n")
+    code, _, err = _run(capsys, "run", "--config", str(cfg), "--gif", "--out", str(tmp_path))
+    assert code == 0, err
+    with Image.open(tmp_path / "run.gif") as im:
+        assert im.n_frames == 16 and im.size[0] >= 300
 
 
 def test_no_noise_and_config(tmp_path, capsys):
@@ -106,3 +114,24 @@ def test_config_controller_table_sets_defaults_and_opt_overrides(tmp_path, capsy
     cfg.write_text("[controller.warp]\nspeed = 1\n")
     assert main(["run", "--config", str(cfg), "--out", str(tmp_path / "p")]) == 2
     assert "controller.warp" in capsys.readouterr().err
+
+
+def test_gpi_solve_prints_statistics_and_saves(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("TRAJTRACK_CACHE_DIR", str(tmp_path / "cache"))
+    grid = tmp_path / "g.toml"
+    grid.write_text("[grid]\nnx = 7\nny = 7\nntheta = 8\nnv = 2\nnomega = 3\n")
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[reference]\nkind = "circle"\nradius = 1.5\nperiod = 10.0\n')
+    argv = ["gpi", "solve", "--config", str(cfg), "--grid", str(grid), "--out", str(tmp_path / "sol.npz")]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "cache miss" in out and "converged True" in out and "explicit transition tensor" in out
+    assert "nt=20 ntheta=8 nx=7 ny=7" in out
+    assert (tmp_path / "sol.npz").stat().st_size > 0
+    assert main(argv) == 0
+    assert "cache hit" in capsys.readouterr().out
+    assert main(argv + ["--no-cache"]) == 0
+    assert "cache off" in capsys.readouterr().out
+    grid.write_text("[grid]\nnx = 1\n")
+    assert main(argv) == 2
+    assert "grid.nx" in capsys.readouterr().err

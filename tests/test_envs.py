@@ -69,3 +69,16 @@ def test_render_rgb_array():
     img = env.render()
     assert img.ndim == 3 and img.shape[2] == 3 and img.shape[0] > 100
     assert img.std() > 0
+
+
+def test_cec_through_env_equals_simulate():
+    from trajtrack.controllers import CEC
+
+    sc = Scenario.default().replace(steps=60)
+    ctrl = CEC(sc)
+    ctrl.reset()
+    states, rewards, terminated, truncated = drive(TrackingEnv(sc), ctrl, seed=4)
+    ref = simulate(sc, ctrl, seed=4)  # simulate resets the controller first
+    assert truncated and not terminated
+    np.testing.assert_allclose(states, ref.states, atol=1e-12)
+    np.testing.assert_allclose(-rewards.sum(), ref.metrics["mean_stage_cost"] * sc.steps, rtol=1e-9)
