@@ -1,0 +1,49 @@
+"""Quick search of CEC options on the default scenario with noise (few seeds, T = 10).
+
+    python benchmarks/tune_cec_defaults.py [--seeds 5] [--horizon 10]
+
+Prints, per configuration, official and aligned error_trans (means over seeds), total
+collisions and out-of-bounds steps, median step time and fatrop→ipopt retries. Confirm a
+candidate on 20 seeds and all horizons (bench_cec.py) before changing a default.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import itertools
+
+import numpy as np
+
+from trajtrack import Scenario, simulate
+from trajtrack.controllers import CEC
+
+
+def evaluate(sc: Scenario, seeds: range, **options) -> dict[str, float]:
+    ctrl = CEC(sc, **options)
+    ms = [simulate(sc, ctrl, seed=s).metrics for s in seeds]
+    return {"official": float(np.mean([m["official"]["error_trans"] for m in ms])),
+            "aligned": float(np.mean([m["aligned"]["error_trans"] for m in ms])),
+            "collisions": sum(m["collisions"] for m in ms), "out_of_bounds": sum(m["out_of_bounds"] for m in ms),
+            "median_ms": float(np.median([m["step_time_ms"]["median"] for m in ms])),
+            "retried": sum(m["solver"]["retried"] for m in ms)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--horizon", type=int, default=10)
+    args = ap.parse_args()
+    sc = Scenario.default()
+    W = sc.weights
+    grid = itertools.product([2, 4, 8], [0.25, 0.5, 1.0], [5.0, 20.0], [(0.12, 0.2), (0.14, 0.0)], [0.0, 0.05])
+    for qm, qq, tw, (margin, lookahead), lag in grid:
+        w = dataclasses.replace(W, Q=tuple(qm * v for v in W.Q), q=qq * W.q, R=tuple(v / 10 for v in W.R))
+        r = evaluate(sc, range(args.seeds), horizon=args.horizon, weights=w, terminal_weight=tw,
+                     margin=margin, lookahead=lookahead, lag=lag)
+        print(f"Q×{qm} q×{qq} w_T={tw} margin={margin} lookahead={lookahead} lag={lag}: "
+              + ", ".join(f"{k} {v:.3f}" if isinstance(v, float) else f"{k} {v}" for k, v in r.items()), flush=True)
+
+
+if __name__ == "__main__":
+    main()
