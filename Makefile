@@ -13,7 +13,8 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(VENV)/bin/trajtrack run --controller simple --gif
+	$(VENV)/bin/trajtrack compare --out runs/compare
+	@echo "report: runs/compare/report.md (figures beside it)"
 
 test: $(STAMP)
 	$(PY) -m pytest
@@ -21,6 +22,7 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/bench_cec.py
 	$(PY) benchmarks/bench_gpi.py
+	$(PY) benchmarks/bench_ray.py
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache
