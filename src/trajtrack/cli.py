@@ -205,9 +205,16 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="trajtrack", description=(
+    parser = _Parser(prog="trajtrack", formatter_class=argparse.RawDescriptionHelpFormatter, description=(
         "Safe trajectory tracking for a differential-drive robot: a proportional baseline, "
-        "receding-horizon CEC and GPI on a discretised stochastic model."))
+        "receding-horizon CEC and GPI on a discretised stochastic model."), epilog=(
+        "examples:\n"
+        "  trajtrack run --controller cec --gif           one run, metrics and figures in runs/cec-0/\n"
+        "  trajtrack compare --seeds 20                   all controllers, report in runs/compare/\n"
+        "  trajtrack sweep examples/sweeps/cec_tuning.toml\n"
+        "  trajtrack gpi solve --grid fine                solve and cache a GPI policy\n"
+        "  trajtrack tune --controller cec --samples 32   Ray Tune search of the cost weights\n"
+        "Each COMMAND has its own --help."))
     parser.add_argument("--version", action="version", version=f"trajtrack {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True

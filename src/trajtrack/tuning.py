@@ -10,6 +10,7 @@ table, which ``trajtrack run --config`` reads.
 from __future__ import annotations
 
 import math
+import os
 import shutil
 import tempfile
 from dataclasses import dataclass, field
@@ -116,6 +117,7 @@ def tune_controller(scenario: Scenario, controller: str = "cec", metric: str = "
     from ray import tune
     from ray.tune.search.basic_variant import BasicVariantGenerator
 
+    os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")  # quiet at verbose=0: our bar reports progress
     storage = tempfile.mkdtemp(prefix="trajtrack-tune-")
     callbacks = [_progress_callback(samples)] if progress else []
     try:
