@@ -2,6 +2,8 @@
 
     python benchmarks/tune_cec_defaults.py [--seeds 5] [--horizon 10]
 
+Other options (margin 0.12, terminal weight 5, restart on) stay at their defaults.
+
 Prints, per configuration, official and aligned error_trans (means over seeds), total
 collisions and out-of-bounds steps, median step time and fatrop→ipopt retries. Confirm a
 candidate on 20 seeds and all horizons (bench_cec.py) before changing a default.
@@ -36,12 +38,14 @@ def main() -> None:
     args = ap.parse_args()
     sc = Scenario.default()
     W = sc.weights
-    grid = itertools.product([2, 4, 8], [0.25, 0.5, 1.0], [5.0, 20.0], [(0.12, 0.2), (0.14, 0.0)], [0.0, 0.05])
-    for qm, qq, tw, (margin, lookahead), lag in grid:
+    # the defaults came from this grid at 20 seeds (Q×6, q×¼, lookahead 0.05, lag 0.03)
+    grid = itertools.product([2, 4, 6, 8], [0.25, 0.5, 1.0], [0.03, 0.05, 0.1, 0.2], [0.0, 0.03],
+                             ["distance", "squared"])
+    for qm, qq, lookahead, lag, form in grid:
         w = dataclasses.replace(W, Q=tuple(qm * v for v in W.Q), q=qq * W.q, R=tuple(v / 10 for v in W.R))
-        r = evaluate(sc, range(args.seeds), horizon=args.horizon, weights=w, terminal_weight=tw,
-                     margin=margin, lookahead=lookahead, lag=lag)
-        print(f"Q×{qm} q×{qq} w_T={tw} margin={margin} lookahead={lookahead} lag={lag}: "
+        r = evaluate(sc, range(args.seeds), horizon=args.horizon, weights=w, lookahead=lookahead, lag=lag,
+                     obstacle_form=form)
+        print(f"Q×{qm} q×{qq} lookahead={lookahead} lag={lag} obstacle_form={form}: "
               + ", ".join(f"{k} {v:.3f}" if isinstance(v, float) else f"{k} {v}" for k, v in r.items()), flush=True)
 
 

@@ -152,7 +152,7 @@ def test_soft_constraints_recover_from_margin(sc):
 
 
 def test_weights(sc):
-    assert CEC(sc).weights == Weights(Q=(8.0, 8.0), q=1.0, R=(0.01, 0.01))
+    assert CEC(sc).weights == Weights(Q=(24.0, 24.0), q=0.5, R=(0.01, 0.01))
     own = Weights(q=0.3)
     assert CEC(sc, weights=own, horizon=3).weights is own
 
@@ -161,6 +161,7 @@ def test_weights(sc):
     ("horizon", 0), ("horizon", 2.5), ("horizon", True), ("solver", "snopt"), ("weights", {"q": 1}),
     ("margin", -0.1), ("margin", math.nan), ("max_iter", 0), ("retry_max_iter", -3), ("retry", "yes"),
     ("terminal_weight", -1.0), ("lookahead", -0.2), ("lag", -0.5), ("slack_weight", 0.0), ("soft", 1), ("rebuild_every_step", None),
+    ("obstacle_form", "cubic"), ("restart", 0),
 ])
 def test_bad_options(sc, option, value):
     with pytest.raises(ConfigError) as exc:
@@ -181,5 +182,19 @@ def test_pickle_round_trip_gives_the_same_run(sc):
 
 
 def test_lag_delays_the_reference(sc):
-    c0, c1 = CEC(sc, horizon=3), CEC(sc, horizon=3, lag=1.0)
+    c0, c1 = CEC(sc, horizon=3, lag=0.0), CEC(sc, horizon=3, lag=1.0)
     np.testing.assert_allclose(c1._table[1:60], c0._table[:59], atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", [7, 13])
+def test_default_avoids_discs_where_warm_starts_cut_the_margin(sc, seed):
+    # seeds where a warm-started plan settled in a penalised local minimum inside the margin
+    # (without restart or with a shorter nose) and the robot then touched the disc at (−2, −2)
+    assert simulate(sc, CEC(sc), seed=seed).metrics["collisions"] == 0
+
+
+def test_squared_obstacle_form_also_keeps_plans_clear(sc):
+    c = CEC(sc, obstacle_form="squared")
+    c(0, np.array([1.0, 1.45, math.pi / 2]))
+    d = np.linalg.norm(c.plan.states[1:, :2] - np.array([1.0, 2.0]), axis=1)
+    assert c.status == "ok" and np.all(d > 0.5)
