@@ -26,7 +26,8 @@ class GPI:
     ("interp" or "gaussian"), ``lookup`` ("lookahead": a one-step lookahead at the
     continuous error state over the grid's finer lookahead controls, with V_{t+1}
     interpolated multilinearly and expected over the motion noise; "nearest": the control
-    of the nearest grid node), ``cache`` (bool), ``backend`` ("numba" or "numpy"),
+    of the nearest grid node), ``cache`` (bool), ``backend`` ("numba", "numpy" or "ray"),
+    ``workers`` (Ray actors with backend "ray"; ignored otherwise),
     ``evaluations`` (m), ``tol``, ``max_iterations``, ``weights`` (default: the
     scenario's), ``progress`` (bool: a tqdm bar during the solve), ``collision_penalty``
     and ``margin`` (m). See :func:`solve_policy`.
@@ -41,7 +42,7 @@ class GPI:
                  evaluations: int = DEFAULTS["evaluations"], tol: float = DEFAULTS["tol"],
                  max_iterations: int = DEFAULTS["max_iterations"], weights: Weights | None = None,
                  progress: bool = True, collision_penalty: float = DEFAULTS["collision_penalty"],
-                 margin: float = DEFAULTS["margin"]) -> None:
+                 margin: float = DEFAULTS["margin"], workers: int = DEFAULTS["workers"]) -> None:
         if lookup not in LOOKUPS:
             raise ConfigError("lookup", f"must be one of {', '.join(LOOKUPS)}, got {lookup!r}")
         for name, value in (("cache", cache), ("progress", progress)):
@@ -55,7 +56,7 @@ class GPI:
         self.solution = solve_policy(scenario, grid=grid, transitions=transitions, backend=backend,
                                      evaluations=evaluations, tol=tol, max_iterations=max_iterations,
                                      weights=self.weights, collision_penalty=collision_penalty,
-                                     margin=margin, cache=cache, progress=progress)
+                                     margin=margin, cache=cache, progress=progress, workers=workers)
         times = self.solution.stats["time_s"]
         self.build_time_s = float(times["load"] if self.solution.stats.get("cache") == "hit" else times["solve"])
         g = self.solution.grid

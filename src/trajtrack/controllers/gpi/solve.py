@@ -12,6 +12,7 @@ exactly, and that one to within γ·tol.
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import tempfile
@@ -31,8 +32,9 @@ from .model import SCHEMES, Model, build_model
 
 DEFAULTS: dict[str, Any] = {
     "grid": "default", "transitions": "interp", "backend": "numba", "evaluations": 4,
-    "tol": 1e-3, "max_iterations": 50, "collision_penalty": 100.0, "margin": 0.0,
+    "tol": 1e-3, "max_iterations": 50, "collision_penalty": 100.0, "margin": 0.0, "workers": 2,
 }
+SOLVER_BACKENDS = (*BACKENDS, "ray")  # "ray": the numba kernel on θ̃-sharded Ray actors
 
 
 @dataclass
@@ -99,14 +101,18 @@ class Solution:
 
 
 def validate_options(grid: Any, transitions: str, backend: str, evaluations: int, tol: float,
-                     max_iterations: int, collision_penalty: float, margin: float) -> Grid:
+                     max_iterations: int, collision_penalty: float, margin: float,
+                     workers: int = DEFAULTS["workers"]) -> Grid:
     """Check the solver options (ConfigError naming the option); return the resolved grid."""
     g = resolve_grid(grid)
     if transitions not in SCHEMES:
         raise ConfigError("transitions", f"must be one of {', '.join(SCHEMES)}, got {transitions!r}")
-    if backend not in BACKENDS:
-        raise ConfigError("backend", f"must be one of {', '.join(BACKENDS)}, got {backend!r}")
-    for name, value, least in (("evaluations", evaluations, 0), ("max_iterations", max_iterations, 1)):
+    if backend not in SOLVER_BACKENDS:
+        raise ConfigError("backend", f"must be one of {', '.join(SOLVER_BACKENDS)}, got {backend!r}")
+    if backend == "ray" and importlib.util.find_spec("ray") is None:
+        raise ConfigError("backend", "ray needs Ray: pip install 'trajtrack[ray]'")
+    for name, value, least in (("evaluations", evaluations, 0), ("max_iterations", max_iterations, 1),
+                               ("workers", workers, 1)):
         if isinstance(value, bool) or not isinstance(value, int) or value < least:
             raise ConfigError(name, f"must be an integer >= {least}, got {value!r}")
     for name, value in (("tol", tol), ("collision_penalty", collision_penalty), ("margin", margin)):
@@ -138,15 +144,24 @@ def sweep(kernel, V: np.ndarray, policy: np.ndarray, improve: bool) -> tuple[flo
 
 
 def gpi(model: Model, backend: str = "numba", evaluations: int = 4, tol: float = 1e-3,
-        max_iterations: int = 50, progress: bool = True) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
-    """Run GPI on ``model`` from V = 0. Returns (V, policy, stats) with stats keys
-    sweeps {improve, evaluate}, residuals [{sweep, kind, residual, changed}], converged,
-    time_s {improve, evaluate}."""
-    kernel = make_kernel(backend, model)
+        max_iterations: int = 50, progress: bool = True,
+        workers: int = DEFAULTS["workers"]) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+    """Run GPI on ``model`` from V = 0 (``workers``: Ray actors, with backend "ray" only).
+    Returns (V, policy, stats) with stats keys sweeps {improve, evaluate}, residuals
+    [{sweep, kind, residual, changed}], converged, time_s {setup (kernel; for Ray: start-up
+    and actors), improve, evaluate}."""
+    t0 = time.perf_counter()
+    if backend == "ray":
+        from .distributed import RayKernel
+
+        kernel = RayKernel(model, workers)
+    else:
+        kernel = make_kernel(backend, model)
+    setup = time.perf_counter() - t0
     V = np.zeros(model.shape)
     policy = np.full(model.shape, -1, dtype=np.int32)
     history: list[dict[str, Any]] = []
-    times = {"improve": 0.0, "evaluate": 0.0}
+    times = {"setup": setup, "improve": 0.0, "evaluate": 0.0}
     counts = {"improve": 0, "evaluate": 0}
     converged = False
     bar = _bar(max_iterations) if progress else None
@@ -195,21 +210,24 @@ def solve_policy(scenario: Scenario, grid: Grid | str | Path = DEFAULTS["grid"],
                  evaluations: int = DEFAULTS["evaluations"], tol: float = DEFAULTS["tol"],
                  max_iterations: int = DEFAULTS["max_iterations"], weights: Weights | None = None,
                  collision_penalty: float = DEFAULTS["collision_penalty"], margin: float = DEFAULTS["margin"],
-                 cache: bool = True, progress: bool = True) -> Solution:
+                 cache: bool = True, progress: bool = True, workers: int = DEFAULTS["workers"]) -> Solution:
     """Solve the GPI problem of ``scenario`` (or load it from the cache).
 
     ``grid``: "default", "fine", a Grid or a .toml path; ``transitions``: "gaussian" or
-    "interp"; ``backend``: "numba" or "numpy"; ``evaluations``: m, evaluation sweeps per
-    improvement; ``tol``: stop when an improvement sweep changes no control and V by less
+    "interp"; ``backend``: "numba", "numpy" or "ray" (the numba kernel on ``workers`` Ray
+    actors, each backing up a θ̃ shard of every slice; ``workers`` is ignored otherwise;
+    the result equals "numba"'s and shares its cache entry); ``evaluations``: m,
+    evaluation sweeps per improvement; ``tol``: stop when an improvement sweep changes no control and V by less
     than tol; ``weights``: cost weights (default: the scenario's); ``collision_penalty``
     added to the stage cost where p̃ + r_t lies within ``margin`` m of a disc or of the
     workspace border. Bad options raise ConfigError naming the option.
 
-    ``Solution.stats``: sweeps, residuals, converged, time_s {precompute, improve,
-    evaluate, jit, solve (precompute + improve + evaluate), load}, memory_bytes
+    ``Solution.stats``: sweeps, residuals, converged, time_s {precompute, setup, improve,
+    evaluate, jit, solve (precompute + setup + improve + evaluate), load}, memory_bytes
     {tables, value, explicit_tensor}, explicit_entries, cache ("hit", "miss", "off").
     """
-    g = validate_options(grid, transitions, backend, evaluations, tol, max_iterations, collision_penalty, margin)
+    g = validate_options(grid, transitions, backend, evaluations, tol, max_iterations, collision_penalty, margin,
+                         workers)
     w = weights or scenario.weights
     key = problem_key(scenario, g, transitions, w, evaluations, tol, max_iterations, collision_penalty, margin)
     path = _cache.cache_path(key)
@@ -227,9 +245,10 @@ def solve_policy(scenario: Scenario, grid: Grid | str | Path = DEFAULTS["grid"],
     t0 = time.perf_counter()
     model = build_model(scenario, g, transitions, w, collision_penalty, margin)
     precompute = time.perf_counter() - t0
-    V, policy, stats = gpi(model, backend, evaluations, tol, max_iterations, progress)
-    stats["time_s"] = {"precompute": precompute, **stats["time_s"], "jit": jit,
-                       "solve": precompute + stats["time_s"]["improve"] + stats["time_s"]["evaluate"]}
+    V, policy, stats = gpi(model, backend, evaluations, tol, max_iterations, progress, workers)
+    t = stats["time_s"]
+    stats["time_s"] = {"precompute": precompute, **t, "jit": jit,
+                       "solve": precompute + t["setup"] + t["improve"] + t["evaluate"]}
     stats["memory_bytes"] = {"tables": model.nbytes, "value": V.nbytes + policy.nbytes,
                              "explicit_tensor": model.explicit_bytes}
     stats["explicit_entries"] = model.explicit_entries
