@@ -113,7 +113,7 @@ def main() -> None:
     if args.child:
         print(json.dumps(child(*args.child, args.seeds), default=float))
         return
-    lines = [f"# GPI benchmark\n",
+    lines = ["# GPI benchmark\n",
              f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}, "
              f"{time.strftime('%Y-%m-%d %H:%M')}  ",
              f"command: `.venv/bin/python benchmarks/bench_gpi.py --seeds {args.seeds}`\n",

@@ -14,7 +14,7 @@ from ...metrics import stage_cost
 from ...scenario import Scenario, Weights
 from .grid import Grid, nearest_index
 from .model import axis_weights
-from .solve import DEFAULTS, Solution, solve_policy
+from .solve import DEFAULTS, solve_policy
 
 LOOKUPS = ("lookahead", "nearest")
 

@@ -14,8 +14,6 @@ from __future__ import annotations
 
 import importlib.util
 import json
-import os
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from ...errors import ConfigError
+from ...fileio import atomic_write
 from ...scenario import Scenario, Weights
 from . import cache as _cache
 from .grid import Grid, resolve_grid
@@ -62,19 +61,10 @@ class Solution:
 
     def save(self, path: str | Path) -> None:
         """Write to an .npz file atomically (temporary file, then os.replace)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         meta = {"grid": self.grid.to_dict(), "transitions": self.transitions, "stats": self.stats,
                 "key": self.key, "format": _cache.FORMAT_VERSION}
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as f:
-                np.savez(f, V=self.V, policy=self.policy, v=self.v, omega=self.omega,
-                         meta=np.array(json.dumps(meta, default=float)))
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        atomic_write(path, lambda f: np.savez(f, V=self.V, policy=self.policy, v=self.v, omega=self.omega,
+                                              meta=np.array(json.dumps(meta, default=float))))
 
     @classmethod
     def load(cls, path: str | Path, key: str | None = None) -> "Solution":
