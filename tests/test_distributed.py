@@ -111,3 +111,22 @@ def test_bad_address_exits_2_with_one_line(capsys, address):
 def test_address_without_ray_flag_is_rejected(capsys):
     assert main(["compare", "--address", "127.0.0.1:6379"]) == 2
     assert "needs --ray" in capsys.readouterr().err
+
+
+def test_sweep_on_ray_equals_serial(local_ray, tmp_path):
+    from trajtrack.experiments import sweep
+
+    f = tmp_path / "s.toml"
+    f.write_text('controller = "simple"\n[scenario]\nsteps = 40\n'
+                 '[[variant]]\nname = "slow"\noptions = { k_v = 0.3 }\n'
+                 '[[variant]]\nname = "fast"\noptions = { k_v = 0.9 }\n')
+    same_runs(sweep(f, seeds=2, progress=False), sweep(f, seeds=2, progress=False, use_ray=True))
+
+
+def test_gpi_solve_command_on_ray(local_ray, tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("TRAJTRACK_CACHE_DIR", str(tmp_path))
+    grid = tmp_path / "g.toml"
+    grid.write_text("nx = 7\nny = 7\nntheta = 6\nnv = 2\nnomega = 3\n")
+    assert main(["gpi", "solve", "--grid", str(grid), "--ray", "--workers", "2", "--no-cache"]) == 0
+    out = capsys.readouterr().out
+    assert "converged True" in out and "setup" in out
