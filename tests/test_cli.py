@@ -116,8 +116,7 @@ def test_config_controller_table_sets_defaults_and_opt_overrides(tmp_path, capsy
     assert "controller.warp" in capsys.readouterr().err
 
 
-def test_gpi_solve_prints_statistics_and_saves(tmp_path, capsys, monkeypatch):
-    monkeypatch.setenv("TRAJTRACK_CACHE_DIR", str(tmp_path / "cache"))
+def test_gpi_solve_prints_statistics_and_saves(tmp_path, capsys):
     grid = tmp_path / "g.toml"
     grid.write_text("[grid]\nnx = 7\nny = 7\nntheta = 8\nnv = 2\nnomega = 3\n")
     cfg = tmp_path / "c.toml"

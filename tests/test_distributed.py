@@ -16,18 +16,14 @@ ray = pytest.importorskip("ray")
 from trajtrack import Scenario  # noqa: E402
 from trajtrack.cli import main  # noqa: E402
 from trajtrack.controllers import REGISTRY, SimpleController  # noqa: E402
-from trajtrack.distributed import connect  # noqa: E402
 from trajtrack.experiments import compare, flatten  # noqa: E402
 
 TIMING = ("official.avg_iter_ms", "step_time_ms.median", "step_time_ms.p99", "step_time_ms.max", "build_time_s")
 
 
-@pytest.fixture(scope="module")
-def local_ray():
+@pytest.fixture(scope="module", autouse=True)
+def _pickle_this_module_by_value():
     ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])  # workers cannot import tests
-    connect(num_cpus=2)
-    yield ray
-    ray.shutdown()
 
 
 def same_runs(a, b):
@@ -123,8 +119,7 @@ def test_sweep_on_ray_equals_serial(local_ray, tmp_path):
     same_runs(sweep(f, seeds=2, progress=False), sweep(f, seeds=2, progress=False, use_ray=True))
 
 
-def test_gpi_solve_command_on_ray(local_ray, tmp_path, capsys, monkeypatch):
-    monkeypatch.setenv("TRAJTRACK_CACHE_DIR", str(tmp_path))
+def test_gpi_solve_command_on_ray(local_ray, tmp_path, capsys):
     grid = tmp_path / "g.toml"
     grid.write_text("nx = 7\nny = 7\nntheta = 6\nnv = 2\nnomega = 3\n")
     assert main(["gpi", "solve", "--grid", str(grid), "--ray", "--workers", "2", "--no-cache"]) == 0

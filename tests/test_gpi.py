@@ -22,17 +22,6 @@ ROOT = Path(__file__).resolve().parents[1]
 SMALL = Grid(nx=5, ny=6, ntheta=6, nv=2, nomega=3, lookahead_nv=3, lookahead_nomega=5)
 
 
-@pytest.fixture(autouse=True)
-def _cache_dir(tmp_path, monkeypatch):
-    monkeypatch.setenv("TRAJTRACK_CACHE_DIR", str(tmp_path / "cache"))
-
-
-@pytest.fixture(scope="module")
-def short():
-    """The default scenario with a 5 s (10-step) reference period."""
-    return Scenario(reference=Lissajous(period=5.0))
-
-
 def matrix_backup(model):
     """Q (n_controls, N) = c_u + γ P_u V for every control, by the explicit scipy matrices."""
     nv, nw = model.control_cost.shape

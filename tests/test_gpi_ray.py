@@ -14,28 +14,9 @@ ray = pytest.importorskip("ray")
 from trajtrack import ConfigError, Scenario  # noqa: E402
 from trajtrack.controllers import GPI  # noqa: E402
 from trajtrack.controllers.gpi import Grid, distributed, solve_policy  # noqa: E402
-from trajtrack.distributed import connect  # noqa: E402
 from trajtrack.references import Lissajous  # noqa: E402
 
 SMALL = Grid(nx=5, ny=6, ntheta=6, nv=2, nomega=3, lookahead_nv=3, lookahead_nomega=5)
-
-
-@pytest.fixture(scope="module")
-def local_ray():
-    connect(num_cpus=2)
-    yield ray
-    ray.shutdown()
-
-
-@pytest.fixture(autouse=True)
-def _cache_dir(tmp_path, monkeypatch):
-    monkeypatch.setenv("TRAJTRACK_CACHE_DIR", str(tmp_path / "cache"))
-
-
-@pytest.fixture(scope="module")
-def short():
-    """The default scenario with a 5 s (10-step) reference period."""
-    return Scenario(reference=Lissajous(period=5.0))
 
 
 def assert_same(a, b):

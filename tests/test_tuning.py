@@ -14,17 +14,6 @@ from trajtrack.simulate import simulate  # noqa: E402
 from trajtrack.tuning import REJECTED, evaluate, score, trial_options, tune_controller  # noqa: E402
 
 
-@pytest.fixture(scope="module")
-def local_ray():
-    import ray
-
-    from trajtrack.distributed import connect
-
-    connect(num_cpus=2)
-    yield
-    ray.shutdown()
-
-
 def test_score_rejects_any_collision():
     sc = Scenario.default().replace(steps=60)
     runs = [simulate(sc, SimpleController(sc), seed=s) for s in range(2)]
