@@ -14,7 +14,6 @@ $(STAMP): pyproject.toml
 
 run: $(STAMP)
 	$(VENV)/bin/trajtrack compare --out runs/compare
-	@echo "report: runs/compare/report.md (figures beside it)"
 
 test: $(STAMP)
 	$(PY) -m pytest
