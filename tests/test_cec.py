@@ -152,7 +152,7 @@ def test_soft_constraints_recover_from_margin(sc):
 
 
 def test_weights(sc):
-    assert CEC(sc).weights == Weights(Q=(24.0, 24.0), q=0.5, R=(0.01, 0.01))
+    assert CEC(sc).weights == Weights(Q=(32.0, 32.0), q=0.5, R=(0.01, 0.01))
     own = Weights(q=0.3)
     assert CEC(sc, weights=own, horizon=3).weights is own
 
@@ -189,8 +189,9 @@ def test_lag_delays_the_reference(sc):
 @pytest.mark.parametrize("seed", [7, 13])
 def test_default_avoids_discs_where_warm_starts_cut_the_margin(sc, seed):
     # seeds where a warm-started plan settled in a penalised local minimum inside the margin
-    # (without restart or with a shorter nose) and the robot then touched the disc at (−2, −2)
+    # (at other settings) and the robot then touched the disc at (−2, −2)
     assert simulate(sc, CEC(sc), seed=seed).metrics["collisions"] == 0
+    assert simulate(sc, CEC(sc, restart=True), seed=seed).metrics["collisions"] == 0
 
 
 def test_squared_obstacle_form_also_keeps_plans_clear(sc):

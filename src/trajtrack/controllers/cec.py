@@ -26,9 +26,9 @@ OBSTACLE_FORMS = ("distance", "squared")
 
 
 def tuned_weights(weights: Weights) -> Weights:
-    """The controller's default weights: the scenario's with Q ×6, q ×¼ and R ×⅒ (tuned on
+    """The controller's default weights: the scenario's with Q ×8, q ×¼ and R ×⅒ (tuned on
     the default scenario, 20 seeds, for tighter tracking under noise; γ and h are kept)."""
-    return dataclasses.replace(weights, Q=tuple(6.0 * v for v in weights.Q), q=0.25 * weights.q,
+    return dataclasses.replace(weights, Q=tuple(8.0 * v for v in weights.Q), q=0.25 * weights.q,
                                R=tuple(v / 10.0 for v in weights.R))
 
 
@@ -85,7 +85,9 @@ class CEC:
     constraints). Variables are stage-ordered (x_0, u_0, s_0, x_1, …, x_T). With ``restart``,
     a solution that uses slack is re-solved once from a neutral guess (x_k = x_0, v
     mid-range) and replaced when that is slack-free and cheaper: warm starts can land in a
-    penalised local minimum that cuts past a disc (two collisions in 20 seeds without it).
+    penalised local minimum that cuts past a disc (two collisions in 20 seeds without it at
+    Q ×6 and a 0.05 m nose; with the defaults, off, the benchmark seeds are collision-free
+    at T = 5, 10, 20 for both solvers and held-out seeds no worse).
 
     Options: ``horizon`` T (steps), ``solver`` "fatrop" or "ipopt" (MUMPS),
     ``weights`` (the controller's cost weights; default :func:`tuned_weights` of the
@@ -110,7 +112,7 @@ class CEC:
     def __init__(self, scenario: Scenario, horizon: int = 10, solver: str = "fatrop",
                  weights: Weights | None = None, margin: float = 0.12, max_iter: int = 50,
                  retry: bool = True, retry_max_iter: int = 300, terminal_weight: float = 5.0,
-                 lookahead: float = 0.05, lag: float = 0.03, obstacle_form: str = "distance", restart: bool = True,
+                 lookahead: float = 0.03, lag: float = 0.03, obstacle_form: str = "distance", restart: bool = False,
                  slack_weight: float = 1e4, soft: bool = True, rebuild_every_step: bool = False) -> None:
         self.scenario = scenario
         self.horizon = _int_option("horizon", horizon)
