@@ -10,9 +10,10 @@ from .dynamics import inside_discs, outside_box, to_error, wrap
 from .scenario import Scenario, Weights
 
 
-def heading_cost(theta_err: np.ndarray, form: str) -> np.ndarray:
-    """h(θ̃): 1 − cos θ̃ ("1-cos") or (1 − cos θ̃)² ("(1-cos)^2")."""
-    h = 1.0 - np.cos(theta_err)
+def heading_cost(theta_err: np.ndarray, form: str, cos=np.cos) -> np.ndarray:
+    """h(θ̃): 1 − cos θ̃ ("1-cos") or (1 − cos θ̃)² ("(1-cos)^2"); ``cos`` may be a symbolic
+    one (e.g. casadi.cos) to build the same cost in a solver."""
+    h = 1.0 - cos(theta_err)
     return h * h if form == "(1-cos)^2" else h
 
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..dynamics import wrap
 from ..errors import ConfigError
-from ..metrics import obstacle_arrays
+from ..metrics import heading_cost, obstacle_arrays
 from ..scenario import Scenario, Weights
 
 SOLVERS = ("fatrop", "ipopt")
@@ -167,12 +167,9 @@ class CEC:
         x_lo, x_hi, y_lo, y_hi = sc.workspace
         m = self.margin
 
-        def h(th_err: ca.SX) -> ca.SX:
-            c = 1 - ca.cos(th_err)
-            return c * c if w.heading_cost == "(1-cos)^2" else c
-
         def state_cost(x: ca.SX, r: ca.SX) -> ca.SX:
-            return w.Q[0] * (x[0] - r[0]) ** 2 + w.Q[1] * (x[1] - r[1]) ** 2 + w.q * h(x[2] - r[2])
+            return (w.Q[0] * (x[0] - r[0]) ** 2 + w.Q[1] * (x[1] - r[1]) ** 2
+                    + w.q * heading_cost(x[2] - r[2], w.heading_cost, cos=ca.cos))
 
         def clearance(q: ca.SX, c: np.ndarray, r: float) -> ca.SX:
             d2 = (q[0] - c[0]) ** 2 + (q[1] - c[1]) ** 2
