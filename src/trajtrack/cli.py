@@ -104,13 +104,6 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
     scenario, defaults = load_config(args.config)
     names = [c.strip() for c in args.controllers.split(",") if c.strip()]
-    for name in names:
-        if name not in REGISTRY:
-            raise ConfigError("--controllers", f"unknown controller {name!r} (choose from {', '.join(REGISTRY)})")
-    if not names:
-        raise ConfigError("--controllers", "name at least one controller")
-    if args.seeds < 1:
-        raise ConfigError("--seeds", f"must be a positive integer, got {args.seeds}")
     _start_ray(args)
     study = compare(scenario, names, seeds=args.seeds, options=defaults, noise=not args.no_noise,
                     progress=True, use_ray=args.ray)
@@ -122,8 +115,6 @@ def cmd_compare(args: argparse.Namespace) -> int:
 def cmd_sweep(args: argparse.Namespace) -> int:
     from .experiments import load_config, sweep
 
-    if args.seeds is not None and args.seeds < 1:
-        raise ConfigError("--seeds", f"must be a positive integer, got {args.seeds}")
     scenario, defaults = load_config(args.config)
     _start_ray(args)
     study = sweep(args.file, seeds=args.seeds, scenario=scenario, defaults=defaults, progress=True, use_ray=args.ray)

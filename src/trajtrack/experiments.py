@@ -315,6 +315,10 @@ def compare(scenario: Scenario, controllers: Sequence[str] = ("simple", "cec", "
     """Run each controller (default options, or ``options[name]``) over seeds 0..seeds−1."""
     if seeds < 1:
         raise ConfigError("--seeds", f"must be a positive integer, got {seeds}")
+    unknown = [c for c in controllers if c not in REGISTRY]
+    if unknown or not controllers:
+        raise ConfigError("--controllers", f"unknown controller {unknown[0]!r} (choose from {', '.join(REGISTRY)})"
+                          if unknown else "name at least one controller")
     variants = [Variant(c, c, scenario, dict((options or {}).get(c, {}))) for c in controllers]
     return Study(scenario, variants, list(range(seeds)), noise=noise).run(progress=progress, use_ray=use_ray)
 

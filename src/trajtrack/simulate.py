@@ -60,6 +60,7 @@ def simulate(scenario: Scenario, controller: Callable[[int, np.ndarray], Any], s
         raise ValueError(f"steps: must be positive, got {n}")
     if hasattr(controller, "reset"):
         controller.reset()
+    name = controller_name(controller)
     w = noise_sequence(scenario, seed, n) if noise else np.zeros((n, 3))
     lo, hi = scenario.u_min, scenario.u_max
     states = np.empty((n + 1, 3))
@@ -69,7 +70,7 @@ def simulate(scenario: Scenario, controller: Callable[[int, np.ndarray], Any], s
     step_time = np.empty(n)
     iter_time = np.empty(n)
     status: list[str] = []
-    bar = _progress(n, controller_name(controller)) if progress else None
+    bar = _progress(n, name) if progress else None
     for t in range(n):
         t0 = time.perf_counter()
         u = np.asarray(controller(t, states[t].copy()), dtype=float).reshape(2)
@@ -92,14 +93,13 @@ def simulate(scenario: Scenario, controller: Callable[[int, np.ndarray], Any], s
     refs = scenario.ref(np.arange(n + 1))
     metrics = compute_metrics(scenario, states, refs, controls, step_time, iter_time)
     counts = Counter(status)
-    statuses = tuple(getattr(controller, "statuses", ())) or tuple(counts)
-    name = controller_name(controller)
+    statuses = tuple(getattr(controller, "statuses", ())) + tuple(counts)  # declared first, zeros kept
     tuned = getattr(controller, "weights", None)
     metrics = {
         "controller": name, "seed": int(seed), "noise": bool(noise), **metrics,
         "build_time_s": float(getattr(controller, "build_time_s", 0.0)),
         "clipped_controls": int(clipped.sum()),
-        "solver": {s: int(counts.get(s, 0)) for s in dict.fromkeys(statuses + tuple(counts))},
+        "solver": {s: int(counts.get(s, 0)) for s in dict.fromkeys(statuses)},
         "controller_weights": None if tuned is None or tuned == scenario.weights else tuned.to_dict(),
     }
     return SimResult(name, int(seed), bool(noise), states, refs, controls, step_time, iter_time,
