@@ -1,0 +1,93 @@
+"""Pinned metrics: fixed controllers, options and seeds give these metrics.json values.
+
+A restructuring must leave every number here unchanged; a change of default that moves
+them updates this pin in its own commit, saying why.
+"""
+
+import dataclasses
+import json
+
+import pytest
+
+from trajtrack import Scenario, simulate
+from trajtrack.cli import main
+from trajtrack.controllers import make_controller
+from trajtrack.controllers.gpi import Grid
+
+KEYS = ("official.error_trans", "official.error_rot", "aligned.error_trans", "aligned.error_rot",
+        "cost", "mean_stage_cost", "collisions", "out_of_bounds", "clipped_controls")
+SMALL_GRID = {"nx": 11, "ny": 11, "ntheta": 16, "nv": 3, "nomega": 5}
+
+PINS = [
+    ("simple", {}, "default", 0,
+     {"official.error_trans": 280.249803272222, "official.error_rot": 45.24905434702924,
+      "aligned.error_trans": 312.68062703837757, "aligned.error_rot": 84.02253215068227,
+      "cost": 99.4682682218604, "mean_stage_cost": 10.099979346376632, "collisions": 7,
+      "out_of_bounds": 44, "clipped_controls": 0}, {"ok": 240}),
+    ("cec", {}, "default", 1,
+     {"official.error_trans": 66.76898946605061, "official.error_rot": 66.04133514165825,
+      "aligned.error_trans": 19.89161120621104, "aligned.error_rot": 35.56827272492879,
+      "cost": 5.821286167278111, "mean_stage_cost": 0.17144808181977364, "collisions": 0,
+      "out_of_bounds": 0, "clipped_controls": 1},
+     {"ok": 240, "retried": 0, "fallback_plan": 0, "fallback_safe": 0}),
+    ("cec", {"horizon": 5, "solver": "ipopt", "margin": 0.15}, "squared_h", 2,
+     {"official.error_trans": 66.80235607068869, "official.error_rot": 69.23982948675116,
+      "aligned.error_trans": 22.19932337211365, "aligned.error_rot": 41.11068770411457,
+      "cost": 4.851867275778161, "mean_stage_cost": 0.157828024607197, "collisions": 0,
+      "out_of_bounds": 0, "clipped_controls": 9},
+     {"ok": 240, "retried": 0, "fallback_plan": 0, "fallback_safe": 0}),
+    ("gpi", {}, "default", 3,
+     {"official.error_trans": 67.89994518751277, "official.error_rot": 52.71913902816536,
+      "aligned.error_trans": 25.21961680478458, "aligned.error_rot": 25.47193154235794,
+      "cost": 5.474063108505071, "mean_stage_cost": 0.18298611348157756, "collisions": 0,
+      "out_of_bounds": 0, "clipped_controls": 0}, {"ok": 240}),
+    ("gpi", {"grid": SMALL_GRID, "transitions": "gaussian", "lookup": "nearest"}, "default", 4,
+     {"official.error_trans": 97.86707868920183, "official.error_rot": 41.94003405091628,
+      "aligned.error_trans": 119.09224525269056, "aligned.error_rot": 60.3590925313827,
+      "cost": 45.37411576275459, "mean_stage_cost": 1.865548138469491, "collisions": 5,
+      "out_of_bounds": 0, "clipped_controls": 0}, {"ok": 240}),
+]
+
+
+def _scenario(name: str) -> Scenario:
+    sc = Scenario.default()
+    if name == "squared_h":
+        return sc.replace(weights=dataclasses.replace(sc.weights, heading_cost="(1-cos)^2"))
+    return sc
+
+
+def _get(metrics: dict, key: str):
+    for part in key.split("."):
+        metrics = metrics[part]
+    return metrics
+
+
+def _check(metrics: dict, expected: dict, solver: dict) -> None:
+    for key, value in expected.items():
+        got = _get(metrics, key)
+        if isinstance(value, int):
+            assert got == value, key
+        else:
+            assert got == pytest.approx(value, rel=1e-6, abs=1e-9), key
+    assert metrics["solver"] == solver
+    assert metrics["steps"] == 240
+
+
+@pytest.mark.parametrize("name, options, scenario, seed, expected, solver", PINS,
+                         ids=[f"{p[0]}-{p[3]}" for p in PINS])
+def test_pinned_metrics(name, options, scenario, seed, expected, solver):
+    options = dict(options)
+    if "grid" in options:
+        options["grid"] = Grid(**options["grid"])
+    if name == "gpi":
+        options["progress"] = False
+    sc = _scenario(scenario)
+    result = simulate(sc, make_controller(name, sc, **options), seed=seed)
+    assert result.metrics["controller"] == name and result.metrics["seed"] == seed
+    _check(result.metrics, expected, solver)
+
+
+def test_pinned_metrics_json_from_cli(tmp_path):
+    name, _, _, seed, expected, solver = PINS[0]
+    assert main(["run", "--controller", name, "--seed", str(seed), "--out", str(tmp_path)]) == 0
+    _check(json.loads((tmp_path / "metrics.json").read_text()), expected, solver)
