@@ -10,7 +10,7 @@ import pytest
 from trajtrack import ConfigError, Scenario, Weights, simulate
 from trajtrack.controllers import CEC, REGISTRY
 from trajtrack.dynamics import step, wrap
-from trajtrack.metrics import obstacle_arrays
+from trajtrack.problem import obstacle_arrays
 from trajtrack.references import Circle
 
 
@@ -35,7 +35,7 @@ def test_plan_follows_package_dynamics(sc, solver):
     c(7, x)
     assert c.status == "ok"
     states, controls = c.plan
-    assert states.shape == (c.horizon + 1, 3) and controls.shape == (c.horizon, 2)
+    assert states.shape == (c.settings.horizon + 1, 3) and controls.shape == (c.settings.horizon, 2)
     np.testing.assert_allclose(states[0], x, atol=1e-8)
     nxt = step(states[:-1], controls, sc.dt)
     np.testing.assert_allclose(nxt[:, :2], states[1:, :2], atol=1e-6)
@@ -71,10 +71,10 @@ def test_plan_keeps_clear_of_obstacles(sc, ctrl):
         assert ctrl.status in ("ok", "retried")
         p = ctrl.plan.states[1:, :2]
         d = np.linalg.norm(p[:, None, :] - centers, axis=-1)
-        assert np.all(d >= radii + ctrl.margin - 1e-6)
+        assert np.all(d >= radii + ctrl.settings.margin - 1e-6)
         x0, x1, y0, y1 = sc.workspace
-        assert np.all((p[:, 0] >= x0 + ctrl.margin - 1e-6) & (p[:, 0] <= x1 - ctrl.margin + 1e-6))
-        assert np.all((p[:, 1] >= y0 + ctrl.margin - 1e-6) & (p[:, 1] <= y1 - ctrl.margin + 1e-6))
+        assert np.all((p[:, 0] >= x0 + ctrl.settings.margin - 1e-6) & (p[:, 0] <= x1 - ctrl.settings.margin + 1e-6))
+        assert np.all((p[:, 1] >= y0 + ctrl.settings.margin - 1e-6) & (p[:, 1] <= y1 - ctrl.settings.margin + 1e-6))
 
 
 def test_default_scenario_run_is_safe(sc, ctrl):
@@ -124,11 +124,11 @@ def test_infeasible_start_falls_back_to_plan_then_safe(sc):
     np.testing.assert_allclose(u0, plan.controls[0])
     # Inside the margin of the disc at (1, 2), facing its centre: no feasible hard plan.
     trapped = np.array([1.0, 1.45, math.pi / 2])
-    for k in range(1, c.horizon):
+    for k in range(1, c.settings.horizon):
         u = c(k, trapped)
         assert c.status == "fallback_plan"
         np.testing.assert_allclose(u, plan.controls[k])
-    u = c(c.horizon, trapped)
+    u = c(c.settings.horizon, trapped)
     assert c.status == "fallback_safe" and u[0] == 0.0
     assert c.plan is plan
     c.reset()
@@ -160,7 +160,7 @@ def test_weights(sc):
 @pytest.mark.parametrize("option, value", [
     ("horizon", 0), ("horizon", 2.5), ("horizon", True), ("solver", "snopt"), ("weights", {"q": 1}),
     ("margin", -0.1), ("margin", math.nan), ("max_iter", 0), ("retry_max_iter", -3), ("retry", "yes"),
-    ("terminal_weight", -1.0), ("lookahead", -0.2), ("lag", -0.5), ("slack_weight", 0.0), ("soft", 1), ("rebuild_every_step", None),
+    ("terminal_weight", -1.0), ("nose", -0.2), ("lag", -0.5), ("slack_weight", 0.0), ("soft", 1), ("rebuild_every_step", None),
     ("obstacle_form", "cubic"), ("restart", 0),
 ])
 def test_bad_options(sc, option, value):
@@ -175,7 +175,7 @@ def test_pickle_round_trip_gives_the_same_run(sc):
     c = CEC(sc, horizon=5)
     c(0, np.array(sc.x0))                          # a warm start and a plan travel too
     clone = pickle.loads(pickle.dumps(c))
-    assert clone.horizon == 5 and clone.weights == c.weights and clone.n_builds == c.n_builds
+    assert clone.settings == c.settings and clone.settings.horizon == 5 and clone.weights == c.weights and clone.n_builds == c.n_builds
     a, b = simulate(sc, c, seed=1, steps=40), simulate(sc, clone, seed=1, steps=40)
     np.testing.assert_allclose(a.states, b.states, atol=1e-9)
     assert a.status == b.status
@@ -183,7 +183,8 @@ def test_pickle_round_trip_gives_the_same_run(sc):
 
 def test_lag_delays_the_reference(sc):
     c0, c1 = CEC(sc, horizon=3, lag=0.0), CEC(sc, horizon=3, lag=1.0)
-    np.testing.assert_allclose(c1._table[1:60], c0._table[:59], atol=1e-12)
+    for t in (1, 30, 99):
+        np.testing.assert_allclose(c1.reference_window(t), c0.reference_window(t - 1), atol=1e-12)
 
 
 @pytest.mark.parametrize("seed", [7, 13])

@@ -4,7 +4,8 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from trajtrack.dynamics import error_step, from_error, inside_discs, outside_box, step, to_error, wrap
+from trajtrack.dynamics import error_step, from_error, step, to_error, wrap
+from trajtrack.problem import inside_discs, outside_box
 
 angles = st.floats(-1e4, 1e4, allow_nan=False)
 coords = st.floats(-5, 5, allow_nan=False)

@@ -7,7 +7,9 @@ import trajtrack.envs  # noqa: F401  (registers the environment)
 from trajtrack import Scenario, simulate
 from trajtrack.controllers import SimpleController
 from trajtrack.envs import ENV_ID, TrackingEnv
-from trajtrack.metrics import stage_cost
+from trajtrack.dynamics import to_error
+from trajtrack.envs import make
+from trajtrack.problem import stage_cost
 
 
 def test_passes_gymnasium_checker():
@@ -39,24 +41,24 @@ def drive(env, ctrl, seed):
 def test_controller_through_env_equals_simulate():
     sc = Scenario.default().replace(obstacles=())
     ctrl = SimpleController(sc)
-    states, rewards, terminated, truncated = drive(TrackingEnv(sc), ctrl, seed=3)
+    states, rewards, terminated, truncated = drive(make(sc), ctrl, seed=3)
     ref = simulate(sc, ctrl, seed=3)
     assert truncated and not terminated and len(states) == sc.steps + 1
     np.testing.assert_array_equal(states, ref.states)
-    costs = stage_cost(ref.states[:-1] - np.column_stack([ref.refs[:-1, :2], ref.refs[:-1, 2]]), ref.controls, sc.weights)
+    costs = stage_cost(to_error(ref.states[:-1], sc.ref(np.arange(sc.steps))), ref.controls, sc.weights)
     np.testing.assert_allclose(-rewards, costs, atol=1e-12)
 
 
 def test_terminates_on_collision():
     sc = Scenario.default()
-    states, _, terminated, truncated = drive(TrackingEnv(sc), SimpleController(sc), seed=0)
+    states, _, terminated, truncated = drive(make(sc), SimpleController(sc), seed=0)
     assert terminated and not truncated
     assert len(states) < sc.steps + 1
 
 
 @pytest.mark.parametrize("seed", [0, 5])
 def test_seeded_reset_is_reproducible(seed):
-    env = TrackingEnv()
+    env = make()
     a = drive(env, lambda t, x: np.array([0.3, 0.1]), seed)[0]
     b = drive(env, lambda t, x: np.array([0.3, 0.1]), seed)[0]
     np.testing.assert_array_equal(a, b)
@@ -77,7 +79,7 @@ def test_cec_through_env_equals_simulate():
     sc = Scenario.default().replace(steps=60)
     ctrl = CEC(sc)
     ctrl.reset()
-    states, rewards, terminated, truncated = drive(TrackingEnv(sc), ctrl, seed=4)
+    states, rewards, terminated, truncated = drive(make(sc), ctrl, seed=4)
     ref = simulate(sc, ctrl, seed=4)  # simulate resets the controller first
     assert truncated and not terminated
     np.testing.assert_allclose(states, ref.states, atol=1e-12)

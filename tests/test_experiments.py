@@ -7,7 +7,7 @@ from PIL import Image
 
 from trajtrack import ConfigError, Scenario
 from trajtrack.cli import main
-from trajtrack.experiments import SUMMARY_METRICS, compare, load_sweep, summarize, sweep
+from trajtrack.experiments import SUMMARY_METRICS, compare, load_sweep, summarize, sweep, write_study
 
 
 def _finite(obj):
@@ -27,7 +27,7 @@ def test_summary_statistics():
     assert s["runs"] == 3
     assert s["metrics"]["aligned.error_trans"] == pytest.approx(
         {"mean": np.mean(x), "std": np.std(x), "min": min(x), "max": max(x)})
-    assert s["collision_free"] == sum(r.metrics["collisions"] == 0 and r.metrics["out_of_bounds"] == 0 for r in runs)
+    assert s["safe_runs"] == sum(r.metrics["collisions"] == 0 and r.metrics["out_of_bounds"] == 0 for r in runs)
     assert set(s["metrics"]) == set(SUMMARY_METRICS)
 
 
@@ -57,14 +57,14 @@ def test_sweep_file_variants(tmp_path):
     f.write_text('controller = "simple"\nseeds = 2\n[scenario]\nsteps = 30\n'
                  '[[variant]]\nname = "slow"\noptions = { k_v = 0.2 }\n'
                  '[[variant]]\nname = "fast"\noptions = { k_v = 1.0, k_omega = 2.0 }\n')
-    variants, settings = load_sweep(f)
+    scenario, variants, settings = load_sweep(f)
     assert [v.name for v in variants] == ["slow", "fast"] and settings["seeds"] == 2
     assert variants[1].options == {"k_v": 1.0, "k_omega": 2.0}
     study = sweep(f, progress=False)
-    assert study.seeds == [0, 1] and all(v.scenario.steps == 30 for v in study.variants)
+    assert study.seeds == [0, 1] and study.scenario.steps == 30 and scenario.steps == 30
     a, b = (study.results[n][0].metrics["official"]["error_trans"] for n in ("slow", "fast"))
     assert a != b
-    paths = study.write(tmp_path / "out")
+    paths = write_study(study, tmp_path / "out")
     assert (tmp_path / "out" / "sweep.png") in paths
     with Image.open(tmp_path / "out" / "sweep.png") as im:
         assert im.size[0] > 600

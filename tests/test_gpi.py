@@ -218,7 +218,7 @@ def test_lookahead_expectation_is_the_interpolated_value(short):
     v = SMALL.lookahead_controls(sc)[0]
     r0, r1 = sc.ref(0), sc.ref(1)
     x_next = e[0] + sc.dt * v * np.cos(e[2] + r0[2]) + r0[0] - r1[0]
-    expected = ctrl._ucost + sc.weights.gamma * 2.0 * np.clip(x_next, -3, 3)[:, None]
+    expected = ctrl.control_costs + sc.weights.gamma * 2.0 * np.clip(x_next, -3, 3)[:, None]
     np.testing.assert_allclose(q, expected, atol=1e-12)
 
 

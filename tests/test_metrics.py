@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from trajtrack import Obstacle, Scenario, Weights
-from trajtrack.metrics import compute_metrics, stage_cost
+from trajtrack.metrics import compute_metrics
+from trajtrack.problem import stage_cost
 
 STATES = np.array([[0, 0, 0], [1, 0, 0], [1, 1, math.pi / 2], [0, 1, math.pi]], dtype=float)
 REFS = np.array([[0, 0, 0], [1, 1, 0], [2, 1, 0], [0, 2, math.pi / 2]], dtype=float)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from trajtrack import Scenario, simulate
-from trajtrack.controllers import SimpleController
+from trajtrack.controllers import Controller, SimpleController
 from trajtrack.dynamics import step
 
 
@@ -34,17 +34,18 @@ def test_noise_has_the_scenario_sigma():
     np.testing.assert_allclose(w.std(axis=0), [0.1, 0.2, 0.05], rtol=0.08)
 
 
-class Greedy:
+class Greedy(Controller):
     """Always asks for more than U allows; counts its resets."""
 
     name = "greedy"
     statuses = ("ok", "fallback")
 
-    def __init__(self):
+    def __init__(self, scenario):
+        super().__init__(scenario)
         self.resets = 0
-        self.status = "ok"
 
     def reset(self):
+        super().reset()
         self.resets += 1
 
     def __call__(self, t, state):
@@ -54,7 +55,7 @@ class Greedy:
 
 def test_controls_are_clipped_and_counted_and_status_recorded():
     sc = Scenario.default().replace(steps=20)
-    ctrl = Greedy()
+    ctrl = Greedy(sc)
     r = simulate(sc, ctrl, seed=0)
     assert ctrl.resets == 1
     assert r.metrics["clipped_controls"] == 10

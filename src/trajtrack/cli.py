@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from . import __version__
-from .controllers import REGISTRY
+from .controllers import REGISTRY, check_name
 from .errors import ConfigError
 
 
@@ -94,8 +94,11 @@ def _add_ray_flags(p: argparse.ArgumentParser, what: str) -> None:
                    help="join this Ray cluster (default: $RAY_ADDRESS, else start a local one)")
 
 
-def _print_study(study, out: Path, paths: list[Path]) -> None:
-    print(study.table())
+def _write_study(study, out: Path) -> None:
+    from .report import summary_table, write_study
+
+    paths = write_study(study, out)
+    print(summary_table(study.summary()))
     print(f"report: {out / 'report.md'}  ({len(paths)} files in {out})")
 
 
@@ -107,8 +110,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     _start_ray(args)
     study = compare(scenario, names, seeds=args.seeds, options=defaults, noise=not args.no_noise,
                     progress=True, use_ray=args.ray)
-    out = Path(args.out)
-    _print_study(study, out, study.write(out))
+    _write_study(study, Path(args.out))
     return 0
 
 
@@ -118,8 +120,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     scenario, defaults = load_config(args.config)
     _start_ray(args)
     study = sweep(args.file, seeds=args.seeds, scenario=scenario, defaults=defaults, progress=True, use_ray=args.ray)
-    out = Path(args.out or f"runs/sweep-{Path(args.file).stem}")
-    _print_study(study, out, study.write(out))
+    _write_study(study, Path(args.out or f"runs/sweep-{Path(args.file).stem}"))
     return 0
 
 
@@ -148,22 +149,17 @@ def gpi_stats_lines(stats: dict[str, Any]) -> list[str]:
 
 
 def cmd_gpi_solve(args: argparse.Namespace) -> int:
-    from .controllers.gpi import solve_policy
+    from .controllers.gpi import GPISettings, solve_policy
     from .experiments import load_config
 
     scenario, defaults = load_config(args.config)
-    options = dict(defaults.get("gpi", {}))
-    options.pop("lookup", None)  # an online option, not the solver's
-    if args.grid:
-        options["grid"] = args.grid
-    if args.transitions:
-        options["transitions"] = args.transitions
+    settings = GPISettings.make(**defaults.get("gpi", {})).solver   # the solver's part of [controller.gpi]
+    chosen = {"grid": args.grid, "transitions": args.transitions, "backend": args.backend}
     if args.ray:
         _start_ray(args)
-        options.update(backend="ray", workers=args.workers)
-    elif args.backend:
-        options["backend"] = args.backend
-    sol = solve_policy(scenario, cache=not args.no_cache, progress=sys.stderr.isatty(), **options)
+        chosen.update(backend="ray", workers=args.workers)
+    settings = settings.with_options(**{k: v for k, v in chosen.items() if v is not None})
+    sol = solve_policy(scenario, settings, cache=not args.no_cache, progress=sys.stderr.isatty())
     g = sol.grid
     print(f"gpi solve: grid nt={sol.V.shape[0]} ntheta={g.ntheta} nx={g.nx} ny={g.ny}, "
           f"controls {g.nv}x{g.nomega}, transitions {sol.transitions}")
@@ -184,7 +180,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
                              progress=True)
     w = result.best_options["weights"]
     safe = sum(1 for t in result.trials if t["unsafe"] == 0)
-    print(f"tune {args.controller}: {len(result.trials)} trials, {safe} collision-free; best mean "
+    print(f"tune {args.controller}: {len(result.trials)} trials, {safe} safe; best mean "
           f"{args.metric} = {result.best_value:.4f} over {args.seeds} seed(s)")
     print(f"  weights Q = {list(w.Q)}, q = {w.q}, R = {list(w.R)}, gamma = {w.gamma}")
     extra = {k: v for k, v in result.best_options.items() if k != "weights"}
@@ -246,7 +242,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("compare", help="run several controllers over many seeds and write a report",
                        description="Run every controller over seeds 0..N-1 and write results.json, report.md, "
                                    "trajectories.png, errors.png and timing.png into --out.")
-    p.add_argument("--controllers", default=",".join(c for c in ("simple", "cec", "gpi") if c in REGISTRY),
+    p.add_argument("--controllers", default=",".join(REGISTRY),
                    metavar="A,B", help="comma-separated controllers (default: all registered)")
     p.add_argument("--seeds", type=int, default=20, metavar="N", help="number of noise seeds (default: 20)")
     p.add_argument("--config", metavar="FILE", help="scenario TOML file overriding the default scenario")
@@ -287,8 +283,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
-        if getattr(args, "controller", None) is not None and args.controller not in REGISTRY:
-            raise ConfigError("--controller", f"unknown controller {args.controller!r} (choose from {', '.join(REGISTRY)})")
+        if getattr(args, "controller", None) is not None:
+            check_name(args.controller, "--controller")
         return args.func(args)
     except (UsageError, ConfigError) as exc:
         print(f"trajtrack: error: {exc}", file=sys.stderr)

@@ -1,4 +1,4 @@
-"""Unicycle dynamics and the error state (SPEC §1), vectorised over leading axes.
+"""Unicycle dynamics and the error state (docs/problem.md §2), vectorised over leading axes.
 
 States are (..., 3) arrays (x, y, θ) in m and rad; controls (..., 2) arrays (v, ω) in
 m/s and rad/s; reference states (..., 3) arrays (r_x, r_y, α). All angles that leave
@@ -19,13 +19,30 @@ def wrap(angle: np.ndarray | float) -> np.ndarray | float:
     return out if isinstance(angle, np.ndarray) else float(out)
 
 
-def step(x: np.ndarray, u: np.ndarray, dt: float, w: np.ndarray | None = None) -> np.ndarray:
-    """One Euler step x' = x + Δ·(v cos θ, v sin θ, ω) + w, θ' wrapped. Shapes (..., 3)."""
+def branch_offset(angle: np.ndarray | float, near: float) -> np.ndarray | float:
+    """The multiple of 2π to subtract from ``angle`` to bring it within π of ``near``."""
+    return 2 * np.pi * np.round((angle - near) / TWO_PI)
+
+
+def motion(theta, v, omega, dt: float, cos=np.cos, sin=np.sin) -> tuple:
+    """The Euler displacement over one step: Δ·(v cos θ, v sin θ, ω), as three components.
+
+    The one statement of the motion law; ``cos``/``sin`` may be symbolic (casadi) so a
+    solver's model is the simulator's."""
+    return dt * v * cos(theta), dt * v * sin(theta), dt * omega
+
+
+def euler(x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+    """x + motion(θ, v, ω), θ not wrapped. Shapes (..., 3)."""
     x = np.asarray(x, dtype=float)
     u = np.asarray(u, dtype=float)
-    th = x[..., 2]
-    v, om = u[..., 0], u[..., 1]
-    out = np.stack([x[..., 0] + dt * v * np.cos(th), x[..., 1] + dt * v * np.sin(th), th + dt * om], axis=-1)
+    dx, dy, dth = motion(x[..., 2], u[..., 0], u[..., 1], dt)
+    return np.stack([x[..., 0] + dx, x[..., 1] + dy, x[..., 2] + dth], axis=-1)
+
+
+def step(x: np.ndarray, u: np.ndarray, dt: float, w: np.ndarray | None = None) -> np.ndarray:
+    """One Euler step x' = x + Δ·(v cos θ, v sin θ, ω) + w, θ' wrapped. Shapes (..., 3)."""
+    out = euler(x, u, dt)
     if w is not None:
         out = out + w
     out[..., 2] = wrap(out[..., 2])
@@ -58,30 +75,11 @@ def error_step(e: np.ndarray, u: np.ndarray, r: np.ndarray, r_next: np.ndarray, 
     u = np.asarray(u, dtype=float)
     r = np.asarray(r, dtype=float)
     r_next = np.asarray(r_next, dtype=float)
-    heading = e[..., 2] + r[..., 2]
-    v, om = u[..., 0], u[..., 1]
-    out = np.stack([e[..., 0] + dt * v * np.cos(heading) + r[..., 0] - r_next[..., 0],
-                    e[..., 1] + dt * v * np.sin(heading) + r[..., 1] - r_next[..., 1],
-                    e[..., 2] + dt * om + r[..., 2] - r_next[..., 2]], axis=-1)
+    dx, dy, dth = motion(e[..., 2] + r[..., 2], u[..., 0], u[..., 1], dt)
+    out = np.stack([e[..., 0] + dx + r[..., 0] - r_next[..., 0],
+                    e[..., 1] + dy + r[..., 1] - r_next[..., 1],
+                    e[..., 2] + dth + r[..., 2] - r_next[..., 2]], axis=-1)
     if w is not None:
         out = out + w
     out[..., 2] = wrap(out[..., 2])
     return out
-
-
-def inside_discs(p: np.ndarray, centers: np.ndarray, radii: np.ndarray, margin: float = 0.0) -> np.ndarray:
-    """Whether positions p (..., 2) lie strictly inside any disc (centres (n, 2), radii (n,))
-    grown by ``margin`` m. Returns a bool array of shape (...)."""
-    p = np.asarray(p, dtype=float)
-    if len(radii) == 0:
-        return np.zeros(p.shape[:-1], dtype=bool)
-    d = np.linalg.norm(p[..., None, :] - np.asarray(centers, dtype=float), axis=-1)
-    return np.any(d < np.asarray(radii) + margin, axis=-1)
-
-
-def outside_box(p: np.ndarray, workspace: tuple[float, float, float, float], margin: float = 0.0) -> np.ndarray:
-    """Whether positions p (..., 2) lie outside the box (x_min, x_max, y_min, y_max) shrunk by margin."""
-    p = np.asarray(p, dtype=float)
-    x0, x1, y0, y1 = workspace
-    return ((p[..., 0] < x0 + margin) | (p[..., 0] > x1 - margin)
-            | (p[..., 1] < y0 + margin) | (p[..., 1] > y1 - margin))

@@ -2,10 +2,12 @@
 
 Observation (4,) float64: the error state (p̃x, p̃y in m, θ̃ in rad) and the phase of the
 reference (k mod period) / period ∈ [0, 1). Action (2,): (v, ω) in a Box of U.
-Reward: minus the stage cost of the scenario's weights. Terminated on a collision or on
-leaving the workspace; truncated after ``scenario.steps`` steps. The noise of a run
-seeded by ``reset(seed=s)`` equals that of ``simulate(..., seed=s)``; ``info`` carries
-the step index ``t`` and the world ``state`` so a trajtrack controller can act on it.
+Reward: minus the stage cost of the scenario's weights. Terminated on an unsafe step (in
+a disc or outside the workspace). Episodes are cut after ``scenario.steps`` steps by
+Gymnasium's TimeLimit: registered with the default scenario's steps, and :func:`make`
+passes a scenario's own. The noise of a run seeded by ``reset(seed=s)`` equals that of
+``simulate(..., seed=s)``; ``info`` carries the step index ``t`` and the world ``state``
+so a trajtrack controller can act on it.
 """
 
 from __future__ import annotations
@@ -16,8 +18,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .dynamics import inside_discs, outside_box, step, to_error
-from .metrics import obstacle_arrays, stage_cost
+from .dynamics import step, to_error
+from .problem import stage_cost, unsafe
 from .scenario import Scenario
 
 ENV_ID = "trajtrack/Tracking-v0"
@@ -38,7 +40,6 @@ class TrackingEnv(gym.Env):
         self.observation_space = spaces.Box(
             low=np.array([-span, -span, -np.pi, 0.0]), high=np.array([span, span, np.pi, 1.0]), dtype=np.float64)
         self.action_space = spaces.Box(low=sc.u_min, high=sc.u_max, dtype=np.float64)
-        self._centers, self._radii = obstacle_arrays(sc)
         self._sigma = np.asarray(sc.sigma)
         self.t = 0
         self.state = np.asarray(sc.x0, dtype=float)
@@ -69,10 +70,8 @@ class TrackingEnv(gym.Env):
         self.state = step(self.state, u, sc.dt, w)
         self.t += 1
         self._path.append(self.state.copy())
-        p = self.state[:2]
-        terminated = bool(inside_discs(p, self._centers, self._radii) or outside_box(p, sc.workspace))
-        truncated = self.t >= sc.steps
-        return self._obs(), reward, terminated, truncated, self._info()
+        terminated = bool(unsafe(sc, self.state[:2]))
+        return self._obs(), reward, terminated, False, self._info()
 
     def render(self):
         if self.render_mode != "rgb_array":
@@ -82,7 +81,7 @@ class TrackingEnv(gym.Env):
         fig = plots.plt.figure(figsize=(4, 4), dpi=80)
         ax = fig.add_subplot()
         path = np.array(self._path)
-        plots.draw_scene(ax, self.scenario, paths=[path])
+        plots.draw_scene(ax, self.scenario)
         ax.plot(path[:, 0], path[:, 1], "-", color="tab:blue")
         ax.add_patch(plots.Polygon(plots.robot_triangle(self.state), closed=True, fc="tab:blue"))
         fig.canvas.draw()
@@ -92,9 +91,18 @@ class TrackingEnv(gym.Env):
 
 
 def register() -> None:
-    """Register ``trajtrack/Tracking-v0`` with Gymnasium (idempotent)."""
+    """Register ``trajtrack/Tracking-v0`` with Gymnasium (idempotent), episodes limited to
+    the default scenario's steps."""
     if ENV_ID not in gym.registry:
-        gym.register(id=ENV_ID, entry_point="trajtrack.envs:TrackingEnv")
+        gym.register(id=ENV_ID, entry_point="trajtrack.envs:TrackingEnv",
+                     max_episode_steps=Scenario.default().steps)
+
+
+def make(scenario: Scenario | None = None, noise: bool = True, **kwargs: Any) -> gym.Env:
+    """``gym.make`` of the environment for ``scenario``, its episodes limited to
+    ``scenario.steps`` steps."""
+    scenario = scenario or Scenario.default()
+    return gym.make(ENV_ID, scenario=scenario, noise=noise, max_episode_steps=scenario.steps, **kwargs)
 
 
 register()

@@ -1,9 +1,15 @@
-"""Pictures of runs: the trajectory on the workspace, errors against time, an animation."""
+"""Pictures of runs and studies: trajectories on the workspace, errors against time, step
+times, one panel per variant, an animation.
+
+The map always shows the workspace (and reference and discs), never more: a run that
+leaves the workspace is clipped at the view, and a cross on the border marks where it left."""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Sequence
+from typing import Mapping, Sequence
+
+import math
 
 import matplotlib
 
@@ -14,6 +20,7 @@ from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
 from matplotlib.patches import Circle, Polygon, Rectangle  # noqa: E402
 
 from .dynamics import wrap  # noqa: E402
+from .problem import outside_workspace  # noqa: E402
 from .scenario import Scenario  # noqa: E402
 from .simulate import SimResult  # noqa: E402
 
@@ -28,18 +35,19 @@ def robot_triangle(state: np.ndarray, size: float = ROBOT_SIZE) -> np.ndarray:
     return local @ np.array([[c, s], [-s, c]]) + [x, y]
 
 
-def draw_scene(ax: plt.Axes, scenario: Scenario, reference: bool = True,
-               paths: Sequence[np.ndarray] = ()) -> None:
-    """Workspace box, obstacle discs and one period of reference points on ``ax``;
-    the view holds the workspace and every state array (n, ≥2) in ``paths``."""
+def draw_scene(ax: plt.Axes, scenario: Scenario, reference: bool = True) -> None:
+    """Workspace box, obstacle discs and one period of reference points on ``ax``, the
+    view fixed to them (a run that leaves is clipped at the view, see :func:`draw_path`)."""
     x0, x1, y0, y1 = scenario.workspace
     ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, lw=1.2, ec="0.3"))
+    pts = [np.array([[x0, y0], [x1, y1]]), scenario.reference_table[:, :2]]
     for ob in scenario.obstacles:
         ax.add_patch(Circle(ob.center, ob.radius, color="0.45", alpha=0.8, zorder=2))
+        pts.append(np.array(ob.center) + ob.radius * np.array([[-1.0, -1.0], [1.0, 1.0]]))
     if reference:
         r = scenario.reference_table
         ax.plot(r[:, 0], r[:, 1], ".", ms=3, color="tab:red", alpha=0.6, label="reference", zorder=3)
-    pts = np.vstack([np.array([[x0, y0], [x1, y1]])] + [np.asarray(p)[:, :2] for p in paths])
+    pts = np.vstack(pts)
     (lx, ly), (hx, hy) = pts.min(axis=0), pts.max(axis=0)
     pad = 0.05 * max(hx - lx, hy - ly)
     ax.set_xlim(lx - pad, hx + pad)
@@ -49,12 +57,27 @@ def draw_scene(ax: plt.Axes, scenario: Scenario, reference: bool = True,
     ax.set_ylabel("y [m]")
 
 
-def draw_path(ax: plt.Axes, result: SimResult, color: str | None = None, label: str | None = None) -> None:
-    """The run's path with the robot drawn as a triangle at start and end."""
+def exit_step(scenario: Scenario, states: np.ndarray) -> int | None:
+    """The first step whose state lies outside the workspace, or None."""
+    out = np.flatnonzero(outside_workspace(scenario, np.asarray(states)[:, :2]))
+    return int(out[0]) if len(out) else None
+
+
+def draw_path(ax: plt.Axes, scenario: Scenario, result: SimResult, color: str | None = None,
+              label: str | None = None) -> None:
+    """The run's path with the robot drawn as a triangle at start and end; where it first
+    left the workspace, a cross on the border and the time (the view stays on the map)."""
     s = result.states
     (line,) = ax.plot(s[:, 0], s[:, 1], "-", lw=1.4, color=color, label=label or result.controller, zorder=4)
     for state, face in ((s[0], "white"), (s[-1], line.get_color())):
         ax.add_patch(Polygon(robot_triangle(state), closed=True, fc=face, ec=line.get_color(), lw=1.2, zorder=5))
+    k = exit_step(scenario, s)
+    if k is not None:
+        x0, x1, y0, y1 = scenario.workspace
+        p = np.clip(s[k, :2], [x0, y0], [x1, y1])
+        ax.plot(*p, "x", ms=9, mew=2.2, color=line.get_color(), zorder=6)
+        ax.annotate(f"left at {k * scenario.dt:g} s", p, xytext=(4, 4), textcoords="offset points",
+                    fontsize=7, color=line.get_color(), zorder=6)
 
 
 def _title(result: SimResult) -> str:
@@ -70,9 +93,9 @@ def plot_trajectory(scenario: Scenario, results: SimResult | Sequence[SimResult]
     results = [results] if isinstance(results, SimResult) else list(results)
     fig = ax.figure if ax is not None else plt.figure(figsize=(6.4, 6.4))
     ax = ax or fig.add_subplot()
-    draw_scene(ax, scenario, paths=[r.states for r in results])
+    draw_scene(ax, scenario)
     for r, label in zip(results, labels or [r.controller for r in results]):
-        draw_path(ax, r, label=label)
+        draw_path(ax, scenario, r, label=label)
     ax.legend(loc="upper right", fontsize=8)
     ax.set_title(title or (_title(results[0]) if len(results) == 1 else "trajectories"), fontsize=9)
     return fig
@@ -84,23 +107,73 @@ def tracking_errors(scenario: Scenario, result: SimResult) -> tuple[np.ndarray, 
     return np.arange(len(e)) * scenario.dt, np.linalg.norm(e[:, :2], axis=1), np.abs(wrap(e[:, 2]))
 
 
-def plot_errors(scenario: Scenario, results: SimResult | Sequence[SimResult]) -> plt.Figure:
-    """Position and heading error against time, one line per result."""
-    results = [results] if isinstance(results, SimResult) else list(results)
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
-    for r in results:
-        t, ep, eth = tracking_errors(scenario, r)
-        a1.plot(t, ep, lw=1.1, label=r.controller)
-        a2.plot(t, eth, lw=1.1, label=r.controller)
+def plot_errors(scenario: Scenario, runs: SimResult | Sequence[SimResult] | Mapping[str, Sequence[SimResult]]
+                ) -> plt.Figure:
+    """Position and heading error against time: one line per result, or for a mapping
+    name -> runs over seeds, the median and the 10–90 % band of each."""
+    if isinstance(runs, SimResult):
+        runs = [runs]
+    groups = dict(runs) if isinstance(runs, Mapping) else {r.controller: [r] for r in runs}
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
+    seeds = max(len(g) for g in groups.values())
+    for name, group in groups.items():
+        errs = [tracking_errors(scenario, r) for r in group]
+        t = errs[0][0]
+        for ax, k in ((a1, 1), (a2, 2)):
+            e = np.array([x[k] for x in errs])
+            (line,) = ax.plot(t, np.median(e, axis=0), lw=1.2, label=name)
+            if len(group) > 1:
+                ax.fill_between(t, np.percentile(e, 10, axis=0), np.percentile(e, 90, axis=0),
+                                color=line.get_color(), alpha=0.2, lw=0)
     a1.set_ylabel("‖p − r‖ [m]")
     a2.set_ylabel("|θ − α| [rad]")
     a2.set_xlabel("time [s]")
+    for ax in (a1, a2):
+        ax.grid(alpha=0.3)
     a1.legend(fontsize=8)
-    a1.grid(alpha=0.3)
-    a2.grid(alpha=0.3)
-    fig.suptitle("tracking errors", fontsize=10)
+    fig.suptitle("tracking errors" + (f": median and 10–90 % over {seeds} seeds" if seeds > 1 else ""), fontsize=10)
     fig.tight_layout()
     return fig
+
+
+def plot_timing(runs: Mapping[str, Sequence[SimResult]]) -> plt.Figure:
+    """Distribution of the controller's own step time per name, log scale."""
+    fig, ax = plt.subplots(figsize=(max(5.0, 1.3 * len(runs) + 2), 4))
+    data = [np.concatenate([1e3 * r.step_time_s for r in group]) for group in runs.values()]
+    ax.boxplot([np.maximum(d, 1e-4) for d in data], whis=(1, 99), showfliers=True,
+               flierprops={"markersize": 2, "alpha": 0.4})
+    ax.set_xticks(range(1, len(data) + 1), list(runs), rotation=15, fontsize=8)
+    ax.set_yscale("log")
+    ax.set_ylabel("controller time per step [ms]")
+    ax.set_title("step time (box: quartiles, whiskers: 1–99 %)", fontsize=10)
+    ax.grid(alpha=0.3, axis="y", which="both")
+    fig.tight_layout()
+    return fig
+
+
+def plot_panels(scenario: Scenario, results: Mapping[str, SimResult], titles: Mapping[str, str]) -> plt.Figure:
+    """One trajectory panel per name (e.g. a sweep's variants, first seed), titled."""
+    n = len(results)
+    cols = min(n, 4)
+    rows = math.ceil(n / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.8 * rows), squeeze=False)
+    for ax, (name, r) in zip(axes.flat, results.items()):
+        draw_scene(ax, scenario)
+        draw_path(ax, scenario, r)
+        ax.set_title(titles.get(name, name), fontsize=8)
+        ax.set_xlabel("")
+        ax.set_ylabel("")
+    for ax in list(axes.flat)[n:]:
+        ax.set_visible(False)
+    fig.tight_layout()
+    return fig
+
+
+def save_figure(fig: plt.Figure, path: str | Path) -> Path:
+    """Save ``fig`` as PNG at ``path`` and close it."""
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return Path(path)
 
 
 def save_gif(scenario: Scenario, result: SimResult, path: str | Path, fps: int = 12, every: int = 2) -> Path:
@@ -108,7 +181,7 @@ def save_gif(scenario: Scenario, result: SimResult, path: str | Path, fps: int =
     path = Path(path)
     fig = plt.figure(figsize=(5, 5), dpi=80)
     ax = fig.add_subplot()
-    draw_scene(ax, scenario, paths=[result.states])
+    draw_scene(ax, scenario)
     s, r = result.states, result.refs
     (trail,) = ax.plot([], [], "-", color="tab:blue", lw=1.4, zorder=4)
     (target,) = ax.plot([], [], "o", color="tab:red", ms=6, zorder=5)

@@ -10,11 +10,22 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
-from typing import Any, ClassVar
+from typing import Any, Callable, ClassVar
 
 import numpy as np
 
+from . import validation as check
 from .errors import ConfigError
+
+
+def _pair(field: str, value: Any) -> tuple[float, float]:
+    return check.vector(field, value, 2)  # type: ignore[return-value]
+
+
+def _points(field: str, value: Any) -> tuple[tuple[float, float], ...]:
+    if not isinstance(value, (list, tuple, np.ndarray)) or len(value) < 3:
+        raise ConfigError(field, "must be a list of at least 3 [x, y] points")
+    return tuple(_pair(f"{field}[{i}]", p) for i, p in enumerate(value))  # type: ignore[misc]
 
 
 @dataclass(frozen=True)
@@ -22,11 +33,13 @@ class Reference:
     """Base class: subclasses give ``position`` and ``velocity`` for times t (s)."""
 
     kind: ClassVar[str] = ""
+    # the check of each field: a function (field name, value) -> canonical value
+    checks: ClassVar[dict[str, Callable[[str, Any], Any]]] = {"period": check.positive}
     period: float = 50.0
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.period) and self.period > 0):
-            raise ConfigError("reference.period", f"must be a positive number of seconds, got {self.period!r}")
+        for name, fn in self.checks.items():
+            object.__setattr__(self, name, fn(f"reference.{name}", getattr(self, name)))
 
     def position(self, t: np.ndarray) -> np.ndarray:
         """Positions (len(t), 2) in m at times t (s)."""
@@ -59,9 +72,11 @@ class Reference:
 
 @dataclass(frozen=True)
 class Lissajous(Reference):
-    """r(t) = (A sin(a t + δ), B sin(b t)) with a = 2π/period and b = ratio·a (SPEC §1)."""
+    """r(t) = (A sin(a t + δ), B sin(b t)) with a = 2π/period and b = ratio·a (docs/problem.md §1)."""
 
     kind: ClassVar[str] = "lissajous"
+    checks = {**Reference.checks, "A": check.finite, "B": check.finite, "ratio": check.integer,
+              "delta": check.finite}
     A: float = 2.0
     B: float = 2.0
     ratio: int = 3
@@ -85,13 +100,9 @@ class Circle(Reference):
     """A circle of ``radius`` m about ``center``, counter-clockwise, starting at angle 0."""
 
     kind: ClassVar[str] = "circle"
+    checks = {**Reference.checks, "radius": check.positive, "center": _pair}
     radius: float = 1.5
     center: tuple[float, float] = (0.0, 0.0)
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if not self.radius > 0:
-            raise ConfigError("reference.radius", f"must be positive, got {self.radius!r}")
 
     def position(self, t: np.ndarray) -> np.ndarray:
         w = 2 * math.pi / self.period
@@ -108,6 +119,7 @@ class FigureEight(Reference):
     """Gerono lemniscate r(t) = (A sin(w t), B sin(2 w t)/2), w = 2π/period."""
 
     kind: ClassVar[str] = "figure_eight"
+    checks = {**Reference.checks, "A": check.finite, "B": check.finite}
     A: float = 2.0
     B: float = 2.0
 
@@ -127,6 +139,7 @@ class Line(Reference):
     and turns by π at each end, where the speed is zero."""
 
     kind: ClassVar[str] = "line"
+    checks = {**Reference.checks, "start": _pair, "end": _pair}
     start: tuple[float, float] = (-2.0, -1.0)
     end: tuple[float, float] = (2.0, 1.0)
 
@@ -155,16 +168,13 @@ class Waypoints(Reference):
     chord length and traversed at constant parameter speed)."""
 
     kind: ClassVar[str] = "waypoints"
+    checks = {**Reference.checks, "points": _points}
     points: tuple[tuple[float, float], ...] = ((2.0, 0.0), (0.0, 2.0), (-2.0, 0.0), (0.0, -2.0))
     _spline: Any = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         super().__post_init__()
         pts = np.asarray(self.points, dtype=float)
-        if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 3:
-            raise ConfigError("reference.points", "must be a list of at least 3 [x, y] points")
-        if not np.all(np.isfinite(pts)):
-            raise ConfigError("reference.points", "must be finite numbers")
         closed = np.vstack([pts, pts[:1]])
         chord = np.linalg.norm(np.diff(closed, axis=0), axis=1)
         if np.any(chord <= 0):
@@ -173,7 +183,6 @@ class Waypoints(Reference):
 
         s = np.concatenate([[0.0], np.cumsum(chord)]) / chord.sum()
         object.__setattr__(self, "_spline", CubicSpline(s, closed, bc_type="periodic"))
-        object.__setattr__(self, "points", tuple((float(x), float(y)) for x, y in pts))
 
     def position(self, t: np.ndarray) -> np.ndarray:
         return self._spline((np.asarray(t) / self.period) % 1.0)
@@ -189,30 +198,10 @@ REFERENCES: dict[str, type[Reference]] = {
 
 def reference_from_dict(data: dict[str, Any]) -> Reference:
     """Build a reference from its TOML table: ``kind`` plus the fields of that kind."""
-    kind = data.get("kind", "lissajous")
+    data = dict(data)
+    kind = data.pop("kind", "lissajous")
     if kind not in REFERENCES:
         raise ConfigError("reference.kind", f"unknown reference {kind!r} (choose from {', '.join(REFERENCES)})")
     cls = REFERENCES[kind]
-    names = {f.name for f in fields(cls) if f.init}
-    kwargs: dict[str, Any] = {}
-    for key, value in data.items():
-        if key == "kind":
-            continue
-        if key not in names:
-            raise ConfigError(f"reference.{key}", f"unknown key for reference {kind!r} (allowed: {', '.join(sorted(names))})")
-        if key == "points":
-            try:
-                value = tuple((float(p[0]), float(p[1])) for p in value)
-            except (TypeError, ValueError, IndexError):
-                raise ConfigError("reference.points", "must be a list of [x, y] pairs") from None
-        elif isinstance(value, list):
-            if len(value) != 2 or not all(isinstance(v, (int, float)) for v in value):
-                raise ConfigError(f"reference.{key}", "must be a pair of numbers")
-            value = (float(value[0]), float(value[1]))
-        elif key == "ratio":
-            if not isinstance(value, int) or value < 1:
-                raise ConfigError("reference.ratio", "must be a positive integer")
-        elif not isinstance(value, (int, float)) or isinstance(value, bool):
-            raise ConfigError(f"reference.{key}", f"must be a number, got {value!r}")
-        kwargs[key] = value
-    return cls(**kwargs)
+    check.known_keys("reference", data, check.field_names(cls), f"unknown key for reference {kind!r}")
+    return cls(**data)

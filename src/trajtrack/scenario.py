@@ -1,34 +1,25 @@
 """The tracking problem: time step, start, controls, noise, workspace, obstacles,
-reference and cost weights (SPEC §1). Frozen and validated at construction."""
+reference and cost weights (docs/problem.md §1). Frozen and validated at construction."""
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from . import validation as check
 from .errors import ConfigError
+from .fileio import dumps_toml, read_toml
 from .references import Lissajous, Reference, reference_from_dict
 
 HEADING_COSTS = ("1-cos", "(1-cos)^2")
-
-
-def _finite(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ConfigError(name, f"must be a finite number, got {value!r}")
-    return float(value)
-
-
-def _vector(name: str, value: Any, n: int) -> tuple[float, ...]:
-    if not isinstance(value, (list, tuple, np.ndarray)) or len(value) != n:
-        raise ConfigError(name, f"must be a list of {n} numbers, got {value!r}")
-    return tuple(_finite(f"{name}[{i}]", v) for i, v in enumerate(value))
+CONTROL_KEYS = ("v_min", "v_max", "omega_min", "omega_max")
+SCENARIO_KEYS = ("dt", "steps", "x0", "sigma", "controls", "workspace", "obstacles", "reference", "weights")
 
 
 @dataclass(frozen=True)
@@ -39,18 +30,26 @@ class Obstacle:
     radius: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "center", _vector("obstacle.center", self.center, 2))
-        r = _finite("obstacle.radius", self.radius)
-        if r <= 0:
-            raise ConfigError("obstacle.radius", f"must be positive, got {r}")
-        object.__setattr__(self, "radius", r)
+        check.set_fields(self, center=check.vector("obstacle.center", self.center, 2),
+                         radius=check.positive("obstacle.radius", self.radius))
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], where: str) -> "Obstacle":
+        """An obstacle from its table ``where`` (e.g. ``obstacles[0]``): center and radius."""
+        check.known_keys(where, check.table(where, data), ("center", "radius"))
+        if "center" not in data or "radius" not in data:
+            raise ConfigError(where, "needs both center and radius")
+        try:
+            return cls(data["center"], data["radius"])
+        except ConfigError as exc:
+            raise ConfigError(exc.field.replace("obstacle", where, 1), exc.problem) from None
 
 
 @dataclass(frozen=True)
 class Weights:
-    """Stage cost p̃ᵀ diag(Q) p̃ + q·h(θ̃) + uᵀ diag(R) u, discount γ.
+    """Stage cost p̃ᵀ diag(Q) p̃ + q·h(θ̃) + uᵀ diag(R) u, discount γ (docs/problem.md §3).
 
-    ``heading_cost`` is "1-cos" (h = 1 − cos θ̃, SPEC) or "(1-cos)^2" (the seed's form).
+    ``heading_cost`` is "1-cos" (h = 1 − cos θ̃) or "(1-cos)^2" (the original report's form).
     """
 
     Q: tuple[float, float] = (4.0, 4.0)
@@ -60,18 +59,18 @@ class Weights:
     heading_cost: str = "1-cos"
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "Q", _vector("weights.Q", self.Q, 2))
-        object.__setattr__(self, "R", _vector("weights.R", self.R, 2))
-        for name in ("Q", "R"):
-            if min(getattr(self, name)) < 0:
+        Q, R = check.vector("weights.Q", self.Q, 2), check.vector("weights.R", self.R, 2)
+        for name, value in (("Q", Q), ("R", R)):
+            if min(value) < 0:
                 raise ConfigError(f"weights.{name}", "entries must be non-negative")
-        if _finite("weights.q", self.q) < 0:
-            raise ConfigError("weights.q", "must be non-negative")
-        g = _finite("weights.gamma", self.gamma)
-        if not 0 < g < 1:
-            raise ConfigError("weights.gamma", f"must lie in (0, 1), got {g}")
-        if self.heading_cost not in HEADING_COSTS:
-            raise ConfigError("weights.heading_cost", f"must be one of {', '.join(HEADING_COSTS)}, got {self.heading_cost!r}")
+        check.set_fields(self, Q=Q, R=R, q=check.non_negative("weights.q", self.q),
+                         gamma=check.number("weights.gamma", self.gamma, 0.0, 1.0, True, True),
+                         heading_cost=check.one_of("weights.heading_cost", self.heading_cost, HEADING_COSTS))
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], base: "Weights", where: str = "weights") -> "Weights":
+        """``base`` with the keys of the TOML table ``where`` changed."""
+        return check.from_table(cls, data, where, base)
 
     def to_dict(self) -> dict[str, Any]:
         """The TOML form of these weights."""
@@ -101,33 +100,30 @@ class Scenario:
     weights: Weights = field(default_factory=Weights)
 
     def __post_init__(self) -> None:
-        dt = _finite("dt", self.dt)
-        if dt <= 0:
-            raise ConfigError("dt", f"must be positive, got {dt}")
-        if isinstance(self.steps, bool) or not isinstance(self.steps, int) or self.steps < 1:
-            raise ConfigError("steps", f"must be a positive integer, got {self.steps!r}")
-        object.__setattr__(self, "x0", _vector("x0", self.x0, 3))
-        for name in ("v_min", "v_max", "omega_min", "omega_max"):
-            object.__setattr__(self, name, _finite(f"controls.{name}", getattr(self, name)))
-        if self.v_max < self.v_min:
-            raise ConfigError("controls.v_max", f"must be >= controls.v_min ({self.v_min}), got {self.v_max}")
-        if self.omega_max < self.omega_min:
-            raise ConfigError("controls.omega_max", f"must be >= controls.omega_min ({self.omega_min}), got {self.omega_max}")
-        sigma = _vector("sigma", self.sigma, 3)
+        dt = check.positive("dt", self.dt)
+        check.set_fields(self, dt=dt, steps=check.integer("steps", self.steps), x0=check.vector("x0", self.x0, 3),
+                         **{k: check.finite(f"controls.{k}", getattr(self, k)) for k in CONTROL_KEYS})
+        for lo, hi in (("v_min", "v_max"), ("omega_min", "omega_max")):
+            if getattr(self, hi) < getattr(self, lo):
+                raise ConfigError(f"controls.{hi}", f"must be >= controls.{lo} ({getattr(self, lo)}), "
+                                                    f"got {getattr(self, hi)}")
+        sigma = check.vector("sigma", self.sigma, 3)
         if min(sigma) < 0:
             raise ConfigError("sigma", f"must be non-negative, got {list(sigma)}")
-        object.__setattr__(self, "sigma", sigma)
-        ws = _vector("workspace", self.workspace, 4)
+        ws = check.vector("workspace", self.workspace, 4)
         if not (ws[0] < ws[1] and ws[2] < ws[3]):
             raise ConfigError("workspace", "must satisfy x_min < x_max and y_min < y_max")
-        object.__setattr__(self, "workspace", ws)
-        object.__setattr__(self, "obstacles", tuple(self.obstacles))
-        if not isinstance(self.reference, Reference):
-            raise ConfigError("reference", "must be a Reference")
+        check.set_fields(self, sigma=sigma, workspace=ws, obstacles=tuple(
+            check.instance(f"obstacles[{i}]", o, Obstacle) for i, o in enumerate(self.obstacles)))
+        check.instance("reference", self.reference, Reference, "a Reference")
         n = self.reference.period / dt
         if abs(n - round(n)) > 1e-9 * max(1.0, n) or round(n) < 2:
             raise ConfigError("reference.period", f"must be a multiple (>= 2) of dt = {dt} s, got {self.reference.period} s")
-        x, y = self.x0[0], self.x0[1]
+        self._check_start()
+
+    def _check_start(self) -> None:
+        """The start lies in the workspace and outside every disc."""
+        (x, y), ws = self.x0[:2], self.workspace
         if not (ws[0] <= x <= ws[1] and ws[2] <= y <= ws[3]):
             raise ConfigError("x0", f"start ({x}, {y}) lies outside the workspace")
         for i, ob in enumerate(self.obstacles):
@@ -166,62 +162,32 @@ class Scenario:
     # ---------------------------------------------------------------- files
     @classmethod
     def default(cls) -> "Scenario":
-        """The default scenario of SPEC §1."""
+        """The default scenario of docs/problem.md §1."""
         return cls()
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], base: "Scenario | None" = None) -> "Scenario":
-        """Override ``base`` (default: SPEC §1) with the keys of a TOML-shaped dict."""
+        """Override ``base`` (default: docs/problem.md §1) with the keys of a TOML-shaped dict."""
         base = base or cls.default()
-        data = dict(data)
-        changes: dict[str, Any] = {}
-        for key in ("dt", "steps", "x0", "sigma"):
-            if key in data:
-                changes[key] = data.pop(key)
-        if "controls" in data:
-            controls = as_table("controls", data.pop("controls"))
-            for key, value in controls.items():
-                if key not in ("v_min", "v_max", "omega_min", "omega_max"):
-                    raise ConfigError(f"controls.{key}", "unknown key (allowed: v_min, v_max, omega_min, omega_max)")
-                changes[key] = _finite(f"controls.{key}", value)
+        check.known_keys("", check.table("scenario", data), SCENARIO_KEYS)
+        changes = {k: data[k] for k in ("dt", "steps", "x0", "sigma") if k in data}
+        controls = check.table("controls", data.get("controls", {}))
+        check.known_keys("controls", controls, CONTROL_KEYS)
+        changes.update(controls)
         if "workspace" in data:
-            wsd = as_table("workspace", data.pop("workspace"))
-            ws = list(base.workspace)
-            for key, value in wsd.items():
-                if key not in ("x", "y"):
-                    raise ConfigError(f"workspace.{key}", "unknown key (allowed: x, y)")
-                lo, hi = _vector(f"workspace.{key}", value, 2)
-                ws[0 if key == "x" else 2: 2 if key == "x" else 4] = [lo, hi]
-            changes["workspace"] = tuple(ws)
+            wsd = check.table("workspace", data["workspace"])
+            check.known_keys("workspace", wsd, ("x", "y"))
+            x = check.vector("workspace.x", wsd.get("x", base.workspace[:2]), 2)
+            changes["workspace"] = x + check.vector("workspace.y", wsd.get("y", base.workspace[2:]), 2)
         if "obstacles" in data:
-            raw = data.pop("obstacles")
-            if not isinstance(raw, list):
+            if not isinstance(data["obstacles"], list):
                 raise ConfigError("obstacles", "must be an array of tables ([[obstacles]])")
-            obstacles = []
-            for i, ob in enumerate(raw):
-                ob = as_table(f"obstacles[{i}]", ob)
-                unknown = set(ob) - {"center", "radius"}
-                if unknown:
-                    raise ConfigError(f"obstacles[{i}].{sorted(unknown)[0]}", "unknown key (allowed: center, radius)")
-                if "center" not in ob or "radius" not in ob:
-                    raise ConfigError(f"obstacles[{i}]", "needs both center and radius")
-                try:
-                    obstacles.append(Obstacle(ob["center"], ob["radius"]))
-                except ConfigError as exc:
-                    raise ConfigError(exc.field.replace("obstacle", f"obstacles[{i}]", 1), exc.problem) from None
-            changes["obstacles"] = tuple(obstacles)
+            changes["obstacles"] = tuple(Obstacle.from_dict(ob, f"obstacles[{i}]")
+                                         for i, ob in enumerate(data["obstacles"]))
         if "reference" in data:
-            changes["reference"] = reference_from_dict(as_table("reference", data.pop("reference")))
+            changes["reference"] = reference_from_dict(check.table("reference", data["reference"]))
         if "weights" in data:
-            wd = as_table("weights", data.pop("weights"))
-            allowed = {f.name for f in fields(Weights)}
-            for key in wd:
-                if key not in allowed:
-                    raise ConfigError(f"weights.{key}", f"unknown key (allowed: {', '.join(sorted(allowed))})")
-            changes["weights"] = dataclasses.replace(base.weights, **wd)
-        if data:
-            key = sorted(data)[0]
-            raise ConfigError(key, "unknown key (allowed: dt, steps, x0, sigma, controls, workspace, obstacles, reference, weights)")
+            changes["weights"] = Weights.from_dict(data["weights"], base.weights)
         return dataclasses.replace(base, **changes)
 
     @classmethod
@@ -244,58 +210,3 @@ class Scenario:
     def to_toml(self) -> str:
         """This scenario as TOML text."""
         return dumps_toml(self.to_dict())
-
-
-def as_table(name: str, value: Any) -> dict[str, Any]:
-    """``value`` if it is a TOML table (dict), else ConfigError naming ``name``."""
-    if not isinstance(value, dict):
-        raise ConfigError(name, "must be a table")
-    return value
-
-
-def read_toml(path: str | Path) -> dict[str, Any]:
-    """Parse a TOML file; a missing or malformed file raises ConfigError naming it."""
-    p = Path(path)
-    if not p.is_file():
-        raise ConfigError(str(path), "no such file")
-    try:
-        return tomllib.loads(p.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(str(path), f"malformed TOML: {exc}") from None
-
-
-def dumps_toml(data: dict[str, Any]) -> str:
-    """Write a dict of scalars, lists, tables and arrays of tables as TOML."""
-
-    def value(v: Any) -> str:
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, (int, float)):
-            return repr(v) if isinstance(v, int) else repr(float(v))
-        if isinstance(v, str):
-            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-        if isinstance(v, (list, tuple)):
-            return "[" + ", ".join(value(x) for x in v) + "]"
-        raise TypeError(f"cannot write {type(v).__name__} as TOML")
-
-    def table(prefix: str, d: dict[str, Any], lines: list[str]) -> None:
-        scalars = {k: v for k, v in d.items() if not isinstance(v, dict) and not _is_table_array(v)}
-        for k, v in scalars.items():
-            lines.append(f"{k} = {value(v)}")
-        for k, v in d.items():
-            name = f"{prefix}.{k}" if prefix else k
-            if isinstance(v, dict):
-                lines.append(f"\n[{name}]")
-                table(name, v, lines)
-            elif _is_table_array(v):
-                for item in v:
-                    lines.append(f"\n[[{name}]]")
-                    table(name, item, lines)
-
-    lines: list[str] = []
-    table("", data, lines)
-    return "\n".join(lines).lstrip("\n") + "\n"
-
-
-def _is_table_array(v: Any) -> bool:
-    return isinstance(v, list) and len(v) > 0 and all(isinstance(x, dict) for x in v)

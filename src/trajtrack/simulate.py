@@ -9,6 +9,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from .controllers.base import Controller, as_controller
 from .dynamics import step
 from .metrics import compute_metrics
 from .scenario import Scenario
@@ -21,7 +22,7 @@ class SimResult:
     states (N+1, 3) x_0..x_N; refs (N+1, 3) r_0..r_N; controls (N, 2) the applied
     (clipped) controls; step_time_s (N,) controller time; iter_time_s (N,) controller
     plus one simulated step; status (N,) per-step controller status; clipped (N,) whether
-    the controller's output lay outside U; metrics: SPEC §3 (see ``metrics.json``).
+    the controller's output lay outside U; metrics: docs/problem.md §5 (see ``metrics.json``).
     """
 
     controller: str
@@ -43,14 +44,10 @@ def noise_sequence(scenario: Scenario, seed: int, steps: int) -> np.ndarray:
     return rng.standard_normal((steps, 3)) * np.asarray(scenario.sigma)
 
 
-def controller_name(controller: Callable) -> str:
-    """A controller's short name: its ``name`` attribute or its lower-cased class name."""
-    return str(getattr(controller, "name", type(controller).__name__.lower()))
-
-
-def simulate(scenario: Scenario, controller: Callable[[int, np.ndarray], Any], seed: int = 0,
+def simulate(scenario: Scenario, controller: Controller | Callable[[int, np.ndarray], Any], seed: int = 0,
              noise: bool = True, steps: int | None = None, progress: bool = False) -> SimResult:
-    """Run ``controller`` in closed loop for ``steps`` (default: scenario.steps) steps.
+    """Run ``controller`` (a Controller, or a plain function of (t, state)) in closed loop
+    for ``steps`` (default: scenario.steps) steps.
 
     Noise is drawn from ``seed`` before the run, so every controller meets the same
     noise for the same seed. Controls outside U are clipped and counted.
@@ -58,10 +55,30 @@ def simulate(scenario: Scenario, controller: Callable[[int, np.ndarray], Any], s
     n = scenario.steps if steps is None else int(steps)
     if n < 1:
         raise ValueError(f"steps: must be positive, got {n}")
-    if hasattr(controller, "reset"):
-        controller.reset()
-    name = controller_name(controller)
+    ctrl = as_controller(controller, scenario)
+    ctrl.reset()
     w = noise_sequence(scenario, seed, n) if noise else np.zeros((n, 3))
+    states, controls, clipped, step_time, iter_time, status = _loop(scenario, ctrl, w, progress)
+    refs = scenario.ref(np.arange(n + 1))
+    counts = Counter(status)
+    tuned = ctrl.tuned_weights
+    metrics = {
+        "controller": ctrl.name, "seed": int(seed), "noise": bool(noise),
+        **compute_metrics(scenario, states, refs, controls, step_time, iter_time),
+        "build_time_s": float(ctrl.build_time_s),
+        "clipped_controls": int(clipped.sum()),
+        # every declared status (zeros kept) first, then any other it reported
+        "solver": {s: int(counts.get(s, 0)) for s in dict.fromkeys(ctrl.statuses + tuple(counts))},
+        "controller_weights": None if tuned is None else tuned.to_dict(),
+    }
+    return SimResult(ctrl.name, int(seed), bool(noise), states, refs, controls, step_time, iter_time,
+                     tuple(status), clipped, metrics)
+
+
+def _loop(scenario: Scenario, ctrl: Controller, w: np.ndarray, progress: bool) -> tuple:
+    """The closed loop over len(w) steps: states, controls, clipped, step and iteration
+    times, statuses."""
+    n = len(w)
     lo, hi = scenario.u_min, scenario.u_max
     states = np.empty((n + 1, 3))
     states[0] = scenario.x0
@@ -70,43 +87,27 @@ def simulate(scenario: Scenario, controller: Callable[[int, np.ndarray], Any], s
     step_time = np.empty(n)
     iter_time = np.empty(n)
     status: list[str] = []
-    bar = _progress(n, name) if progress else None
-    for t in range(n):
-        t0 = time.perf_counter()
-        u = np.asarray(controller(t, states[t].copy()), dtype=float).reshape(2)
-        t1 = time.perf_counter()
-        if not np.all(np.isfinite(u)):
-            u = np.zeros(2)  # a broken output is clipped to standing still, and counted
-            clipped[t] = True
-        uc = np.clip(u, lo, hi)
-        clipped[t] |= bool(np.any(uc != u))
-        states[t + 1] = step(states[t], uc, scenario.dt, w[t])
-        t2 = time.perf_counter()
-        controls[t] = uc
-        step_time[t] = t1 - t0
-        iter_time[t] = t2 - t0
-        status.append(str(getattr(controller, "status", "ok")))
-        if bar is not None:
+    with _progress(n, ctrl.name, progress) as bar:
+        for t in range(n):
+            t0 = time.perf_counter()
+            u = np.asarray(ctrl(t, states[t].copy()), dtype=float).reshape(2)
+            t1 = time.perf_counter()
+            if not np.all(np.isfinite(u)):
+                u = np.zeros(2)  # a broken output is clipped to standing still, and counted
+                clipped[t] = True
+            uc = np.clip(u, lo, hi)
+            clipped[t] |= bool(np.any(uc != u))
+            states[t + 1] = step(states[t], uc, scenario.dt, w[t])
+            t2 = time.perf_counter()
+            controls[t] = uc
+            step_time[t] = t1 - t0
+            iter_time[t] = t2 - t0
+            status.append(str(ctrl.status))
             bar.update(1)
-    if bar is not None:
-        bar.close()
-    refs = scenario.ref(np.arange(n + 1))
-    metrics = compute_metrics(scenario, states, refs, controls, step_time, iter_time)
-    counts = Counter(status)
-    statuses = tuple(getattr(controller, "statuses", ())) + tuple(counts)  # declared first, zeros kept
-    tuned = getattr(controller, "weights", None)
-    metrics = {
-        "controller": name, "seed": int(seed), "noise": bool(noise), **metrics,
-        "build_time_s": float(getattr(controller, "build_time_s", 0.0)),
-        "clipped_controls": int(clipped.sum()),
-        "solver": {s: int(counts.get(s, 0)) for s in dict.fromkeys(statuses)},
-        "controller_weights": None if tuned is None or tuned == scenario.weights else tuned.to_dict(),
-    }
-    return SimResult(name, int(seed), bool(noise), states, refs, controls, step_time, iter_time,
-                     tuple(status), clipped, metrics)
+    return states, controls, clipped, step_time, iter_time, status
 
 
-def _progress(total: int, desc: str):
-    from tqdm.auto import tqdm
+def _progress(total: int, desc: str, enabled: bool):
+    from .progress import bar
 
-    return tqdm(total=total, desc=desc, unit="step", leave=False)
+    return bar(total, desc, "step", enabled, leave=False)

@@ -1,9 +1,9 @@
 """Automatic tuning of a controller's cost weights (and CEC's horizon and margin) with
-Ray Tune, replacing the seed's hand tuning.
+Ray Tune, replacing the original report's hand tuning.
 
 Each trial builds the controller with sampled options, runs it on seeds 0..K−1 and
-scores the mean of one metric; a trial with any collision or out-of-bounds step is
-rejected. The best options are written as a scenario TOML with a ``[controller.NAME]``
+scores the mean of one metric; a trial with an unsafe run (a collision or a step outside
+the workspace) is rejected. The best options are written as a scenario TOML with a ``[controller.NAME]``
 table, which ``trajtrack run --config`` reads.
 """
 
@@ -22,13 +22,16 @@ import numpy as np
 from .controllers import make_controller
 from .distributed import connect
 from .errors import ConfigError
-from .experiments import SUMMARY_METRICS, flatten
-from .fileio import atomic_write
-from .scenario import Scenario, Weights, dumps_toml
+from .fileio import atomic_write, dumps_toml
+from .metrics import unsafe_steps
+from .progress import bar as progress_bar
+from .report import jsonable
+from .scenario import Scenario, Weights
 from .simulate import SimResult, simulate
+from .study import SUMMARY_METRICS, flatten
 
 TUNABLE = ("cec", "gpi")
-REJECTED = math.inf  # the score of a trial with a collision or out-of-bounds step
+REJECTED = math.inf  # the score of a trial with an unsafe run
 
 
 def search_space(controller: str) -> dict[str, Any]:
@@ -55,8 +58,8 @@ def trial_options(config: dict[str, Any], scenario: Scenario) -> dict[str, Any]:
 
 def score(runs: Sequence[SimResult], metric: str) -> tuple[float, float, int]:
     """(score, mean of ``metric``, unsafe steps) over runs; the score is REJECTED if any run
-    has a collision or leaves the workspace."""
-    unsafe = sum(r.metrics["collisions"] + r.metrics["out_of_bounds"] for r in runs)
+    is unsafe."""
+    unsafe = sum(unsafe_steps(r.metrics) for r in runs)
     value = float(np.mean([flatten(r.metrics)[metric] for r in runs]))
     return (REJECTED if unsafe else value), value, int(unsafe)
 
@@ -88,7 +91,7 @@ class TuneResult:
 
     def to_toml(self, scenario: Scenario) -> str:
         """The scenario with a ``[controller.NAME]`` table of the best options."""
-        opts = {k: (v.to_dict() if isinstance(v, Weights) else v) for k, v in self.best_options.items()}
+        opts = jsonable(self.best_options)
         header = (f"# trajtrack tune --controller {self.controller} --metric {self.metric}: best mean "
                   f"{self.best_value:.4f} over {len(self.trials)} trials\n\n")
         return header + dumps_toml({**scenario.to_dict(), "controller": {self.controller: opts}})
@@ -142,7 +145,7 @@ def tune_controller(scenario: Scenario, controller: str = "cec", metric: str = "
             trials.append({"config": r.config, **{k: r.metrics[k] for k in ("score", "value", "unsafe")}})
     safe = [t for t in trials if math.isfinite(t["score"])]
     if not safe:
-        raise ConfigError("--samples", f"none of the {samples} trials was collision-free; try more samples")
+        raise ConfigError("--samples", f"none of the {samples} trials was safe; try more samples")
     best = min(safe, key=lambda t: t["score"])
     return TuneResult(controller, metric, {**(options or {}), **trial_options(best["config"], scenario)},
                       best["value"], trials)
@@ -151,11 +154,10 @@ def tune_controller(scenario: Scenario, controller: str = "cec", metric: str = "
 def _progress_callback(total: int):
     """A ray.tune.Callback drawing a tqdm bar over finished trials, with the best score."""
     from ray import tune
-    from tqdm.auto import tqdm
 
     class Bar(tune.Callback):
         def setup(self, **info) -> None:  # not in __init__: Ray pickles callbacks before the run
-            self.bar = tqdm(total=total, desc="tune", unit="trial")
+            self.bar = progress_bar(total, "tune", "trial")
             self.best = math.inf
 
         def on_trial_result(self, iteration, trials, trial, result, **info):

@@ -1,39 +1,29 @@
-"""Controllers and the registry the command line reads (name -> class)."""
+"""Controllers: the contract (base), the registry the command line reads (name -> class)
+and the three controllers, imported on first use (CEC needs CasADi, GPI Numba)."""
 
 from __future__ import annotations
 
-import inspect
+import importlib
 from typing import Any
 
-from ..errors import ConfigError
 from ..scenario import Scenario
-from .base import Controller
-from .cec import CEC
-from .gpi import GPI
-from .simple import SimpleController
+from .base import Controller, FunctionController, as_controller
+from .registry import REGISTRY, check_name, controller_class
 
-REGISTRY: dict[str, type] = {
-    "simple": SimpleController,
-    "cec": CEC,
-    "gpi": GPI,
-}
+_LAZY = {"SimpleController": ".simple", "CEC": ".cec", "GPI": ".gpi"}
 
 
 def make_controller(name: str, scenario: Scenario, **options: Any) -> Controller:
-    """Build the registered controller ``name`` for ``scenario`` with keyword ``options``.
-
-    An unknown name or option raises ConfigError naming it.
-    """
-    if name not in REGISTRY:
-        raise ConfigError("controller", f"unknown controller {name!r} (choose from {', '.join(REGISTRY)})")
-    cls = REGISTRY[name]
-    params = inspect.signature(cls).parameters
-    if not any(p.kind is p.VAR_KEYWORD for p in params.values()):
-        allowed = [k for k in params if k != "scenario"]
-        for key in options:
-            if key not in params or key == "scenario":
-                raise ConfigError(f"option {key}", f"unknown option for controller {name!r} (allowed: {', '.join(allowed) or 'none'})")
-    return cls(scenario, **options)
+    """Build the registered controller ``name`` for ``scenario`` with keyword ``options``
+    (or ``settings=`` a settings object). An unknown name or option raises ConfigError naming it."""
+    return controller_class(name)(scenario, **options)
 
 
-__all__ = ["CEC", "Controller", "GPI", "SimpleController", "REGISTRY", "make_controller"]
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+__all__ = ["CEC", "Controller", "FunctionController", "GPI", "REGISTRY", "SimpleController", "as_controller",
+           "check_name", "controller_class", "make_controller"]

@@ -1,13 +1,16 @@
-"""Generalized policy iteration on a discretised stochastic model (SPEC §2).
+"""Generalized policy iteration on a discretised stochastic model (docs/problem.md §4).
 
-``GPI(scenario, **options)`` is the controller; ``solve_policy`` the solve API (used by
-the CLI), returning a :class:`Solution` with ``stats``, ``save`` and ``load``.
+``GPI(scenario, **options)`` is the controller (options: :class:`GPISettings`);
+``solve_policy`` the solve API (used by the CLI; options: :class:`SolverSettings`),
+returning a :class:`Solution` with ``stats``, ``save`` and ``load``.
 """
 
 from .grid import PRESETS, Grid, resolve_grid
-from .model import Model, build_model, cost_vector, transition_matrix
+from .model import Factor, Model, build_model, cost_vector, separable_means, transition_matrix
 from .policy import GPI
-from .solve import DEFAULTS, Solution, gpi, solve_policy
+from .settings import GPISettings, SolverSettings
+from .solve import Solution, gpi, problem_key, solve_policy
 
-__all__ = ["DEFAULTS", "GPI", "Grid", "Model", "PRESETS", "Solution", "build_model", "cost_vector",
-           "gpi", "resolve_grid", "solve_policy", "transition_matrix"]
+__all__ = ["Factor", "GPI", "GPISettings", "Grid", "Model", "PRESETS", "Solution", "SolverSettings", "build_model",
+           "cost_vector", "gpi", "problem_key", "resolve_grid", "separable_means", "solve_policy",
+           "transition_matrix"]

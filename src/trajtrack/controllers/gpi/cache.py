@@ -13,7 +13,9 @@ import os
 from pathlib import Path
 from typing import Any
 
-FORMAT_VERSION = 1
+# Bump whenever the file layout, the key or the numbers a solve gives change: every older
+# file then counts as a miss.
+FORMAT_VERSION = 2
 
 
 def cache_dir() -> Path:

@@ -4,20 +4,22 @@ t runs over the reference's period (``scenario.period_steps`` nodes, not part of
 grid object); p̃x, p̃y over [−extent, extent] m, uniform or "quadratic" (x = extent·s|s|
 for uniform s ∈ [−1, 1], denser near zero error); θ̃ over the circle, ``ntheta`` nodes
 −π + 2πk/ntheta (no node at both −π and π); controls on a uniform (nv × nomega) grid
-over U. The online lookahead searches a finer (lookahead_nv × lookahead_nomega) set.
+over U. The online one-step lookahead searches a finer (lookahead_nv × lookahead_nomega) set.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ... import validation as check
 from ...errors import ConfigError
-from ...scenario import Scenario, read_toml
+from ...fileio import read_toml
+from ...scenario import Scenario
 
 SPACINGS = ("uniform", "quadratic")
 
@@ -37,17 +39,10 @@ class Grid:
     lookahead_nomega: int = 21
 
     def __post_init__(self) -> None:
-        for name, least in (("nx", 3), ("ny", 3), ("ntheta", 3), ("nv", 1), ("nomega", 1),
-                            ("lookahead_nv", 1), ("lookahead_nomega", 1)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < least:
-                raise ConfigError(f"grid.{name}", f"must be an integer >= {least}, got {value!r}")
-        if isinstance(self.extent, bool) or not isinstance(self.extent, (int, float)) \
-                or not math.isfinite(self.extent) or self.extent <= 0:
-            raise ConfigError("grid.extent", f"must be a positive number of metres, got {self.extent!r}")
-        object.__setattr__(self, "extent", float(self.extent))
-        if self.spacing not in SPACINGS:
-            raise ConfigError("grid.spacing", f"must be one of {', '.join(SPACINGS)}, got {self.spacing!r}")
+        check.set_fields(self, **{name: check.integer(f"grid.{name}", getattr(self, name), least) for name, least in (
+            ("nx", 3), ("ny", 3), ("ntheta", 3), ("nv", 1), ("nomega", 1), ("lookahead_nv", 1), ("lookahead_nomega", 1))})
+        check.set_fields(self, extent=check.positive("grid.extent", self.extent),
+                         spacing=check.one_of("grid.spacing", self.spacing, SPACINGS))
 
     # ------------------------------------------------------------------ nodes
     def position_nodes(self, n: int) -> np.ndarray:
@@ -84,10 +79,6 @@ class Grid:
         return (self._span(scenario.v_min, scenario.v_max, self.lookahead_nv),
                 self._span(scenario.omega_min, scenario.omega_max, self.lookahead_nomega))
 
-    def n_states(self, nt: int) -> int:
-        """Number of grid states for ``nt`` time nodes."""
-        return nt * self.ntheta * self.nx * self.ny
-
     # ------------------------------------------------------------------ files
     def to_dict(self) -> dict[str, Any]:
         """The TOML form of this grid (``from_dict`` reads it back)."""
@@ -96,11 +87,7 @@ class Grid:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "Grid":
         """A grid from a dict of its fields (unknown keys raise ConfigError)."""
-        allowed = {f.name for f in fields(cls)}
-        for key in data:
-            if key not in allowed:
-                raise ConfigError(f"grid.{key}", f"unknown key (allowed: {', '.join(sorted(allowed))})")
-        return cls(**data)
+        return check.from_table(cls, data, "grid")
 
     @classmethod
     def from_toml(cls, path: str | Path) -> "Grid":
@@ -110,7 +97,7 @@ class Grid:
 
     @classmethod
     def preset(cls, name: str) -> "Grid":
-        """``default`` (SPEC §2: 21 × 21 × 40, controls 6 × 11) or ``fine`` (41 × 41 × 64, 11 × 21)."""
+        """``default`` (docs/problem.md §4: 21 × 21 × 40, controls 6 × 11) or ``fine`` (41 × 41 × 64, 11 × 21)."""
         if name not in PRESETS:
             raise ConfigError("grid", f"unknown grid preset {name!r} (choose from {', '.join(PRESETS)}, a Grid or a .toml path)")
         return PRESETS[name]

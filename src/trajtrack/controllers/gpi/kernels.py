@@ -37,25 +37,19 @@ class NumpyKernel:
     def __init__(self, model: Model) -> None:
         self.m = model
 
-    def _x(self, t, s, k, W):
-        """Apply the x factor of control v_k to W (S, nx, ny) -> (S, nx, ny)."""
-        m = self.m
-        nx = W.shape[1]
+    def _position(self, f, t, s, k, W, axis: int):
+        """Apply the position factor ``f`` (m.x: axis 1, m.y: axis 2) of control v_k to
+        W (S, nx, ny) -> (S, nx, ny)."""
+        n = W.shape[axis]
         si = np.arange(len(s))[:, None, None]
         out = np.zeros_like(W)
-        for kx in range(m.x.w.shape[-1]):
-            i2 = np.minimum(m.x.lo[t, s, k] + kx, nx - 1)                  # (S, nx)
-            out += m.x.w[t, s, k, :, kx][..., None] * W[si, i2[..., None], np.arange(W.shape[2])]
-        return out
-
-    def _y(self, t, s, k, Y):
-        m = self.m
-        ny = Y.shape[2]
-        si = np.arange(len(s))[:, None, None]
-        out = np.zeros_like(Y)
-        for ky in range(m.y.w.shape[-1]):
-            j2 = np.minimum(m.y.lo[t, s, k] + ky, ny - 1)                  # (S, ny)
-            out += m.y.w[t, s, k, :, ky][:, None, :] * Y[si, np.arange(Y.shape[1])[:, None], j2[:, None, :]]
+        for kk in range(f.w.shape[-1]):
+            i2 = np.minimum(f.lo[t, s, k] + kk, n - 1)                     # (S, n)
+            w = f.w[t, s, k, :, kk]
+            if axis == 1:
+                out += w[..., None] * W[si, i2[..., None], np.arange(W.shape[2])]
+            else:
+                out += w[:, None, :] * W[si, np.arange(W.shape[1])[:, None], i2[:, None, :]]
         return out
 
     def _theta(self, t, s, l, V_next):
@@ -80,7 +74,7 @@ class NumpyKernel:
         for l in range(nw):
             W = self._theta(t, thetas, l, V_next)
             for k in range(nv):
-                q = base + m.control_cost[k, l] + m.gamma * self._y(t, thetas, k, self._x(t, thetas, k, W))
+                q = base + m.control_cost[k, l] + m.gamma * self._position(m.y, t, thetas, k, self._position(m.x, t, thetas, k, W, 1), 2)
                 u = k * nw + l
                 better = q < best
                 best = np.where(better, q, best)

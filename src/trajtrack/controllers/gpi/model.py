@@ -1,6 +1,6 @@
 """The discretised stochastic model: separable transition tables and stage costs.
 
-Error-state motion (SPEC §1) from grid node (t, θ̃_a, p̃x_i, p̃y_j) under control
+Error-state motion (docs/problem.md §2) from grid node (t, θ̃_a, p̃x_i, p̃y_j) under control
 (v_k, ω_l): the mean is x' = p̃x_i + sx(t, a, k), y' = p̃y_j + sy(t, a, k),
 θ' = wrap(θ̃_a + Δω_l + α_t − α_{t+1}); the shifts do not depend on p̃, and the noise is
 diagonal, so the successor distribution factors per axis:
@@ -28,9 +28,10 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.special import ndtr
 
-from ...dynamics import error_step, inside_discs, outside_box
+from ... import validation as check
+from ...dynamics import error_step
 from ...errors import ConfigError
-from ...metrics import obstacle_arrays, stage_cost
+from ...problem import control_cost, state_cost, unsafe
 from ...scenario import Scenario, Weights
 from .grid import Grid, nearest_index
 
@@ -39,8 +40,9 @@ TAIL_SIGMAS = 4.0
 
 
 @dataclass(frozen=True)
-class Axis:
-    """Per-axis transition factor: lo, cnt (shape S, int32) and w (S + (K,), float64)."""
+class Factor:
+    """The transition factor of one axis (p̃x, p̃y or θ̃): windows lo, cnt (shape S, int32)
+    and weights w (S + (K,), float64)."""
 
     lo: np.ndarray
     cnt: np.ndarray
@@ -60,7 +62,7 @@ def _ramp_mean(mu: np.ndarray, z: np.ndarray, sigma: float) -> np.ndarray:
     return d * ndtr(s) + sigma * np.exp(-0.5 * s * s) / np.sqrt(2 * np.pi)
 
 
-def _interp_window(mu: np.ndarray, nodes: np.ndarray, sigma: float) -> Axis:
+def _interp_window(mu: np.ndarray, nodes: np.ndarray, sigma: float) -> Factor:
     n = len(nodes)
     lo = np.clip(np.searchsorted(nodes, mu - TAIL_SIGMAS * sigma, side="right") - 1, 0, n - 1)
     hi = np.clip(np.searchsorted(nodes, mu + TAIL_SIGMAS * sigma, side="left"), 0, n - 1)
@@ -80,10 +82,10 @@ def _interp_window(mu: np.ndarray, nodes: np.ndarray, sigma: float) -> Axis:
     w[..., 1:] = S[..., :-1] - S[..., 1:]
     w = np.maximum(w, 0.0)                                        # rounding in the tails
     w /= w.sum(axis=-1, keepdims=True)
-    return Axis(lo.astype(np.int32), cnt.astype(np.int32), w)
+    return Factor(lo.astype(np.int32), cnt.astype(np.int32), w)
 
 
-def _gaussian_window(mu: np.ndarray, nodes: np.ndarray, sigma: float) -> Axis:
+def _gaussian_window(mu: np.ndarray, nodes: np.ndarray, sigma: float) -> Factor:
     n = len(nodes)
     ext = np.concatenate([[2 * nodes[0] - nodes[1]], nodes, [2 * nodes[-1] - nodes[-2]]])
     cand = nearest_index(nodes, mu)[..., None] + np.arange(-1, 2)   # node indices j−1, j, j+1
@@ -102,10 +104,21 @@ def _gaussian_window(mu: np.ndarray, nodes: np.ndarray, sigma: float) -> Axis:
         for o in range(3):
             w[..., o] += np.where(off[..., k] == o, raw[..., k], 0.0)
     cnt = off[..., 2] + 1
-    return Axis(lo.astype(np.int32), cnt.astype(np.int32), w)
+    return Factor(lo.astype(np.int32), cnt.astype(np.int32), w)
 
 
-def axis_weights(mu: np.ndarray, nodes: np.ndarray, sigma: float, scheme: str, period: float | None = None) -> Axis:
+def separable_means(e: np.ndarray, v: np.ndarray, omega: np.ndarray, r: np.ndarray, r_next: np.ndarray,
+                    dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Mean successors of error states e (..., 3) from reference state r to r_next, split
+    as the factors are: positions (..., nv, 2) under (v_k, 0), which depend on v only, and
+    headings (..., nω) under (0, ω_l), which depend on ω only (:func:`error_step`)."""
+    e = np.asarray(e, dtype=float)[..., None, :]
+    uv = np.stack([v, np.zeros_like(v)], axis=-1)
+    uw = np.stack([np.zeros_like(omega), omega], axis=-1)
+    return error_step(e, uv, r, r_next, dt)[..., :2], error_step(e, uw, r, r_next, dt)[..., 2]
+
+
+def axis_weights(mu: np.ndarray, nodes: np.ndarray, sigma: float, scheme: str, period: float | None = None) -> Factor:
     """Transition factor of one axis for means ``mu`` (any shape) over increasing ``nodes``.
 
     With ``period`` (θ̃: uniform nodes covering one period, mu in [nodes[0], nodes[0] + period))
@@ -120,22 +133,22 @@ def axis_weights(mu: np.ndarray, nodes: np.ndarray, sigma: float, scheme: str, p
     ax = window(mu, ext, sigma)
     if ax.cnt.max() > n:
         raise ConfigError("sigma", f"θ noise {sigma} rad spans more than the whole θ̃ grid")
-    return Axis(((ax.lo % n).astype(np.int32)), ax.cnt, ax.w)
+    return Factor(((ax.lo % n).astype(np.int32)), ax.cnt, ax.w)
 
 
-def _pad(parts: list[Axis]) -> Axis:
+def _pad(parts: list[Factor]) -> Factor:
     K = max(p.w.shape[-1] for p in parts)
     w = np.zeros((len(parts),) + parts[0].w.shape[:-1] + (K,))
     for t, p in enumerate(parts):
         w[t, ..., :p.w.shape[-1]] = p.w
-    return Axis(np.stack([p.lo for p in parts]), np.stack([p.cnt for p in parts]), w)
+    return Factor(np.stack([p.lo for p in parts]), np.stack([p.cnt for p in parts]), w)
 
 
 @dataclass(frozen=True)
 class Model:
     """Transition factors and stage costs on a grid. nt time nodes, na = ntheta, etc.
 
-    x: Axis over (nt, na, nv, nx); y: Axis over (nt, na, nv, ny); th: Axis over
+    x: Factor over (nt, na, nv, nx); y: Factor over (nt, na, nv, ny); th: Factor over
     (nt, na, nomega). Costs: ``state_cost`` (na, nx, ny) = p̃ᵀQp̃ + q·h(θ̃);
     ``penalty`` (nt, nx, ny) = collision_penalty where p̃ + r_t lies in a disc grown by
     the margin or outside the workspace shrunk by it; ``control_cost`` (nv, nomega) = uᵀRu.
@@ -146,9 +159,9 @@ class Model:
     grid: Grid
     scheme: str
     gamma: float
-    x: Axis
-    y: Axis
-    th: Axis
+    x: Factor
+    y: Factor
+    th: Factor
     state_cost: np.ndarray
     penalty: np.ndarray
     control_cost: np.ndarray
@@ -185,36 +198,28 @@ class Model:
 def build_model(scenario: Scenario, grid: Grid, scheme: str = "interp", weights: Weights | None = None,
                 collision_penalty: float = 100.0, margin: float = 0.0) -> Model:
     """Precompute the transition factors and stage costs of ``scenario`` on ``grid``."""
-    if scheme not in SCHEMES:
-        raise ConfigError("transitions", f"must be one of {', '.join(SCHEMES)}, got {scheme!r}")
+    check.one_of("transitions", scheme, SCHEMES)
     weights = weights or scenario.weights
-    nt = scenario.period_steps
     ref = scenario.reference_table
-    r, r_next = ref, np.roll(ref, -1, axis=0)
+    r_next = np.roll(ref, -1, axis=0)
     th_nodes, xn, yn = grid.theta_nodes, grid.x_nodes, grid.y_nodes
     v, om = grid.controls(scenario)
     sx, sy, st = scenario.sigma
+    e0 = np.zeros((grid.ntheta, 3))
+    e0[:, 2] = th_nodes
     xs, ys, ths = [], [], []
-    for t in range(nt):
-        e0 = np.zeros((grid.ntheta, 1, 3))
-        e0[:, 0, 2] = th_nodes
-        # position shift per (θ̃, v): error_step of p̃ = 0 with ω = 0
-        uv = np.stack([v, np.zeros_like(v)], axis=-1)[None]
-        shift = error_step(e0, uv, r[t], r_next[t], scenario.dt)                # (na, nv, 3)
+    for t in range(scenario.period_steps):
+        # from p̃ = 0: the shifts do not depend on p̃
+        shift, heading = separable_means(e0, v, om, ref[t], r_next[t], scenario.dt)    # (na, nv, 2), (na, nω)
         xs.append(axis_weights(shift[..., 0, None] + xn, xn, sx, scheme))
         ys.append(axis_weights(shift[..., 1, None] + yn, yn, sy, scheme))
-        uw = np.stack([np.zeros_like(om), om], axis=-1)[None]
-        heading = error_step(e0, uw, r[t], r_next[t], scenario.dt)[..., 2]    # (na, nomega)
         ths.append(axis_weights(heading, th_nodes, st, scheme, period=2 * np.pi))
     E = np.stack(np.broadcast_arrays(xn[None, :, None], yn[None, None, :], th_nodes[:, None, None]), axis=-1)
-    state_cost = stage_cost(E, np.zeros(2), weights)
     U = np.stack(np.meshgrid(v, om, indexing="ij"), axis=-1)
-    control_cost = stage_cost(np.zeros(3), U, weights)
     P = np.stack(np.broadcast_arrays(xn[None, :, None], yn[None, None, :]), axis=-1) + ref[:, None, None, :2]
-    centers, radii = obstacle_arrays(scenario)
-    hit = inside_discs(P, centers, radii, margin) | outside_box(P, scenario.workspace, margin)
-    return Model(grid, scheme, weights.gamma, _pad(xs), _pad(ys), _pad(ths), state_cost,
-                 collision_penalty * hit.astype(float), control_cost, v, om)
+    hit = unsafe(scenario, P, margin)
+    return Model(grid, scheme, weights.gamma, _pad(xs), _pad(ys), _pad(ths), state_cost(E, weights),
+                 collision_penalty * hit.astype(float), control_cost(U, weights), v, om)
 
 
 # ---------------------------------------------------------------- explicit reference

@@ -12,7 +12,6 @@ exactly, and that one to within γ·tol.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import time
 from dataclasses import dataclass, field
@@ -21,19 +20,18 @@ from typing import Any
 
 import numpy as np
 
-from ...errors import ConfigError
 from ...fileio import atomic_write
-from ...scenario import Scenario, Weights
+from ...progress import bar as progress_bar
+from ...scenario import Scenario
 from . import cache as _cache
-from .grid import Grid, resolve_grid
-from .kernels import BACKENDS, make_kernel
-from .model import SCHEMES, Model, build_model
+from .grid import Grid
+from .kernels import make_kernel
+from .model import Model, build_model
+from .settings import SolverSettings
 
-DEFAULTS: dict[str, Any] = {
-    "grid": "default", "transitions": "interp", "backend": "numba", "evaluations": 4,
-    "tol": 1e-3, "max_iterations": 50, "collision_penalty": 100.0, "margin": 0.0, "workers": 2,
-}
-SOLVER_BACKENDS = (*BACKENDS, "ray")  # "ray": the numba kernel on θ̃-sharded Ray actors
+# the scenario fields a policy depends on (not steps, x0 or the scenario's weights, which
+# enter through the resolved weights)
+POLICY_FIELDS = ("dt", "sigma", "controls", "workspace", "obstacles", "reference")
 
 
 @dataclass
@@ -90,31 +88,6 @@ class Solution:
                    meta["stats"], meta["key"])
 
 
-def validate_options(grid: Any, transitions: str, backend: str, evaluations: int, tol: float,
-                     max_iterations: int, collision_penalty: float, margin: float,
-                     workers: int = DEFAULTS["workers"]) -> Grid:
-    """Check the solver options (ConfigError naming the option); return the resolved grid."""
-    g = resolve_grid(grid)
-    if transitions not in SCHEMES:
-        raise ConfigError("transitions", f"must be one of {', '.join(SCHEMES)}, got {transitions!r}")
-    if backend not in SOLVER_BACKENDS:
-        raise ConfigError("backend", f"must be one of {', '.join(SOLVER_BACKENDS)}, got {backend!r}")
-    if backend == "ray" and importlib.util.find_spec("ray") is None:
-        raise ConfigError("backend", "ray needs Ray: pip install 'trajtrack[ray]'")
-    for name, value, least in (("evaluations", evaluations, 0), ("max_iterations", max_iterations, 1),
-                               ("workers", workers, 1)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < least:
-            raise ConfigError(name, f"must be an integer >= {least}, got {value!r}")
-    for name, value in (("tol", tol), ("collision_penalty", collision_penalty), ("margin", margin)):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
-            raise ConfigError(name, f"must be a finite number, got {value!r}")
-    if tol <= 0:
-        raise ConfigError("tol", f"must be positive, got {tol}")
-    if collision_penalty < 0 or margin < 0:
-        raise ConfigError("collision_penalty" if collision_penalty < 0 else "margin", "must be non-negative")
-    return g
-
-
 def sweep(kernel, V: np.ndarray, policy: np.ndarray, improve: bool) -> tuple[float, int]:
     """One backward Gauss–Seidel sweep over t, in place. Returns (max |ΔV|, policy changes)."""
     nt, na = V.shape[:2]
@@ -133,109 +106,80 @@ def sweep(kernel, V: np.ndarray, policy: np.ndarray, improve: bool) -> tuple[flo
     return delta, changed
 
 
-def gpi(model: Model, backend: str = "numba", evaluations: int = 4, tol: float = 1e-3,
-        max_iterations: int = 50, progress: bool = True,
-        workers: int = DEFAULTS["workers"]) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
-    """Run GPI on ``model`` from V = 0 (``workers``: Ray actors, with backend "ray" only).
-    Returns (V, policy, stats) with stats keys sweeps {improve, evaluate}, residuals
-    [{sweep, kind, residual, changed}], converged, time_s {setup (kernel; for Ray: start-up
-    and actors), improve, evaluate}."""
+def gpi(model: Model, settings: SolverSettings | None = None,
+        progress: bool = True) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+    """Run GPI on ``model`` from V = 0 with ``settings``' backend, evaluations, tol,
+    max_iterations and workers. Returns (V, policy, stats) with stats keys sweeps
+    {improve, evaluate}, residuals [{sweep, kind, residual, changed}], converged, time_s
+    {setup (kernel; for Ray: start-up and actors), improve, evaluate}."""
+    s = settings or SolverSettings()
     t0 = time.perf_counter()
-    if backend == "ray":
+    if s.backend == "ray":
         from .distributed import RayKernel
 
-        kernel = RayKernel(model, workers)
+        kernel = RayKernel(model, s.workers)
     else:
-        kernel = make_kernel(backend, model)
-    setup = time.perf_counter() - t0
+        kernel = make_kernel(s.backend, model)
     V = np.zeros(model.shape)
     policy = np.full(model.shape, -1, dtype=np.int32)
     history: list[dict[str, Any]] = []
-    times = {"setup": setup, "improve": 0.0, "evaluate": 0.0}
-    counts = {"improve": 0, "evaluate": 0}
+    times = {"setup": time.perf_counter() - t0, "improve": 0.0, "evaluate": 0.0}
     converged = False
-    bar = _bar(max_iterations) if progress else None
-    for _ in range(max_iterations):
-        t0 = time.perf_counter()
-        delta, changed = sweep(kernel, V, policy, improve=True)
-        times["improve"] += time.perf_counter() - t0
-        counts["improve"] += 1
-        history.append({"sweep": len(history), "kind": "improve", "residual": delta, "changed": changed})
-        if bar is not None:
+    with progress_bar(s.max_iterations, "gpi", "improvement", progress, leave=False) as bar:
+        for _ in range(s.max_iterations):
+            t0 = time.perf_counter()
+            delta, changed = sweep(kernel, V, policy, improve=True)
+            times["improve"] += time.perf_counter() - t0
+            history.append({"sweep": len(history), "kind": "improve", "residual": delta, "changed": changed})
             bar.set_postfix(residual=f"{delta:.3g}", changed=changed)
             bar.update(1)
-        if changed == 0 and delta < tol:
-            converged = True
-            break
-        t0 = time.perf_counter()
-        for _ in range(evaluations):
-            delta, _ = sweep(kernel, V, policy, improve=False)
-            history.append({"sweep": len(history), "kind": "evaluate", "residual": delta, "changed": 0})
-            counts["evaluate"] += 1
-            if delta < tol:
+            if changed == 0 and delta < s.tol:
+                converged = True
                 break
-        times["evaluate"] += time.perf_counter() - t0
-    if bar is not None:
-        bar.close()
+            t0 = time.perf_counter()
+            for _ in range(s.evaluations):
+                delta, _ = sweep(kernel, V, policy, improve=False)
+                history.append({"sweep": len(history), "kind": "evaluate", "residual": delta, "changed": 0})
+                if delta < s.tol:
+                    break
+            times["evaluate"] += time.perf_counter() - t0
+    counts = {kind: sum(h["kind"] == kind for h in history) for kind in ("improve", "evaluate")}
     return V, policy, {"sweeps": counts, "residuals": history, "converged": converged, "time_s": times}
 
 
-def _bar(total: int):
-    from tqdm.auto import tqdm
-
-    return tqdm(total=total, desc="gpi", unit="improvement", leave=False)
-
-
-def problem_key(scenario: Scenario, grid: Grid, transitions: str, weights: Weights, evaluations: int,
-                tol: float, max_iterations: int, collision_penalty: float, margin: float) -> str:
-    """The cache key: everything that determines the solution (not the backend)."""
-    return _cache.cache_key({
-        "scenario": scenario.to_dict(), "grid": grid.to_dict(), "transitions": transitions,
-        "weights": weights.to_dict(), "evaluations": evaluations, "tol": tol,
-        "max_iterations": max_iterations, "collision_penalty": collision_penalty, "margin": margin})
+def problem_key(scenario: Scenario, settings: SolverSettings) -> str:
+    """The cache key: the scenario fields the policy depends on, the solver settings that
+    determine it (not the backend) with the weights resolved, and the format version."""
+    sc = scenario.to_dict()
+    weights = settings.weights or scenario.weights
+    return _cache.cache_key({"scenario": {k: sc[k] for k in POLICY_FIELDS},
+                             "solver": settings.problem_dict(weights)})
 
 
-def solve_policy(scenario: Scenario, grid: Grid | str | Path = DEFAULTS["grid"],
-                 transitions: str = DEFAULTS["transitions"], backend: str = DEFAULTS["backend"],
-                 evaluations: int = DEFAULTS["evaluations"], tol: float = DEFAULTS["tol"],
-                 max_iterations: int = DEFAULTS["max_iterations"], weights: Weights | None = None,
-                 collision_penalty: float = DEFAULTS["collision_penalty"], margin: float = DEFAULTS["margin"],
-                 cache: bool = True, progress: bool = True, workers: int = DEFAULTS["workers"]) -> Solution:
+def solve_policy(scenario: Scenario, settings: SolverSettings | None = None, *, cache: bool = True,
+                 progress: bool = True, **options: Any) -> Solution:
     """Solve the GPI problem of ``scenario`` (or load it from the cache).
 
-    ``grid``: "default", "fine", a Grid or a .toml path; ``transitions``: "gaussian" or
-    "interp"; ``backend``: "numba", "numpy" or "ray" (the numba kernel on ``workers`` Ray
-    actors, each backing up a θ̃ shard of every slice; ``workers`` is ignored otherwise;
-    the result equals "numba"'s and shares its cache entry); ``evaluations``: m,
-    evaluation sweeps per improvement; ``tol``: stop when an improvement sweep changes no control and V by less
-    than tol; ``weights``: cost weights (default: the scenario's); ``collision_penalty``
-    added to the stage cost where p̃ + r_t lies within ``margin`` m of a disc or of the
-    workspace border. Bad options raise ConfigError naming the option.
+    ``settings`` (:class:`SolverSettings`, default its defaults) with keyword ``options``
+    on top; bad options raise ConfigError naming the option. ``cache``: read and write
+    the cache; ``progress``: a bar during the sweeps.
 
     ``Solution.stats``: sweeps, residuals, converged, time_s {precompute, setup, improve,
     evaluate, jit, solve (precompute + setup + improve + evaluate), load}, memory_bytes
     {tables, value, explicit_tensor}, explicit_entries, cache ("hit", "miss", "off").
     """
-    g = validate_options(grid, transitions, backend, evaluations, tol, max_iterations, collision_penalty, margin,
-                         workers)
-    w = weights or scenario.weights
-    key = problem_key(scenario, g, transitions, w, evaluations, tol, max_iterations, collision_penalty, margin)
+    s = SolverSettings.make(settings, **options)
+    key = problem_key(scenario, s)
     path = _cache.cache_path(key)
     if cache and path.is_file():
-        t0 = time.perf_counter()
-        try:
-            sol = Solution.load(path, key)
-        except ValueError:
-            pass  # corrupt or mismatched: recompute and overwrite
-        else:
-            sol.stats = {**sol.stats, "cache": "hit"}
-            sol.stats["time_s"] = {**sol.stats["time_s"], "load": time.perf_counter() - t0}
+        sol = _load_cached(path, key)
+        if sol is not None:
             return sol
-    jit = warm_up(backend)
+    jit = warm_up(s.backend)
     t0 = time.perf_counter()
-    model = build_model(scenario, g, transitions, w, collision_penalty, margin)
+    model = build_model(scenario, s.grid, s.transitions, s.weights, s.collision_penalty, s.margin)
     precompute = time.perf_counter() - t0
-    V, policy, stats = gpi(model, backend, evaluations, tol, max_iterations, progress, workers)
+    V, policy, stats = gpi(model, s, progress)
     t = stats["time_s"]
     stats["time_s"] = {"precompute": precompute, **t, "jit": jit,
                        "solve": precompute + t["setup"] + t["improve"] + t["evaluate"]}
@@ -243,9 +187,21 @@ def solve_policy(scenario: Scenario, grid: Grid | str | Path = DEFAULTS["grid"],
                              "explicit_tensor": model.explicit_bytes}
     stats["explicit_entries"] = model.explicit_entries
     stats["cache"] = "miss" if cache else "off"
-    sol = Solution(g, transitions, V, policy, model.v, model.omega, stats, key)
+    sol = Solution(s.grid, s.transitions, V, policy, model.v, model.omega, stats, key)
     if cache:
         sol.save(path)
+    return sol
+
+
+def _load_cached(path: Path, key: str) -> Solution | None:
+    """The cached solution at ``path``, or None if it is corrupt or for another problem."""
+    t0 = time.perf_counter()
+    try:
+        sol = Solution.load(path, key)
+    except ValueError:
+        return None  # recompute and overwrite
+    sol.stats = {**sol.stats, "cache": "hit"}
+    sol.stats["time_s"] = {**sol.stats["time_s"], "load": time.perf_counter() - t0}
     return sol
 
 
@@ -262,6 +218,6 @@ def warm_up(backend: str) -> float:
     t0 = time.perf_counter()
     tiny = Scenario(reference=Circle(period=1.0), x0=(1.5, 0.0, 0.0))
     model = build_model(tiny, Grid(nx=3, ny=3, ntheta=3, nv=1, nomega=2), "interp")
-    gpi(model, backend, evaluations=1, max_iterations=1, progress=False)
+    gpi(model, SolverSettings(evaluations=1, max_iterations=1), progress=False)
     _WARM.add(backend)
     return time.perf_counter() - t0

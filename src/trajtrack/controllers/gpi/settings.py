@@ -1,0 +1,106 @@
+"""GPI's options as values: :class:`SolverSettings` (what determines the solved policy, and
+how to compute it) and :class:`GPISettings` (the controller: the solver's settings plus the
+online lookup). Keyword options are flat, e.g. ``GPI(sc, grid="fine", lookup="nearest")``;
+each goes to the dataclass that owns it."""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ... import validation as check
+from ..settings import Settings, check_weights
+from ...errors import ConfigError
+from ...scenario import Weights
+from .grid import Grid, resolve_grid
+from .kernels import BACKENDS
+from .model import SCHEMES
+
+SOLVER_BACKENDS = (*BACKENDS, "ray")  # "ray": the numba kernel on θ̃-sharded Ray actors
+LOOKUPS = ("lookahead", "nearest")
+# how a policy is computed, not what it is: left out of the cache key
+RUNTIME_FIELDS = ("backend", "workers")
+
+
+@dataclass(frozen=True)
+class SolverSettings(Settings):
+    """The GPI solve (see :func:`~trajtrack.controllers.gpi.solve_policy`).
+
+    ``grid``: "default", "fine", a Grid, a .toml path or a grid table; ``transitions``:
+    "interp" or "gaussian"; ``evaluations``: m, evaluation sweeps per improvement;
+    ``tol``: stop when an improvement sweep changes no control and V by less than tol;
+    ``max_iterations``: improvement sweeps at most; ``collision_penalty`` added to the
+    stage cost where p̃ + r_t lies within ``margin`` m of a disc or of the workspace border;
+    ``weights``: cost weights (None: the scenario's); ``backend``: "numba", "numpy" or
+    "ray" (the numba kernel on ``workers`` Ray actors; same result, same cache entry).
+    """
+
+    controller = "gpi"
+    grid: Grid | str | Path | dict = "default"
+    transitions: str = "interp"
+    evaluations: int = 4
+    tol: float = 1e-3
+    max_iterations: int = 50
+    collision_penalty: float = 100.0
+    margin: float = 0.0
+    weights: Weights | None = None
+    backend: str = "numba"
+    workers: int = 2
+
+    def __post_init__(self) -> None:
+        check.set_fields(
+            self, grid=resolve_grid(self.grid), transitions=check.one_of("transitions", self.transitions, SCHEMES),
+            evaluations=check.integer("evaluations", self.evaluations, 0),
+            tol=check.positive("tol", self.tol), max_iterations=check.integer("max_iterations", self.max_iterations),
+            collision_penalty=check.non_negative("collision_penalty", self.collision_penalty),
+            margin=check.non_negative("margin", self.margin), weights=check_weights(self.weights),
+            backend=check.one_of("backend", self.backend, SOLVER_BACKENDS),
+            workers=check.integer("workers", self.workers))
+        if self.backend == "ray" and importlib.util.find_spec("ray") is None:
+            raise ConfigError("backend", "ray needs Ray: pip install 'trajtrack[ray]'")
+
+    def problem_dict(self, weights: Weights) -> dict[str, Any]:
+        """What determines the solution, with the weights resolved to ``weights``."""
+        d = {k: v for k, v in self.to_dict().items() if k not in RUNTIME_FIELDS}
+        return {**d, "weights": weights.to_dict()}
+
+
+@dataclass(frozen=True)
+class GPISettings(Settings):
+    """The GPI controller: ``solver`` (:class:`SolverSettings`), ``lookup`` ("lookahead":
+    a one-step Bellman lookahead at the continuous error state over the grid's finer
+    lookahead controls; "nearest": the control of the nearest grid node), ``cache``
+    (read and write solved policies) and ``progress`` (a bar during the solve)."""
+
+    controller = "gpi"
+    solver: SolverSettings = field(default_factory=SolverSettings)
+    lookup: str = "lookahead"
+    cache: bool = True
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        check.set_fields(self, solver=check.instance("solver", self.solver, SolverSettings),
+                         lookup=check.one_of("lookup", self.lookup, LOOKUPS),
+                         cache=check.boolean("cache", self.cache), progress=check.boolean("progress", self.progress))
+
+    @classmethod
+    def option_names(cls) -> list[str]:
+        """Flat keyword options: the controller's own and the solver's."""
+        return [n for n in check.field_names(cls) if n != "solver"] + SolverSettings.option_names()
+
+    def with_options(self, **options: Any) -> "GPISettings":
+        """A copy with flat keyword ``options`` changed, each in the dataclass that owns it."""
+        own = {k: options.pop(k) for k in list(options) if k in check.field_names(GPISettings) and k != "solver"}
+        for key in options:
+            if key not in SolverSettings.option_names():
+                raise self._unknown(key)
+        solver = self.solver.with_options(**options) if options else self.solver
+        return dataclasses.replace(self, solver=solver, **own)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Flat, as the options are written."""
+        d = super().to_dict()
+        return {**d.pop("solver"), **d}

@@ -1,0 +1,72 @@
+"""Controller settings as values: each controller's options are one frozen dataclass that
+validates itself (through :mod:`trajtrack.validation`) and is the one source of truth for
+Python keyword options, ``--opt KEY=VALUE`` and ``[controller.NAME]`` TOML tables.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, ClassVar, TypeVar
+
+from .. import validation as check
+from ..errors import ConfigError
+from ..scenario import Scenario, Weights
+
+S = TypeVar("S", bound="Settings")
+
+
+@dataclasses.dataclass(frozen=True)
+class Settings:
+    """Base of the settings dataclasses; ``controller`` names the controller in messages."""
+
+    controller: ClassVar[str] = ""
+
+    @classmethod
+    def option_names(cls) -> list[str]:
+        """The keyword options these settings accept."""
+        return check.field_names(cls)
+
+    def _unknown(self, key: str) -> ConfigError:
+        return ConfigError(f"option {key}", f"unknown option for controller {self.controller!r} "
+                                            f"(allowed: {', '.join(self.option_names()) or 'none'})")
+
+    def with_options(self: S, **options: Any) -> S:
+        """A copy with keyword ``options`` changed (validated again); an unknown one raises
+        ConfigError naming it."""
+        names = self.option_names()
+        for key in options:
+            if key not in names:
+                raise self._unknown(key)
+        return dataclasses.replace(self, **options)
+
+    @classmethod
+    def make(cls: type[S], settings: S | None = None, **options: Any) -> S:
+        """``settings`` (default: the defaults) with keyword ``options`` on top."""
+        base = cls() if settings is None else check.instance("settings", settings, cls)
+        return base.with_options(**options) if options else base
+
+    @staticmethod
+    def options_from_table(data: dict[str, Any], scenario: Scenario, where: str) -> dict[str, Any]:
+        """Keyword options from a TOML table ``where``: a ``weights`` table becomes Weights
+        over the scenario's."""
+        options = dict(check.table(where, data))
+        if "weights" in options and not isinstance(options["weights"], Weights):
+            options["weights"] = Weights.from_dict(options["weights"], scenario.weights, f"{where}.weights")
+        return options
+
+    def to_dict(self) -> dict[str, Any]:
+        """The settings as plain data (for reports, TOML and cache keys)."""
+        return {f.name: _plain(getattr(self, f.name)) for f in dataclasses.fields(self)}
+
+
+def _plain(value: Any) -> Any:
+    if hasattr(value, "to_dict"):
+        return value.to_dict()
+    if isinstance(value, tuple):
+        return [_plain(v) for v in value]
+    return value
+
+
+def check_weights(value: Any) -> Weights | None:
+    """None (the controller's default weights) or a Weights."""
+    return None if value is None else check.instance("weights", value, Weights, "a trajtrack.Weights")

@@ -1,0 +1,102 @@
+"""What the problem asks (docs/problem.md §1, §3): the stage cost and the geometry of
+safety (obstacle discs, workspace), used alike by the controllers, the metrics, the
+Gymnasium environment and the plots.
+
+The cost functions take error states e = (p̃x, p̃y, θ̃) and controls u = (v, ω), as
+NumPy arrays (..., 3) and (..., 2), or as CasADi vectors (pass ``cos=casadi.cos``) so a
+solver builds exactly the same cost.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .scenario import Scenario, Weights
+
+
+def _parts(x: Any, n: int) -> tuple:
+    """The n components of a NumPy array (last axis) or of a CasADi vector."""
+    if isinstance(x, (np.ndarray, list, tuple, float, int)):
+        x = np.asarray(x, dtype=float)
+        return tuple(x[..., i] for i in range(n))
+    return tuple(x[i] for i in range(n))
+
+
+def heading_cost(theta_err: Any, form: str, cos=np.cos) -> Any:
+    """h(θ̃): 1 − cos θ̃ ("1-cos") or (1 − cos θ̃)² ("(1-cos)^2")."""
+    h = 1.0 - cos(theta_err)
+    return h * h if form == "(1-cos)^2" else h
+
+
+def state_cost(e: Any, weights: Weights, cos=np.cos) -> Any:
+    """p̃ᵀ diag(Q) p̃ + q·h(θ̃) for error states e."""
+    ex, ey, eth = _parts(e, 3)
+    Q = weights.Q
+    return Q[0] * ex ** 2 + Q[1] * ey ** 2 + weights.q * heading_cost(eth, weights.heading_cost, cos)
+
+
+def control_cost(u: Any, weights: Weights) -> Any:
+    """uᵀ diag(R) u for controls u."""
+    v, om = _parts(u, 2)
+    return weights.R[0] * v ** 2 + weights.R[1] * om ** 2
+
+
+def stage_cost(e: Any, u: Any, weights: Weights) -> Any:
+    """ℓ(e, u) = p̃ᵀQp̃ + q·h(θ̃) + uᵀRu (docs/problem.md §3) -> shape (...)."""
+    return state_cost(e, weights) + control_cost(u, weights)
+
+
+# ---------------------------------------------------------------- geometry
+def obstacle_arrays(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """Obstacle centres (n, 2) and radii (n,) in m."""
+    centers = np.array([o.center for o in scenario.obstacles], dtype=float).reshape(-1, 2)
+    radii = np.array([o.radius for o in scenario.obstacles], dtype=float)
+    return centers, radii
+
+
+def inside_discs(p: np.ndarray, centers: np.ndarray, radii: np.ndarray, margin: float = 0.0) -> np.ndarray:
+    """Whether positions p (..., 2) lie strictly inside any disc (centres (n, 2), radii (n,))
+    grown by ``margin`` m. Returns a bool array of shape (...)."""
+    p = np.asarray(p, dtype=float)
+    if len(radii) == 0:
+        return np.zeros(p.shape[:-1], dtype=bool)
+    d = np.linalg.norm(p[..., None, :] - np.asarray(centers, dtype=float), axis=-1)
+    return np.any(d < np.asarray(radii) + margin, axis=-1)
+
+
+def outside_box(p: np.ndarray, box: tuple[float, float, float, float], margin: float = 0.0) -> np.ndarray:
+    """Whether positions p (..., 2) lie outside the box (x_min, x_max, y_min, y_max) shrunk by margin."""
+    p = np.asarray(p, dtype=float)
+    x0, x1, y0, y1 = box
+    return ((p[..., 0] < x0 + margin) | (p[..., 0] > x1 - margin)
+            | (p[..., 1] < y0 + margin) | (p[..., 1] > y1 - margin))
+
+
+def in_collision(scenario: Scenario, p: np.ndarray, margin: float = 0.0) -> np.ndarray:
+    """Whether positions p (..., 2) lie inside an obstacle disc of ``scenario`` grown by margin."""
+    return inside_discs(p, *obstacle_arrays(scenario), margin)
+
+
+def outside_workspace(scenario: Scenario, p: np.ndarray, margin: float = 0.0) -> np.ndarray:
+    """Whether positions p (..., 2) lie outside the workspace of ``scenario`` shrunk by margin."""
+    return outside_box(p, scenario.workspace, margin)
+
+
+def unsafe(scenario: Scenario, p: np.ndarray, margin: float = 0.0) -> np.ndarray:
+    """Whether positions p (..., 2) are unsafe: in a disc or outside the workspace (§1)."""
+    return in_collision(scenario, p, margin) | outside_workspace(scenario, p, margin)
+
+
+def disc_clearance(px: Any, py: Any, center: Any, radius: float, squared: bool = False, sqrt=np.sqrt) -> Any:
+    """Clearance of point (px, py) from a disc: ‖p − c‖ − radius, or ‖p − c‖² − radius²
+    with ``squared``; negative inside. ``sqrt`` may be symbolic (casadi.sqrt)."""
+    d2 = (px - center[0]) ** 2 + (py - center[1]) ** 2
+    return d2 - radius ** 2 if squared else sqrt(d2) - radius
+
+
+def workspace_clearances(px: Any, py: Any, box: tuple[float, float, float, float], margin: float = 0.0) -> list:
+    """Signed distances of (px, py) to the four sides of ``box`` shrunk by margin (all ≥ 0 inside)."""
+    x_lo, x_hi, y_lo, y_hi = box
+    return [px - (x_lo + margin), (x_hi - margin) - px, py - (y_lo + margin), (y_hi - margin) - py]

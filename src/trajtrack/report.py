@@ -1,0 +1,142 @@
+"""Writing results: a run's metrics.json and figures, a study's results.json, report.md
+and figures, the summary table, and the environment a report was made in."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import platform
+from importlib import metadata
+from pathlib import Path
+from typing import Any, Iterable
+
+from . import plots
+from .fileio import atomic_write, write_json
+from .scenario import Scenario
+from .simulate import SimResult
+from .study import Study, summarize
+
+# (summary metric, column title, decimals, with ± std)
+COLUMNS = [("aligned.error_trans", "aligned err", 1, True), ("official.error_trans", "official err", 1, True),
+           ("aligned.error_rot", "heading err", 1, True), ("mean_stage_cost", "mean stage cost", 2, True),
+           ("cost", "cost J", 1, True), ("step_time_ms.median", "median ms", 3, False),
+           ("step_time_ms.p99", "p99 ms", 3, False), ("build_time_s", "build s", 2, False)]
+
+
+def summary_table(summary: dict[str, dict[str, Any]]) -> str:
+    """Markdown table of the main metrics, one row per variant (means ± std over seeds)."""
+    head = "| variant | " + " | ".join(c[1] for c in COLUMNS) + " | safe runs | status |"
+    rows = [head, "|" + " --- |" * (len(COLUMNS) + 3)]
+    for name, s in summary.items():
+        m = s["metrics"]
+        cells = [f"{m[k]['mean']:.{d}f} ± {m[k]['std']:.{d}f}" if std else f"{m[k]['mean']:.{d}f}"
+                 for k, _, d, std in COLUMNS]
+        status = ", ".join(f"{k} {v}" for k, v in s["solver"].items() if v)
+        rows.append(f"| {name} | " + " | ".join(cells) + f" | {s['safe_runs']}/{s['runs']} | {status} |")
+    return "\n".join(rows)
+
+
+def write_run(scenario: Scenario, result: SimResult, out: str | Path, gif: bool = False,
+              options: dict[str, Any] | None = None) -> list[Path]:
+    """Write metrics.json, trajectory.png, errors.png (and run.gif) into ``out``; returns the paths."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    doc = {**result.metrics, "options": jsonable(options or {}), "scenario": scenario.to_dict()}
+    paths = [write_json(out / "metrics.json", doc)]
+    for name, fig in (("trajectory.png", plots.plot_trajectory(scenario, result)),
+                      ("errors.png", plots.plot_errors(scenario, result))):
+        paths.append(plots.save_figure(fig, out / name))
+    if gif:
+        paths.append(plots.save_gif(scenario, result, out / "run.gif"))
+    return paths
+
+
+def study_figures(study: Study) -> dict[str, Any]:
+    """The figures of a study by file name: trajectories (first seed), errors, timing, and
+    for a sweep one panel per variant titled with its mean errors."""
+    first = {name: runs[0] for name, runs in study.results.items()}
+    figures = {
+        "trajectories.png": plots.plot_trajectory(study.scenario, list(first.values()),
+                                                  title=f"trajectories, seed {study.seeds[0]}", labels=list(first)),
+        "errors.png": plots.plot_errors(study.scenario, study.results),
+        "timing.png": plots.plot_timing(study.results),
+    }
+    if study.kind == "sweep":
+        titles = {}
+        for name, runs in study.results.items():
+            s = summarize(runs)["metrics"]
+            titles[name] = (f"{name}\naligned {s['aligned.error_trans']['mean']:.1f}, official "
+                            f"{s['official.error_trans']['mean']:.1f}, coll. {s['collisions']['mean']:.1f}")
+        figures["sweep.png"] = plots.plot_panels(study.scenario, first, titles)
+    return figures
+
+
+def write_study(study: Study, out: str | Path) -> list[Path]:
+    """Write results.json, report.md and the figures of ``study`` into ``out``; returns the paths."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    summary = study.summary()
+    doc = {
+        "kind": study.kind, "seeds": study.seeds, "noise": study.noise,
+        "variants": [{"name": v.name, "controller": v.controller, "options": jsonable(v.options)}
+                     for v in study.variants],
+        "summary": summary,
+        "runs": {name: [r.metrics for r in runs] for name, runs in study.results.items()},
+        "scenario": study.scenario.to_dict(),
+        "environment": environment(),
+    }
+    paths = [write_json(out / "results.json", doc)]
+    figures = study_figures(study)
+    paths += [plots.save_figure(fig, out / name) for name, fig in figures.items()]
+    paths.append(atomic_write(out / "report.md", study_report(study, summary, figures)))
+    return paths
+
+
+def study_report(study: Study, summary: dict[str, Any], figures: Iterable[str]) -> str:
+    """report.md: the table, the figures and the set-up needed to repeat the study."""
+    sc = study.scenario
+    lines = [f"# trajtrack {study.kind}", "",
+             f"{len(study.variants)} variant(s) × {len(study.seeds)} seed(s) "
+             f"({study.seeds[0]}–{study.seeds[-1]}), noise {'on' if study.noise else 'off'}, "
+             f"{sc.steps} steps of {sc.dt} s.", "",
+             "## Summary (mean ± std over seeds)", "", summary_table(summary), ""]
+    lines += [f"![{f}]({f})" for f in figures] + [""]
+    lines += ["## Set-up", "", "| variant | controller | options |", "| --- | --- | --- |"]
+    lines += [f"| {v.name} | {v.controller} | `{jsonable(v.options)}` |" for v in study.variants]
+    lines += ["", "Environment: " + ", ".join(f"{k} {v}" for k, v in environment().items()), "",
+              "Scenario:", "", "```toml", sc.to_toml().rstrip(), "```", ""]
+    return "\n".join(lines)
+
+
+def environment() -> dict[str, str]:
+    """Versions and machine, so that a report can be repeated."""
+    env = {"trajtrack": _version("trajtrack"), "python": platform.python_version()}
+    for pkg in ("numpy", "casadi", "numba", "ray"):
+        v = _version(pkg)
+        if v != "absent":
+            env[pkg] = v
+    env["machine"] = f"{platform.machine()} {platform.system()}, {os.cpu_count()} cores"
+    return env
+
+
+def _version(pkg: str) -> str:
+    try:
+        return metadata.version(pkg)
+    except metadata.PackageNotFoundError:
+        return "absent"
+
+
+def jsonable(value: Any) -> Any:
+    """Options as JSON: objects with ``to_dict`` (Weights, Grid, settings) and other
+    dataclasses become dicts, other objects their repr."""
+    if hasattr(value, "to_dict") and not isinstance(value, type):
+        return jsonable(value.to_dict())
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return dataclasses.asdict(value)
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    return repr(value)

@@ -1,0 +1,135 @@
+"""Studies: named controller variants run over the same noise seeds, and their summaries.
+
+A :class:`Variant` is a named controller set-up (registry name and keyword options); a
+:class:`Study` runs each variant of one scenario over the same seeds, in this process or
+as Ray tasks. :func:`summarize` gives mean, std, min and max of each summary metric.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+
+from .controllers import check_name, controller_class
+from .distributed import simulate_many
+from .errors import ConfigError
+from .metrics import safe_runs
+from .progress import bar as progress_bar
+from .scenario import Scenario
+from .simulate import SimResult, simulate
+
+# Metrics summarised per variant, as dotted paths into SimResult.metrics.
+SUMMARY_METRICS = (
+    "official.error_trans", "official.error_rot", "official.avg_iter_ms",
+    "aligned.error_trans", "aligned.error_rot", "cost", "mean_stage_cost",
+    "collisions", "out_of_bounds", "clipped_controls",
+    "step_time_ms.median", "step_time_ms.p99", "step_time_ms.max", "build_time_s",
+)
+
+
+@dataclass(frozen=True)
+class Variant:
+    """A named controller set-up: registry ``controller`` name and keyword ``options``,
+    checked against the controller's settings when the variant is made."""
+
+    name: str
+    controller: str
+    options: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise ConfigError("variant.name", "must be a non-empty string")
+        cls = controller_class(self.controller, f"variant {self.name!r}.controller")
+        settings_type = getattr(cls, "settings_type", None)
+        if settings_type is not None:
+            settings_type.make(**self.options)
+
+    def build(self, scenario: Scenario):
+        """The controller, built once (solver set-up or GPI solve happen here)."""
+        return controller_class(self.controller)(scenario, **self.options)
+
+
+def flatten(metrics: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested metrics as {"official.error_trans": ..., ...}."""
+    out: dict[str, Any] = {}
+    for k, v in metrics.items():
+        if isinstance(v, dict):
+            out.update(flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def summarize(results: Sequence[SimResult]) -> dict[str, Any]:
+    """Mean, std, min and max of each summary metric over runs; ``safe_runs``: runs with
+    no collision and no step outside the workspace; solver statuses summed."""
+    flat = [flatten(r.metrics) for r in results]
+    stats: dict[str, Any] = {}
+    for key in SUMMARY_METRICS:
+        x = np.array([f[key] for f in flat], dtype=float)
+        stats[key] = {"mean": float(x.mean()), "std": float(x.std()), "min": float(x.min()), "max": float(x.max())}
+    solver: dict[str, int] = {}
+    for r in results:
+        for k, v in r.metrics["solver"].items():
+            solver[k] = solver.get(k, 0) + v
+    return {"runs": len(results), "safe_runs": safe_runs(r.metrics for r in results), "solver": solver,
+            "metrics": stats}
+
+
+def check_seeds(n: Any, field: str = "seeds") -> list[int]:
+    """Seeds 0..n−1 for a positive integer n, else ConfigError naming ``field``."""
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ConfigError(field, f"must be a positive integer, got {n!r}")
+    return list(range(n))
+
+
+@dataclass
+class Study:
+    """Variants of one scenario run over the same seeds; ``results[name]`` holds one
+    SimResult per seed."""
+
+    scenario: Scenario
+    variants: list[Variant]
+    seeds: list[int]
+    noise: bool = True
+    kind: str = "compare"
+    results: dict[str, list[SimResult]] = field(default_factory=dict)
+
+    def run(self, progress: bool = True, use_ray: bool = False) -> "Study":
+        """Build each variant's controller once, then simulate it for every seed: in this
+        process, or with ``use_ray`` as one Ray task per (variant, seed), the built
+        controllers shared through the object store (see trajtrack.distributed)."""
+        with progress_bar(len(self.variants) * len(self.seeds), "runs", "run", progress) as bar:
+            built = {}
+            for v in self.variants:
+                bar.set_postfix_str(f"{v.name}: building")
+                built[v.name] = v.build(self.scenario)
+            jobs = [(self.scenario, built[v.name], seed, self.noise) for v in self.variants for seed in self.seeds]
+
+            def done(i: int, result: SimResult) -> None:
+                bar.set_postfix_str(f"{self.variants[i // len(self.seeds)].name} seed {result.seed}")
+                bar.update(1)
+
+            if use_ray:
+                results = simulate_many(jobs, on_done=done)
+            else:
+                results = []
+                for i, (scenario, ctrl, seed, noise) in enumerate(jobs):
+                    results.append(simulate(scenario, ctrl, seed=seed, noise=noise))
+                    done(i, results[-1])
+        n = len(self.seeds)
+        self.results = {v.name: results[k * n:(k + 1) * n] for k, v in enumerate(self.variants)}
+        return self
+
+    def summary(self) -> dict[str, dict[str, Any]]:
+        """:func:`summarize` of each variant's runs."""
+        return {name: summarize(runs) for name, runs in self.results.items()}
+
+
+def compare_variants(controllers: Sequence[str], options: dict[str, dict[str, Any]] | None = None) -> list[Variant]:
+    """One variant per controller, named after it, with ``options[name]`` (default: none)."""
+    if not controllers:
+        raise ConfigError("--controllers", "name at least one controller")
+    return [Variant(c, check_name(c, "--controllers"), dict((options or {}).get(c, {}))) for c in controllers]

@@ -1,0 +1,128 @@
+"""Field checks for everything read from Python, TOML or the command line.
+
+Each check takes the field's name (as a user would write it, e.g. ``controls.v_max``)
+and the value, and returns the value in its canonical type or raises
+``ConfigError(field, problem)``. Scenario, Weights, Obstacle, the references, the GPI
+grid and every controller's settings validate through these, so a message reads the same
+wherever the field comes from.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Iterable, Sequence, TypeVar
+
+import numpy as np
+
+from .errors import ConfigError
+
+T = TypeVar("T")
+
+
+def _is_number(value: Any) -> bool:
+    return not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating))
+
+
+def finite(field: str, value: Any) -> float:
+    """A finite real number (not a bool)."""
+    if not _is_number(value) or not math.isfinite(value):
+        raise ConfigError(field, f"must be a finite number, got {value!r}")
+    return float(value)
+
+
+def number(field: str, value: Any, low: float | None = None, high: float | None = None,
+           low_open: bool = False, high_open: bool = False, what: str = "") -> float:
+    """A finite number in [low, high] (an end excluded where ``*_open``); ``what`` names the
+    range in the message, e.g. "positive" or "non-negative"."""
+    x = finite(field, value)
+    below = low is not None and (x <= low if low_open else x < low)
+    above = high is not None and (x >= high if high_open else x > high)
+    if below or above:
+        if not what:
+            lo = "" if low is None else f"{'(' if low_open else '['}{low}"
+            hi = "" if high is None else f"{high}{')' if high_open else ']'}"
+            what = f"in {lo or '(-inf'}, {hi or 'inf)'}"
+        raise ConfigError(field, f"must be {what}, got {value!r}")
+    return x
+
+
+def positive(field: str, value: Any) -> float:
+    """A finite number > 0."""
+    return number(field, value, low=0.0, low_open=True, what="a positive finite number")
+
+
+def non_negative(field: str, value: Any) -> float:
+    """A finite number >= 0."""
+    return number(field, value, low=0.0, what="a non-negative finite number")
+
+
+def integer(field: str, value: Any, least: int = 1) -> int:
+    """An integer >= ``least`` (not a bool, not a float)."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < least:
+        what = "a positive integer" if least == 1 else f"an integer >= {least}"
+        raise ConfigError(field, f"must be {what}, got {value!r}")
+    return int(value)
+
+
+def boolean(field: str, value: Any) -> bool:
+    """true or false (not 0/1)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ConfigError(field, f"must be true or false, got {value!r}")
+    return bool(value)
+
+
+def one_of(field: str, value: Any, choices: Sequence[T]) -> T:
+    """One of ``choices``."""
+    if isinstance(value, bool) or value not in choices:
+        raise ConfigError(field, f"must be one of {', '.join(map(str, choices))}, got {value!r}")
+    return value
+
+
+def vector(field: str, value: Any, n: int) -> tuple[float, ...]:
+    """A sequence of ``n`` finite numbers, as a tuple of floats."""
+    if not isinstance(value, (list, tuple, np.ndarray)) or len(value) != n:
+        raise ConfigError(field, f"must be a list of {n} numbers, got {value!r}")
+    return tuple(finite(f"{field}[{i}]", v) for i, v in enumerate(value))
+
+
+def instance(field: str, value: Any, cls: type[T], what: str = "") -> T:
+    """An instance of ``cls``."""
+    if not isinstance(value, cls):
+        raise ConfigError(field, f"must be {what or 'a ' + cls.__name__}, got {type(value).__name__}")
+    return value
+
+
+def table(field: str, value: Any) -> dict[str, Any]:
+    """A TOML table (dict)."""
+    if not isinstance(value, dict):
+        raise ConfigError(field, "must be a table")
+    return value
+
+
+def known_keys(prefix: str, data: dict[str, Any], allowed: Iterable[str], what: str = "unknown key") -> None:
+    """Every key of ``data`` is in ``allowed``; else ConfigError naming ``prefix.key``."""
+    allowed = list(allowed)
+    for key in data:
+        if key not in allowed:
+            name = f"{prefix}.{key}" if prefix else key
+            raise ConfigError(name, f"{what} (allowed: {', '.join(sorted(allowed)) or 'none'})")
+
+
+def field_names(cls: type) -> list[str]:
+    """The init fields of dataclass ``cls``."""
+    return [f.name for f in dataclasses.fields(cls) if f.init]
+
+
+def from_table(cls: type[T], data: dict[str, Any], prefix: str = "", base: T | None = None) -> T:
+    """The dataclass ``cls`` from a table of its fields (over ``base`` where given);
+    unknown keys raise ConfigError naming ``prefix.key``."""
+    data = table(prefix or cls.__name__, data)
+    known_keys(prefix, data, field_names(cls))
+    return dataclasses.replace(base, **data) if base is not None else cls(**data)
+
+
+def set_fields(obj: Any, **values: Any) -> None:
+    """Store canonical values on a frozen dataclass (for ``__post_init__``)."""
+    for name, value in values.items():
+        object.__setattr__(obj, name, value)
