@@ -18,10 +18,10 @@ run: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest
 
-bench: $(STAMP)
-	$(PY) benchmarks/bench_cec.py
-	$(PY) benchmarks/bench_gpi.py
-	$(PY) benchmarks/bench_ray.py
+bench: $(STAMP)  # writes the results files the README cites
+	$(PY) benchmarks/bench_cec.py --out benchmarks/results/cec.md
+	$(PY) benchmarks/bench_gpi.py --out benchmarks/results/gpi.md
+	$(PY) benchmarks/bench_ray.py --out benchmarks/results/ray.md
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache

@@ -1,6 +1,6 @@
 """Benchmark CEC on the default scenario with noise: per solver and horizon T, the step
 times, build time, tracking errors, cost, safety and fallback counts over seeds 0..N−1;
-and, on a few seeds, the same controller rebuilt every step (the seed's CEC) as baseline.
+and, on a few seeds, the same controller rebuilt every step (the original report's CEC) as baseline.
 
     python benchmarks/bench_cec.py [--seeds 20] [--rebuild-seeds 2] [--horizons 5 10 20]
                                    [--solvers fatrop ipopt] [--out benchmarks/results/cec.md]
@@ -18,29 +18,27 @@ import numpy as np
 
 from trajtrack import Scenario, simulate
 from trajtrack.controllers import CEC
+from trajtrack.study import summarize_metrics
 
 
 def _runs(sc: Scenario, ctrl: CEC, seeds: range) -> list[dict]:
     return [simulate(sc, ctrl, seed=s).metrics for s in seeds]
 
 
-def _ms(xs: list[float]) -> str:
-    return f"{np.mean(xs):.2f} ± {np.std(xs):.2f}"
-
-
 def row(solver: str, horizon: int, runs: list[dict], rebuilt: list[dict]) -> str:
     """One markdown table row; step times are medians over runs of the per-run statistic."""
-    st = {k: float(np.median([m["step_time_ms"][k] for m in runs])) for k in ("median", "p99", "max")}
-    st["max"] = max(m["step_time_ms"]["max"] for m in runs)
-    fb = {k: sum(m["solver"][k] for m in runs) for k in ("retried", "fallback_plan", "fallback_safe")}
-    base = float(np.median([m["step_time_ms"]["median"] for m in rebuilt])) if rebuilt else float("nan")
-    return (f"| {solver} | {horizon} | {st['median']:.3f} | {st['p99']:.2f} | {st['max']:.1f} "
-            f"| {np.median([m['build_time_s'] for m in runs]):.3f} "
-            f"| {_ms([m['official']['error_trans'] for m in runs])} "
-            f"| {_ms([m['aligned']['error_trans'] for m in runs])} "
-            f"| {np.mean([m['mean_stage_cost'] for m in runs]):.4f} "
-            f"| {sum(m['collisions'] for m in runs)} | {sum(m['out_of_bounds'] for m in runs)} "
-            f"| {fb['retried']} / {fb['fallback_plan']} / {fb['fallback_safe']} "
+    s = summarize_metrics(runs)
+    m = s["metrics"]
+    st = {k: float(np.median([r["step_time_ms"][k] for r in runs])) for k in ("median", "p99")}
+    base = float(np.median([r["step_time_ms"]["median"] for r in rebuilt])) if rebuilt else float("nan")
+    n = s["runs"]
+    return (f"| {solver} | {horizon} | {st['median']:.3f} | {st['p99']:.2f} | {m['step_time_ms.max']['max']:.1f} "
+            f"| {np.median([r['build_time_s'] for r in runs]):.3f} "
+            + "".join(f"| {m[k]['mean']:.2f} ± {m[k]['std']:.2f} "
+                      for k in ("official.error_trans", "aligned.error_trans"))
+            + f"| {m['mean_stage_cost']['mean']:.4f} "
+            f"| {m['collisions']['mean'] * n:.0f} | {m['out_of_bounds']['mean'] * n:.0f} "
+            f"| {s['solver']['retried']} / {s['solver']['fallback_plan']} / {s['solver']['fallback_safe']} "
             f"| {base:.1f} | {base / st['median']:.0f}× |")
 
 

@@ -48,7 +48,7 @@ def child(grid: str, transitions: str, seeds: int) -> dict:
 
 
 def naive(tol: float = 1e-3, sweeps: int = 2) -> dict:
-    """The seed's method on a small grid: the explicit (N, U, K) tensor and per-state loops
+    """The original report's method on a small grid: the explicit (N, U, K) tensor and per-state loops
     of synchronous value iteration; ``sweeps`` are timed and the total projected."""
     from trajtrack import Scenario
     from trajtrack.controllers.gpi import Grid, build_model, solve_policy
@@ -78,7 +78,7 @@ def naive(tol: float = 1e-3, sweeps: int = 2) -> dict:
     t0 = time.perf_counter()
     for _ in range(sweeps):
         V_new = np.empty(N)
-        for s in range(N):                                   # per-state loop, as the seed did
+        for s in range(N):                                   # per-state loop, as the original report did
             V_new[s] = np.min(c[s] + m.gamma * np.sum(P[s] * V[I[s]], axis=-1))
         V = V_new
     per_sweep = (time.perf_counter() - t0) / sweeps
@@ -92,12 +92,9 @@ def naive(tol: float = 1e-3, sweeps: int = 2) -> dict:
             "fast_sweeps": fast.stats["sweeps"]}
 
 
-def cec_loop(seeds: int) -> list[dict] | None:
-    try:
-        from trajtrack.controllers import CEC
-    except ImportError:
-        return None
+def cec_loop(seeds: int) -> list[dict]:
     from trajtrack import Scenario, simulate
+    from trajtrack.controllers import CEC
 
     sc = Scenario.default()
     ctrl = CEC(sc)
@@ -110,6 +107,8 @@ def main() -> None:
     ap.add_argument("--out", default=None, help="also write the report to this Markdown file")
     ap.add_argument("--child", nargs=2, metavar=("GRID", "TRANSITIONS"), help=argparse.SUPPRESS)
     args = ap.parse_args()
+    from trajtrack.study import summarize_metrics
+
     if args.child:
         print(json.dumps(child(*args.child, args.seeds), default=float))
         return
@@ -142,23 +141,23 @@ def main() -> None:
               f"({nv['fast_sweeps']['improve']} improvement + {nv['fast_sweeps']['evaluate']} evaluation sweeps) "
               f"— ratio **{nv['projected_s'] / nv['fast_s']:,.0f}×**."]
     cec = cec_loop(args.seeds)
-    lines += ["", f"## Closed loop, {args.seeds} seeds (SPEC §3 metrics; mean over seeds)\n",
+    lines += ["", f"## Closed loop, {args.seeds} seeds (docs/problem.md §5 metrics; mean over seeds)\n",
               "| controller | grid | transitions | lookup | aligned error_trans mean (max) | collisions | out of bounds | mean stage cost | step ms median (p99) |",
               "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
 
     def row(name, grid, tr, lookup, ms):
-        e = [m["aligned"]["error_trans"] for m in ms]
-        lines.append(f"| {name} | {grid} | {tr} | {lookup} | {np.mean(e):.2f} ({np.max(e):.2f}) | "
-                     f"{sum(m['collisions'] for m in ms)} | {sum(m['out_of_bounds'] for m in ms)} | "
-                     f"{np.mean([m['mean_stage_cost'] for m in ms]):.4f} | "
+        s = summarize_metrics(ms)["metrics"]
+        e, n = s["aligned.error_trans"], len(ms)
+        lines.append(f"| {name} | {grid} | {tr} | {lookup} | {e['mean']:.2f} ({e['max']:.2f}) | "
+                     f"{s['collisions']['mean'] * n:.0f} | {s['out_of_bounds']['mean'] * n:.0f} | "
+                     f"{s['mean_stage_cost']['mean']:.4f} | "
                      f"{np.median([m['step_time_ms']['median'] for m in ms]):.3f} "
                      f"({np.max([m['step_time_ms']['p99'] for m in ms]):.3f}) |")
 
     for (grid, tr), r in results.items():
         for lookup, ms in r["loops"].items():
             row("gpi", grid, tr, lookup, ms)
-    if cec is not None:
-        row("cec", "–", "–", "–", cec)
+    row("cec", "–", "–", "–", cec)
     text = "\n".join(lines) + "\n"
     print(text)
     if args.out:

@@ -160,7 +160,7 @@ def main() -> None:
     args.load = os.getloadavg()
 
     from trajtrack import Scenario
-    from trajtrack.controllers import REGISTRY
+    from trajtrack.controllers import check_name
     from trajtrack.controllers.gpi import Grid, solve_policy
     from trajtrack.controllers.gpi.solve import warm_up
 
@@ -168,7 +168,7 @@ def main() -> None:
     sc = Scenario.default()
     warm_up("numba")
     startup = ray_startup(args.repeats)
-    controllers = [c for c in args.controllers.split(",") if c in REGISTRY]
+    controllers = [check_name(c, "--controllers") for c in args.controllers.split(",")]
     cmp = compare_rows(sc, args.seeds, controllers)
     solve_policy(sc, grid=Grid(nx=3, ny=3, ntheta=3, nv=1, nomega=2), backend="ray", workers=1,
                  cache=False, progress=False)                 # the actors' Numba specialisation, cached

@@ -20,16 +20,18 @@ import numpy as np
 
 from trajtrack import Scenario, simulate
 from trajtrack.controllers import CEC
+from trajtrack.study import summarize_metrics
 
 
 def evaluate(sc: Scenario, seeds: range, **options) -> dict[str, float]:
     ctrl = CEC(sc, **options)
     ms = [simulate(sc, ctrl, seed=s).metrics for s in seeds]
-    return {"official": float(np.mean([m["official"]["error_trans"] for m in ms])),
-            "aligned": float(np.mean([m["aligned"]["error_trans"] for m in ms])),
-            "collisions": sum(m["collisions"] for m in ms), "out_of_bounds": sum(m["out_of_bounds"] for m in ms),
-            "median_ms": float(np.median([m["step_time_ms"]["median"] for m in ms])),
-            "retried": sum(m["solver"]["retried"] for m in ms)}
+    s = summarize_metrics(ms)
+    m, n = s["metrics"], s["runs"]
+    return {"official": m["official.error_trans"]["mean"], "aligned": m["aligned.error_trans"]["mean"],
+            "collisions": round(m["collisions"]["mean"] * n), "out_of_bounds": round(m["out_of_bounds"]["mean"] * n),
+            "median_ms": float(np.median([r["step_time_ms"]["median"] for r in ms])),
+            "retried": s["solver"]["retried"]}
 
 
 def main() -> None:
@@ -40,15 +42,15 @@ def main() -> None:
     args = ap.parse_args()
     sc = Scenario.default()
     W = sc.weights
-    # the defaults came from this grid at 20 seeds (Q×8, q×¼, margin 0.12, lookahead 0.03,
-    # lag 0.03, restart off: aligned 19.99, official 65.77, no collision at T = 5, 10, 20)
+    # the defaults (Q×8, q×¼, margin 0.12, nose 0.03, lag 0.03, restart off) came from this
+    # grid at 20 seeds; benchmarks/results/cec.md has their numbers
     grid = itertools.product([6, 8], [0.25, 0.5], [0.115, 0.12], [0.03, 0.05, 0.08], [0.0, 0.03], [False, True])
     seeds = range(args.first_seed, args.first_seed + args.seeds)
-    for qm, qq, margin, lookahead, lag, restart in grid:
+    for qm, qq, margin, nose, lag, restart in grid:
         w = dataclasses.replace(W, Q=tuple(qm * v for v in W.Q), q=qq * W.q, R=tuple(v / 10 for v in W.R))
-        r = evaluate(sc, seeds, horizon=args.horizon, weights=w, margin=margin, lookahead=lookahead, lag=lag,
+        r = evaluate(sc, seeds, horizon=args.horizon, weights=w, margin=margin, nose=nose, lag=lag,
                      restart=restart)
-        print(f"Q×{qm} q×{qq} margin={margin} lookahead={lookahead} lag={lag} restart={restart}: "
+        print(f"Q×{qm} q×{qq} margin={margin} nose={nose} lag={lag} restart={restart}: "
               + ", ".join(f"{k} {v:.3f}" if isinstance(v, float) else f"{k} {v}" for k, v in r.items()), flush=True)
 
 

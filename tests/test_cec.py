@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -9,8 +10,8 @@ import pytest
 
 from trajtrack import ConfigError, Scenario, Weights, simulate
 from trajtrack.controllers import CEC, REGISTRY
-from trajtrack.dynamics import step, wrap
-from trajtrack.problem import obstacle_arrays
+from trajtrack.dynamics import step, to_error, wrap
+from trajtrack.problem import obstacle_arrays, stage_cost, state_cost
 from trajtrack.references import Circle
 
 
@@ -200,3 +201,22 @@ def test_squared_obstacle_form_also_keeps_plans_clear(sc):
     c(0, np.array([1.0, 1.45, math.pi / 2]))
     d = np.linalg.norm(c.plan.states[1:, :2] - np.array([1.0, 2.0]), axis=1)
     assert c.status == "ok" and np.all(d > 0.5)
+
+
+@pytest.mark.parametrize("form", ["1-cos", "(1-cos)^2"])
+def test_nlp_objective_is_the_discounted_stage_cost(sc, form):
+    """The NLP's objective at any point equals Σ γ^k (ℓ(e_k, u_k) + ρ(s_k + s_k²)) + γ^T w_T
+    (state part of ℓ)(e_T), with ℓ the problem's stage cost for either heading form."""
+    scenario = sc.replace(weights=dataclasses.replace(sc.weights, heading_cost=form))
+    c = CEC(scenario, horizon=4)
+    T, w, s = 4, c.weights, c.settings
+    rng = np.random.default_rng(1)
+    x, u, slack = rng.normal(size=(T + 1, 3)), rng.normal(size=(T, 2)), rng.uniform(0, 0.1, T)
+    ref = c.reference_window(7)
+    variables = np.concatenate([np.concatenate([x[k], u[k], [slack[k]]]) for k in range(T)] + [x[T]])
+    got = float(c.objective(variables, np.concatenate([x[0], ref.ravel()])))
+    e = to_error(x, ref)
+    disc = w.gamma ** np.arange(T)
+    want = (np.sum(disc * (stage_cost(e[:T], u, w) + s.slack_weight * (slack + slack ** 2)))
+            + w.gamma ** T * s.terminal_weight * state_cost(e[T], w))
+    assert got == pytest.approx(want, rel=1e-12)

@@ -44,7 +44,12 @@ def test_compare_on_ray_equals_serial(local_ray):
     serial = compare(sc, names, seeds=3, progress=False)
     remote = compare(sc, names, seeds=3, progress=False, use_ray=True)
     same_runs(serial, remote)
-    assert serial.table() .splitlines()[0] == remote.table().splitlines()[0]
+
+    def untimed(study):
+        return {name: ({k: v for k, v in s["metrics"].items() if k not in TIMING}, s["safe_runs"], s["solver"])
+                for name, s in study.summary().items()}
+
+    assert untimed(serial) == untimed(remote)
 
 
 class Sleepy(SimpleController):

@@ -16,6 +16,7 @@ from trajtrack.controllers import GPI, REGISTRY
 from trajtrack.controllers.gpi import Grid, PRESETS, Solution, build_model, cost_vector, solve_policy, transition_matrix
 from trajtrack.controllers.gpi.kernels import NumbaKernel, NumpyKernel
 from trajtrack.controllers.gpi.model import axis_weights
+from trajtrack.dynamics import error_step, wrap
 from trajtrack.references import Circle, Lissajous
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -247,3 +248,30 @@ def test_grid_files(tmp_path):
     nodes = Grid(nx=5, extent=2.0).x_nodes
     np.testing.assert_allclose(nodes, [-2.0, -0.5, 0.0, 0.5, 2.0])                # 2·s|s|
     assert len(Grid(ntheta=40).theta_nodes) == 40 and Grid(ntheta=40).theta_nodes.max() < math.pi
+
+
+def test_transition_means_follow_error_step(short):
+    """Without noise the "interp" factors are hat weights, so each factor's mean node is the
+    mean successor: it must equal error_step from the node under the control (a sign slip
+    in the shift would move it)."""
+    sc = short.replace(sigma=(0.0, 0.0, 0.0))
+    grid = Grid(nx=9, ny=9, ntheta=12, nv=3, nomega=3, spacing="uniform")
+    m = build_model(sc, grid, "interp")
+    xn, yn, thn = grid.x_nodes, grid.y_nodes, grid.theta_nodes
+    v, om = grid.controls(sc)
+    rng = np.random.default_rng(0)
+    checked = 0
+    for _ in range(300):
+        t, a, i, j, k, l = (int(rng.integers(n)) for n in (sc.period_steps, grid.ntheta, grid.nx, grid.ny, len(v),
+                                                           len(om)))
+        want = error_step(np.array([xn[i], yn[j], thn[a]]), np.array([v[k], om[l]]), sc.ref(t), sc.ref(t + 1), sc.dt)
+        if np.max(np.abs(want[:2])) > grid.extent:
+            continue                                   # beyond the grid: clamped to its border
+        mx = sum(m.x.w[t, a, k, i, q] * xn[m.x.lo[t, a, k, i] + q] for q in range(m.x.cnt[t, a, k, i]))
+        my = sum(m.y.w[t, a, k, j, q] * yn[m.y.lo[t, a, k, j] + q] for q in range(m.y.cnt[t, a, k, j]))
+        steps = sum(m.th.w[t, a, l, q] * q for q in range(m.th.cnt[t, a, l]))
+        mth = thn[m.th.lo[t, a, l]] + steps * 2 * math.pi / grid.ntheta
+        assert (mx, my) == pytest.approx((want[0], want[1]), abs=1e-9)
+        assert wrap(mth - want[2]) == pytest.approx(0.0, abs=1e-9)
+        checked += 1
+    assert checked > 100

@@ -30,7 +30,10 @@ def test_ray_equals_the_local_kernel(local_ray, short, workers):
     local = solve_policy(short, **kw)
     remote = solve_policy(short, backend="ray", workers=workers, **kw)
     assert_same(local, remote)
-    assert remote.stats["sweeps"] == local.stats["sweeps"] and remote.stats["time_s"]["setup"] > 0
+    assert remote.stats["sweeps"] == local.stats["sweeps"] and remote.key == local.key
+    for a, b in zip(local.stats["residuals"], remote.stats["residuals"], strict=True):
+        assert a["kind"] == b["kind"] and a["changed"] == b["changed"]
+        assert a["residual"] == pytest.approx(b["residual"], rel=1e-9, abs=1e-12)
 
 
 def test_a_ray_solve_is_reused_by_a_local_run(local_ray, short):

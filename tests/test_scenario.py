@@ -1,10 +1,11 @@
 import math
 import tomllib
 
+import numpy as np
 import pytest
 
 from trajtrack import ConfigError, Obstacle, Scenario, Weights
-from trajtrack.references import Circle
+from trajtrack.references import Circle, Line, Waypoints
 
 
 def test_default_is_spec():
@@ -79,3 +80,15 @@ def test_examples_load():
     assert {"lissajous", "circle"} <= kinds
     assert max(len(Scenario.from_toml(f).obstacles) for f in files) > 2
     assert Scenario.from_toml(Path(__file__).parents[1] / "examples/scenarios/default.toml") == Scenario.default()
+
+
+@pytest.mark.parametrize("reference", [Line(start=(-2.0, 0.5), end=(1.5, -1.0), period=30.0),
+                                       Waypoints(points=((2.0, 0.0), (0.0, 2.5), (-2.0, 0.0), (0.5, -1.0)),
+                                                 period=40.0)], ids=["line", "waypoints"])
+def test_toml_round_trip_of_line_and_waypoints(tmp_path, reference):
+    sc = Scenario.default().replace(reference=reference, obstacles=(Obstacle((0.0, 0.0), 0.3),))
+    path = tmp_path / "s.toml"
+    path.write_text(sc.to_toml())
+    back = Scenario.from_toml(path)
+    assert back == sc and back.reference.kind == reference.kind
+    np.testing.assert_array_equal(back.reference_table, sc.reference_table)

@@ -191,21 +191,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="trajtrack", formatter_class=argparse.RawDescriptionHelpFormatter, description=(
-        "Safe trajectory tracking for a differential-drive robot: a proportional baseline, "
-        "receding-horizon CEC and GPI on a discretised stochastic model."), epilog=(
-        "examples:\n"
-        "  trajtrack run --controller cec --gif           one run, metrics and figures in runs/cec-0/\n"
-        "  trajtrack compare --seeds 20                   all controllers, report in runs/compare/\n"
-        "  trajtrack sweep examples/sweeps/cec_tuning.toml\n"
-        "  trajtrack gpi solve --grid fine                solve and cache a GPI policy\n"
-        "  trajtrack tune --controller cec --samples 32   Ray Tune search of the cost weights\n"
-        "Each COMMAND has its own --help."))
-    parser.add_argument("--version", action="version", version=f"trajtrack {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    sub.required = True
-
+def _add_run(sub) -> None:
+    """The ``run`` command."""
     p = sub.add_parser("run", help="simulate one controller on a scenario and write its metrics and figures",
                        description="Simulate one closed-loop run and write metrics.json, trajectory.png, "
                                    "errors.png (and run.gif with --gif) into --out.")
@@ -221,6 +208,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-cache", action="store_true", help="do not read or write cached solutions (gpi)")
     p.set_defaults(func=cmd_run)
 
+
+def _add_gpi(sub) -> None:
+    """The ``gpi solve`` command."""
     gp = sub.add_parser("gpi", help="GPI tools: solve a policy ahead of time",
                         description="Generalized policy iteration tools.")
     gsub = gp.add_subparsers(dest="gpi_command", metavar="COMMAND", parser_class=_Parser)
@@ -239,6 +229,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=2, metavar="N", help="Ray actors with --ray (default: 2)")
     p.set_defaults(func=cmd_gpi_solve)
 
+
+def _add_compare(sub) -> None:
+    """The ``compare`` command."""
     p = sub.add_parser("compare", help="run several controllers over many seeds and write a report",
                        description="Run every controller over seeds 0..N-1 and write results.json, report.md, "
                                    "trajectories.png, errors.png and timing.png into --out.")
@@ -251,6 +244,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_ray_flags(p, "each (controller, seed) as a task")
     p.set_defaults(func=cmd_compare)
 
+
+def _add_sweep(sub) -> None:
+    """The ``sweep`` command."""
     p = sub.add_parser("sweep", help="run named variants of a controller from a sweep file",
                        description="Run the [[variant]] tables of FILE (each overrides controller options or "
                                    "the controller's cost weights) and write the compare files plus sweep.png.")
@@ -261,10 +257,13 @@ def build_parser() -> argparse.ArgumentParser:
     _add_ray_flags(p, "each (variant, seed) as a task")
     p.set_defaults(func=cmd_sweep)
 
+
+def _add_tune(sub) -> None:
+    """The ``tune`` command."""
     p = sub.add_parser("tune", help="search a controller's cost weights with Ray Tune",
                        description="Search the cost weights (Q and R diagonals, q; for CEC also horizon and "
-                                   "margin) with Ray Tune, score each trial on K seeds, reject any trial with a "
-                                   "collision, print the best and write it as a scenario TOML.")
+                                   "margin) with Ray Tune, score each trial on K seeds, reject any trial with an "
+                                   "unsafe run, print the best and write it as a scenario TOML.")
     p.add_argument("--controller", default="cec", choices=("cec", "gpi"), help="controller to tune (default: cec)")
     p.add_argument("--metric", default="aligned.error_trans", help="metric to minimise (default: aligned.error_trans)")
     p.add_argument("--samples", type=int, default=16, metavar="N", help="number of trials (default: 16)")
@@ -275,6 +274,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--address", metavar="HOST:PORT", default=None,
                    help="join this Ray cluster (default: $RAY_ADDRESS, else start a local one)")
     p.set_defaults(func=cmd_tune)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every command."""
+    parser = _Parser(prog="trajtrack", formatter_class=argparse.RawDescriptionHelpFormatter, description=(
+        "Safe trajectory tracking for a differential-drive robot: a proportional baseline, "
+        "receding-horizon CEC and GPI on a discretised stochastic model."), epilog=(
+        "examples:\n"
+        "  trajtrack run --controller cec --gif           one run, metrics and figures in runs/cec-0/\n"
+        "  trajtrack compare --seeds 20                   all controllers, report in runs/compare/\n"
+        "  trajtrack sweep examples/sweeps/cec_tuning.toml\n"
+        "  trajtrack gpi solve --grid fine                solve and cache a GPI policy\n"
+        "  trajtrack tune --controller cec --samples 32   Ray Tune search of the cost weights\n"
+        "Each COMMAND has its own --help."))
+    parser.add_argument("--version", action="version", version=f"trajtrack {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    for add in (_add_run, _add_gpi, _add_compare, _add_sweep, _add_tune):
+        add(sub)
     return parser
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from . import validation as check
-from .controllers import check_name, controller_class
+from .controllers import check_name, check_options
 from .controllers.settings import Settings
 from .errors import ConfigError
 from .fileio import read_toml
@@ -34,11 +34,10 @@ def load_config(path: str | Path | None) -> tuple[Scenario, dict[str, dict[str, 
     data = read_toml(path)
     tables = check.table("controller", data.pop("controller", {}))
     scenario = Scenario.from_dict(data)
-    options = {name: controller_options(name, raw, scenario, f"controller.{name}", f"controller.{name}") for name, raw in tables.items()}
+    options = {name: controller_options(name, raw, scenario, f"controller.{name}", f"controller.{name}")
+               for name, raw in tables.items()}
     for name, opts in options.items():
-        settings_type = getattr(controller_class(name), "settings_type", None)
-        if settings_type is not None:
-            settings_type.make(**opts)          # bad options fail here, naming the option
+        check_options(name, opts)               # bad options fail here, naming the option
     return scenario, options
 
 

@@ -2,7 +2,7 @@
 times, one panel per variant, an animation.
 
 The map always shows the workspace (and reference and discs), never more: a run that
-leaves the workspace is clipped at the view, and a cross on the border marks where it left."""
+leaves the workspace is clipped at the view, and crosses on the border mark where it left."""
 
 from __future__ import annotations
 
@@ -57,27 +57,27 @@ def draw_scene(ax: plt.Axes, scenario: Scenario, reference: bool = True) -> None
     ax.set_ylabel("y [m]")
 
 
-def exit_step(scenario: Scenario, states: np.ndarray) -> int | None:
-    """The first step whose state lies outside the workspace, or None."""
-    out = np.flatnonzero(outside_workspace(scenario, np.asarray(states)[:, :2]))
-    return int(out[0]) if len(out) else None
+def exit_steps(scenario: Scenario, states: np.ndarray) -> np.ndarray:
+    """The steps at which the run leaves the workspace (outside there, inside the step before)."""
+    out = outside_workspace(scenario, np.asarray(states)[:, :2])
+    return np.flatnonzero(out & ~np.concatenate([[False], out[:-1]]))
 
 
 def draw_path(ax: plt.Axes, scenario: Scenario, result: SimResult, color: str | None = None,
               label: str | None = None) -> None:
-    """The run's path with the robot drawn as a triangle at start and end; where it first
-    left the workspace, a cross on the border and the time (the view stays on the map)."""
+    """The run's path with the robot drawn as a triangle at start and end; where it leaves
+    the workspace, a cross on the border (the first with its time; the view stays on the map)."""
     s = result.states
     (line,) = ax.plot(s[:, 0], s[:, 1], "-", lw=1.4, color=color, label=label or result.controller, zorder=4)
     for state, face in ((s[0], "white"), (s[-1], line.get_color())):
         ax.add_patch(Polygon(robot_triangle(state), closed=True, fc=face, ec=line.get_color(), lw=1.2, zorder=5))
-    k = exit_step(scenario, s)
-    if k is not None:
-        x0, x1, y0, y1 = scenario.workspace
+    x0, x1, y0, y1 = scenario.workspace
+    for n, k in enumerate(exit_steps(scenario, s)):
         p = np.clip(s[k, :2], [x0, y0], [x1, y1])
         ax.plot(*p, "x", ms=9, mew=2.2, color=line.get_color(), zorder=6)
-        ax.annotate(f"left at {k * scenario.dt:g} s", p, xytext=(4, 4), textcoords="offset points",
-                    fontsize=7, color=line.get_color(), zorder=6)
+        if n == 0:
+            ax.annotate(f"leaves at {k * scenario.dt:g} s", p, xytext=(4, 4), textcoords="offset points",
+                        fontsize=7, color=line.get_color(), zorder=6)
 
 
 def _title(result: SimResult) -> str:

@@ -12,7 +12,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .controllers import check_name, controller_class
+from .controllers import check_name, check_options, controller_class
 from .distributed import simulate_many
 from .errors import ConfigError
 from .metrics import safe_runs
@@ -41,10 +41,7 @@ class Variant:
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise ConfigError("variant.name", "must be a non-empty string")
-        cls = controller_class(self.controller, f"variant {self.name!r}.controller")
-        settings_type = getattr(cls, "settings_type", None)
-        if settings_type is not None:
-            settings_type.make(**self.options)
+        check_options(self.controller, self.options, f"variant {self.name!r}.controller")
 
     def build(self, scenario: Scenario):
         """The controller, built once (solver set-up or GPI solve happen here)."""
@@ -63,19 +60,24 @@ def flatten(metrics: dict[str, Any], prefix: str = "") -> dict[str, Any]:
 
 
 def summarize(results: Sequence[SimResult]) -> dict[str, Any]:
-    """Mean, std, min and max of each summary metric over runs; ``safe_runs``: runs with
-    no collision and no step outside the workspace; solver statuses summed."""
-    flat = [flatten(r.metrics) for r in results]
+    """:func:`summarize_metrics` of the runs' metrics."""
+    return summarize_metrics([r.metrics for r in results])
+
+
+def summarize_metrics(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Mean, std, min and max of each summary metric over runs (their metrics dicts);
+    ``safe_runs``: runs with no collision and no step outside the workspace; solver
+    statuses summed."""
+    flat = [flatten(m) for m in runs]
     stats: dict[str, Any] = {}
     for key in SUMMARY_METRICS:
         x = np.array([f[key] for f in flat], dtype=float)
         stats[key] = {"mean": float(x.mean()), "std": float(x.std()), "min": float(x.min()), "max": float(x.max())}
     solver: dict[str, int] = {}
-    for r in results:
-        for k, v in r.metrics["solver"].items():
+    for m in runs:
+        for k, v in m["solver"].items():
             solver[k] = solver.get(k, 0) + v
-    return {"runs": len(results), "safe_runs": safe_runs(r.metrics for r in results), "solver": solver,
-            "metrics": stats}
+    return {"runs": len(runs), "safe_runs": safe_runs(runs), "solver": solver, "metrics": stats}
 
 
 def check_seeds(n: Any, field: str = "seeds") -> list[int]:

@@ -8,7 +8,7 @@ from typing import Any
 
 from ..scenario import Scenario
 from .base import Controller, FunctionController, as_controller
-from .registry import REGISTRY, check_name, controller_class
+from .registry import REGISTRY, check_name, check_options, controller_class
 
 _LAZY = {"SimpleController": ".simple", "CEC": ".cec", "GPI": ".gpi"}
 
@@ -26,4 +26,4 @@ def __getattr__(name: str) -> Any:
 
 
 __all__ = ["CEC", "Controller", "FunctionController", "GPI", "REGISTRY", "SimpleController", "as_controller",
-           "check_name", "controller_class", "make_controller"]
+           "check_name", "check_options", "controller_class", "make_controller"]

@@ -44,3 +44,11 @@ def check_name(name: Any, field: str = "controller") -> str:
 def controller_class(name: Any, field: str = "controller") -> type:
     """The registered class of controller ``name`` (see :func:`check_name`)."""
     return REGISTRY[check_name(name, field)]
+
+
+def check_options(name: Any, options: dict[str, Any], field: str = "controller") -> None:
+    """Check keyword ``options`` of controller ``name`` against the settings its class
+    declares (``settings_type``), without building it; ConfigError names a bad option."""
+    settings_type = vars(controller_class(name, field)).get("settings_type")
+    if settings_type is not None:
+        settings_type.make(**options)

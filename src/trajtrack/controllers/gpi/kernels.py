@@ -74,7 +74,8 @@ class NumpyKernel:
         for l in range(nw):
             W = self._theta(t, thetas, l, V_next)
             for k in range(nv):
-                q = base + m.control_cost[k, l] + m.gamma * self._position(m.y, t, thetas, k, self._position(m.x, t, thetas, k, W, 1), 2)
+                XW = self._position(m.x, t, thetas, k, W, 1)
+                q = base + m.control_cost[k, l] + m.gamma * self._position(m.y, t, thetas, k, XW, 2)
                 u = k * nw + l
                 better = q < best
                 best = np.where(better, q, best)
