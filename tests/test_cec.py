@@ -220,3 +220,14 @@ def test_nlp_objective_is_the_discounted_stage_cost(sc, form):
     want = (np.sum(disc * (stage_cost(e[:T], u, w) + s.slack_weight * (slack + slack ** 2)))
             + w.gamma ** T * s.terminal_weight * state_cost(e[T], w))
     assert got == pytest.approx(want, rel=1e-12)
+
+
+def test_settings_object_and_keyword_options_are_one_thing(sc):
+    from trajtrack.controllers.cec import CECSettings
+
+    s = CECSettings(horizon=5, margin=0.1)
+    c = CEC(sc, settings=s, nose=0.0)
+    assert c.settings == CECSettings(horizon=5, margin=0.1, nose=0.0) and c.settings == s.with_options(nose=0.0)
+    with pytest.raises(ConfigError) as exc:
+        CEC(sc, settings=s, lookahead=0.03)
+    assert exc.value.field == "option lookahead" and "nose" in exc.value.problem

@@ -84,3 +84,10 @@ def test_cec_through_env_equals_simulate():
     assert truncated and not terminated
     np.testing.assert_allclose(states, ref.states, atol=1e-12)
     np.testing.assert_allclose(-rewards.sum(), ref.metrics["mean_stage_cost"] * sc.steps, rtol=1e-9)
+
+
+def test_episodes_are_limited_by_gymnasium_time_limit():
+    assert gym.spec(ENV_ID).max_episode_steps == Scenario.default().steps
+    sc = Scenario.default().replace(steps=7, obstacles=())
+    states, _, terminated, truncated = drive(make(sc), lambda t, x: np.zeros(2), seed=0)
+    assert truncated and not terminated and len(states) == 8

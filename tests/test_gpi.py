@@ -275,3 +275,26 @@ def test_transition_means_follow_error_step(short):
         assert wrap(mth - want[2]) == pytest.approx(0.0, abs=1e-9)
         checked += 1
     assert checked > 100
+
+
+def test_cache_key_depends_on_what_the_policy_depends_on(short):
+    from trajtrack.controllers.gpi import SolverSettings, problem_key
+
+    s = SolverSettings(grid=SMALL)
+    key = problem_key(short, s)
+    assert problem_key(short.replace(steps=17, x0=(1.0, 0.5, 0.0)), s) == key       # not steps, x0
+    assert problem_key(short, s.with_options(backend="numpy", workers=3)) == key     # not how it is computed
+    assert problem_key(short, s.with_options(weights=short.weights)) == key          # weights resolved
+    assert problem_key(short.replace(sigma=(0.05, 0.04, 0.004)), s) != key
+    assert problem_key(short, s.with_options(tol=1e-4)) != key
+
+
+def test_flat_options_go_to_the_dataclass_that_owns_them(short):
+    from trajtrack.controllers.gpi import GPISettings
+
+    s = GPISettings.make(grid=SMALL, lookup="nearest", tol=1e-4, progress=False)
+    assert s.lookup == "nearest" and s.solver.tol == 1e-4 and s.solver.grid == SMALL and not s.progress
+    ctrl = GPI(short, settings=s)
+    assert ctrl.settings is s and ctrl.solution.grid == SMALL
+    with pytest.raises(ConfigError, match="option speed"):
+        GPISettings.make(speed=1)

@@ -83,7 +83,7 @@ def _start_ray(args: argparse.Namespace) -> None:
     if args.address and not args.ray:
         raise ConfigError("--address", "needs --ray")
     if args.ray:
-        from .distributed import connect
+        from .cluster import connect
 
         connect(args.address)
 

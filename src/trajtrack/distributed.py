@@ -1,70 +1,14 @@
-"""Ray: starting or joining a cluster, and running independent simulations as tasks.
-
-``connect()`` starts a local Ray instance, or joins the cluster at ``address`` (or the
-``RAY_ADDRESS`` environment variable). A malformed or unreachable address raises
-ConfigError("--address", ...). Ray is an optional dependency (``pip install trajtrack[ray]``).
-"""
+"""Independent simulations as Ray tasks (the cluster itself: :mod:`trajtrack.cluster`)."""
 
 from __future__ import annotations
 
-import os
-import socket
 from typing import Any, Callable, Sequence
 
-from .errors import ConfigError
+from .cluster import TASK_RETRIES, connect, import_ray
 from .scenario import Scenario
 from .simulate import SimResult, simulate
 
-TASK_RETRIES = 3  # a task whose worker dies is run again, up to this many times
-
-
-def import_ray():
-    """The ``ray`` module, or ConfigError telling how to install it."""
-    try:
-        import ray
-    except ImportError:
-        raise ConfigError("--ray", "Ray is not installed: pip install 'trajtrack[ray]'") from None
-    return ray
-
-
-def _check_address(address: str) -> None:
-    """Reject a malformed host:port, or one where nothing listens, before Ray waits on it."""
-    if address in ("auto", "local"):
-        return
-    hostport = address.removeprefix("ray://")
-    host, sep, port = hostport.rpartition(":")
-    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
-        raise ConfigError("--address", f"expected HOST:PORT, ray://HOST:PORT or auto, got {address!r}")
-    try:
-        with socket.create_connection((host.strip("[]"), int(port)), timeout=3.0):
-            pass
-    except OSError as exc:
-        raise ConfigError("--address", f"no Ray cluster reachable at {address} ({exc.strerror or exc})") from None
-
-
-def connect(address: str | None = None, num_cpus: int | None = None) -> Any:
-    """Start or join Ray once per process; returns the ``ray`` module.
-
-    ``address`` None (and no RAY_ADDRESS): a local instance with ``num_cpus`` CPUs
-    (default: all). Otherwise the cluster at that address.
-    """
-    ray = import_ray()
-    address = address or os.environ.get("RAY_ADDRESS") or None
-    if address:
-        _check_address(address)
-    if ray.is_initialized():
-        return ray
-    kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
-    if address:
-        kwargs["address"] = address
-    else:
-        kwargs["num_cpus"] = num_cpus or os.cpu_count()
-    os.environ.setdefault("RAY_AUTH_MODE", "disabled")  # a local instance needs no token file
-    try:
-        ray.init(**kwargs)
-    except (ConnectionError, RuntimeError, ValueError) as exc:
-        raise ConfigError("--address", f"cannot start or join Ray ({str(exc).splitlines()[0]})") from None
-    return ray
+__all__ = ["TASK_RETRIES", "connect", "import_ray", "simulate_many"]
 
 
 def _simulate_task(scenario: Scenario, controller: Any, seed: int, noise: bool) -> SimResult:

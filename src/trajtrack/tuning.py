@@ -20,7 +20,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from .controllers import make_controller
-from .distributed import connect
+from .cluster import connect
 from .errors import ConfigError
 from .fileio import atomic_write, dumps_toml
 from .metrics import unsafe_steps

@@ -21,7 +21,7 @@ import os
 
 import numpy as np
 
-from ...distributed import TASK_RETRIES, connect
+from ...cluster import TASK_RETRIES, connect
 from .kernels import EPS, NumbaKernel
 from .model import Model
 
