@@ -12,6 +12,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from . import validation as check
 from .controllers import check_name, check_options, controller_class
 from .distributed import simulate_many
 from .errors import ConfigError
@@ -82,9 +83,7 @@ def summarize_metrics(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
 
 def check_seeds(n: Any, field: str = "seeds") -> list[int]:
     """Seeds 0..n−1 for a positive integer n, else ConfigError naming ``field``."""
-    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise ConfigError(field, f"must be a positive integer, got {n!r}")
-    return list(range(n))
+    return list(range(check.integer(field, n)))
 
 
 @dataclass

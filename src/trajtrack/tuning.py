@@ -20,6 +20,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from .controllers import make_controller
+from . import validation as check
 from .cluster import connect
 from .errors import ConfigError
 from .fileio import atomic_write, dumps_toml
@@ -111,8 +112,7 @@ def tune_controller(scenario: Scenario, controller: str = "cec", metric: str = "
     if metric not in SUMMARY_METRICS:
         raise ConfigError("--metric", f"unknown metric {metric!r} (choose from {', '.join(SUMMARY_METRICS)})")
     for name, value in (("--samples", samples), ("--seeds", seeds)):
-        if not isinstance(value, int) or value < 1:
-            raise ConfigError(name, f"must be a positive integer, got {value!r}")
+        check.integer(name, value)
     base = dict(options or {})
     if controller == "gpi":
         base.update(cache=False, progress=False)
