@@ -6,6 +6,7 @@ import pytest
 from trajtrack import Obstacle, Scenario, Weights
 from trajtrack.metrics import compute_metrics
 from trajtrack.problem import stage_cost
+from trajtrack.references import Circle
 
 STATES = np.array([[0, 0, 0], [1, 0, 0], [1, 1, math.pi / 2], [0, 1, math.pi]], dtype=float)
 REFS = np.array([[0, 0, 0], [1, 1, 0], [2, 1, 0], [0, 2, math.pi / 2]], dtype=float)
@@ -13,7 +14,8 @@ CONTROLS = np.array([[1, 0], [0.5, 1], [0, -1]], dtype=float)
 
 
 def test_three_step_run_by_hand():
-    sc = Scenario(x0=(0, 0, 0), workspace=(-1, 0.5, -1, 2), obstacles=(Obstacle((1, 1), 0.3),))
+    sc = Scenario(x0=(0, 0, 0), workspace=(-1, 0.8, -1, 2), obstacles=(Obstacle((1, 1), 0.3),),
+                  reference=Circle(radius=0.2, center=(0.0, 0.5)))
     m = compute_metrics(sc, STATES, REFS, CONTROLS, np.array([1e-3, 2e-3, 3e-3]), np.array([2e-3, 3e-3, 4e-3]))
     # official: p_{t+1} against r_t
     assert m["official"]["error_trans"] == pytest.approx(1 + 0 + 2)

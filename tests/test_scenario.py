@@ -40,7 +40,7 @@ def test_toml_round_trip():
 
 
 @pytest.mark.parametrize("text, field", [
-    ("sigma = [0.04, -0.1, 0.0]", "sigma"),
+    ("sigma = [0.04, -0.1, 0.0]", "sigma[1]"),
     ("dt = 0.0", "dt"),
     ("[controls]\nv_min = 1.0\nv_max = 0.5", "controls.v_max"),
     ("[[obstacles]]\ncenter = [0.0, 0.0]\nradius = 0.0", "obstacles[0].radius"),

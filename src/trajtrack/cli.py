@@ -11,7 +11,7 @@ import tomllib
 from pathlib import Path
 from typing import Any, Sequence
 
-from . import __version__
+from . import __version__, interrupts
 from .controllers import REGISTRY, check_name
 from .errors import ConfigError
 
@@ -38,6 +38,17 @@ def _parse_options(pairs: Sequence[str]) -> dict[str, Any]:
         except tomllib.TOMLDecodeError:
             options[key] = text
     return options
+
+
+def _seed(text: str) -> int:
+    """A noise seed: an integer >= 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}")
+    return value
 
 
 def _fmt(x: float) -> str:
@@ -199,7 +210,7 @@ def _add_run(sub) -> None:
     p.add_argument("--controller", default="simple", metavar="NAME",
                    help=f"controller to run: {', '.join(REGISTRY)} (default: simple)")
     p.add_argument("--config", metavar="FILE", help="scenario TOML file overriding the default scenario")
-    p.add_argument("--seed", type=int, default=0, help="noise seed (default: 0)")
+    p.add_argument("--seed", type=_seed, default=0, help="noise seed, an integer >= 0 (default: 0)")
     p.add_argument("--no-noise", action="store_true", help="run without motion noise")
     p.add_argument("--out", metavar="DIR", help="output folder (default: runs/<controller>-<seed>/)")
     p.add_argument("--gif", action="store_true", help="also write an animation run.gif")
@@ -298,22 +309,39 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point; returns the exit status (0 ok, 2 bad input)."""
+    """Entry point; returns the exit status (0 ok, 2 bad input, 130 interrupted).
+
+    An interrupted command prints one line and exits 130, having written nothing: results
+    are written only at the end, each output folder as a whole.
+    """
     parser = build_parser()
-    try:
-        args = parser.parse_args(argv)
-        if getattr(args, "controller", None) is not None:
-            check_name(args.controller, "--controller")
-        return args.func(args)
-    except (UsageError, ConfigError) as exc:
-        print(f"trajtrack: error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:  # e.g. an output folder that cannot be written
-        print(f"trajtrack: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("trajtrack: interrupted", file=sys.stderr)
-        return 130
+    with interrupts.catching_sigint(program=argv is None):
+        try:
+            args = parser.parse_args(argv)
+            if getattr(args, "controller", None) is not None:
+                check_name(args.controller, "--controller")
+            return args.func(args)
+        except KeyboardInterrupt:
+            return _interrupted()
+        except (UsageError, ConfigError) as exc:
+            if interrupts.interrupted():
+                return _interrupted()
+            print(f"trajtrack: error: {exc}", file=sys.stderr)
+            return 2
+        except OSError as exc:  # e.g. an output folder that cannot be written
+            if interrupts.interrupted():
+                return _interrupted()
+            print(f"trajtrack: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+            return 2
+        except Exception:
+            if interrupts.interrupted():  # e.g. a solver left half-way by a second Ctrl-C
+                return _interrupted()
+            raise
+
+
+def _interrupted() -> int:
+    print("trajtrack: interrupted", file=sys.stderr)
+    return 130
 
 
 if __name__ == "__main__":

@@ -34,10 +34,33 @@ def _check_address(address: str) -> None:
     if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
         raise ConfigError("--address", f"expected HOST:PORT, ray://HOST:PORT or auto, got {address!r}")
     try:
-        with socket.create_connection((host.strip("[]"), int(port)), timeout=3.0):
-            pass
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=3.0) as conn:
+            speaks_grpc = _answers_http2(conn)
     except OSError as exc:
         raise ConfigError("--address", f"no Ray cluster reachable at {address} ({exc.strerror or exc})") from None
+    if not speaks_grpc:
+        raise ConfigError("--address", f"something answers at {address}, but not a Ray cluster (no gRPC endpoint)")
+
+
+HTTP2_PREFACE = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n" + b"\x00\x00\x00\x04\x00\x00\x00\x00\x00"
+
+
+def _answers_http2(conn: socket.socket, timeout: float = 2.0) -> bool:
+    """Whether the server on ``conn`` speaks HTTP/2, as Ray's gRPC endpoints do: sent the
+    client preface and an empty SETTINGS frame, it answers with a SETTINGS frame (type 4 on
+    stream 0). An HTTP/1 service answers text, or nothing, or closes."""
+    conn.settimeout(timeout)
+    try:
+        conn.sendall(HTTP2_PREFACE)
+        head = b""
+        while len(head) < 9:
+            chunk = conn.recv(9 - len(head))
+            if not chunk:
+                return False
+            head += chunk
+    except OSError:
+        return False
+    return head[3] == 0x04 and head[5:9] == b"\x00\x00\x00\x00"
 
 
 def connect(address: str | None = None, num_cpus: int | None = None) -> Any:

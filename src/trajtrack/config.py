@@ -37,7 +37,10 @@ def load_config(path: str | Path | None) -> tuple[Scenario, dict[str, dict[str, 
     options = {name: controller_options(name, raw, scenario, f"controller.{name}", f"controller.{name}")
                for name, raw in tables.items()}
     for name, opts in options.items():
-        check_options(name, opts)               # bad options fail here, naming the option
+        try:
+            check_options(name, opts)           # every table, not only the controller to run
+        except ConfigError as exc:              # named as written: controller.NAME.KEY
+            raise ConfigError(f"controller.{name}.{exc.field.removeprefix('option ')}", exc.problem) from None
     return scenario, options
 
 

@@ -18,6 +18,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from . import validation as check
 from .dynamics import step, to_error
 from .problem import stage_cost, unsafe
 from .scenario import Scenario
@@ -31,8 +32,8 @@ class TrackingEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(self, scenario: Scenario | None = None, noise: bool = True, render_mode: str | None = None) -> None:
-        self.scenario = scenario or Scenario.default()
-        self.noise = bool(noise)
+        self.scenario = Scenario.default() if scenario is None else check.instance("scenario", scenario, Scenario)
+        self.noise = check.boolean("noise", noise)
         self.render_mode = render_mode
         sc = self.scenario
         x0, x1, y0, y1 = sc.workspace
@@ -44,6 +45,7 @@ class TrackingEnv(gym.Env):
         self.t = 0
         self.state = np.asarray(sc.x0, dtype=float)
         self._path: list[np.ndarray] = []
+        self._ended = False
 
     def _obs(self) -> np.ndarray:
         sc = self.scenario
@@ -60,17 +62,28 @@ class TrackingEnv(gym.Env):
         self.t = 0
         self.state = np.asarray(self.scenario.x0, dtype=float)
         self._path = [self.state.copy()]
+        self._ended = False
         return self._obs(), self._info()
 
     def step(self, action):
+        """One step. A non-finite or misshapen action raises ValueError and leaves the state
+        as it was; stepping a terminated episode raises RuntimeError (call ``reset()``)."""
+        if self._ended:
+            raise RuntimeError("step() after the episode terminated: call reset() first")
         sc = self.scenario
-        u = np.clip(np.asarray(action, dtype=float).reshape(2), sc.u_min, sc.u_max)
+        try:
+            a = np.asarray(action, dtype=float).reshape(2)
+        except (TypeError, ValueError):
+            raise ValueError(f"action: must be two numbers (v, ω), got {action!r}") from None
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action: must be finite, got {a.tolist()}")
+        u = np.clip(a, sc.u_min, sc.u_max)
         reward = -float(stage_cost(to_error(self.state, sc.ref(self.t)), u, sc.weights))
         w = self.np_random.standard_normal(3) * self._sigma if self.noise else None
         self.state = step(self.state, u, sc.dt, w)
         self.t += 1
         self._path.append(self.state.copy())
-        terminated = bool(unsafe(sc, self.state[:2]))
+        terminated = self._ended = bool(unsafe(sc, self.state[:2]))
         return self._obs(), reward, terminated, False, self._info()
 
     def render(self):

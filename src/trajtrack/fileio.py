@@ -1,38 +1,52 @@
-"""Files: written whole or not at all; TOML read with one error type and written with tomli-w."""
+"""Files and output folders: written whole or not at all; TOML read with one error type and
+written with tomli-w."""
 
 from __future__ import annotations
 
 import json
 import os
+import shutil
 import tempfile
+import time
 import tomllib
+from contextlib import contextmanager
 from pathlib import Path
-from typing import IO, Any, Callable
+from typing import IO, Any, Callable, Iterator
 
 import tomli_w
 
 from .errors import ConfigError
 
 
-def atomic_write(path: str | Path, data: bytes | str | Callable[[IO[bytes]], Any]) -> Path:
-    """Write ``data`` to ``path`` through a temporary file in the same folder and os.replace.
-
-    ``data`` is text, bytes, or a function that writes to the open binary file."""
+@contextmanager
+def replacing(path: str | Path) -> Iterator[Path]:
+    """A temporary file name beside ``path`` (same folder, same suffix, so writers that go
+    by the suffix still work) to write to; when the block ends normally it replaces ``path``
+    (os.replace, atomic), when it raises it is removed."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=f".tmp{path.suffix}")
+    os.close(fd)
+    tmp = Path(name)
     try:
-        with os.fdopen(fd, "wb") as f:
-            if callable(data):
-                data(f)
-            else:
-                f.write(data.encode("utf-8") if isinstance(data, str) else data)
+        yield tmp
         os.chmod(tmp, 0o644)  # mkstemp makes 0600; a result file is for everyone to read
         os.replace(tmp, path)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise
-    return path
+
+
+def atomic_write(path: str | Path, data: bytes | str | Callable[[IO[bytes]], Any]) -> Path:
+    """Write ``data`` to ``path`` whole or not at all (see :func:`replacing`).
+
+    ``data`` is text, bytes, or a function that writes to the open binary file."""
+    with replacing(path) as tmp, open(tmp, "wb") as f:
+        if callable(data):
+            data(f)
+        else:
+            f.write(data.encode("utf-8") if isinstance(data, str) else data)
+    return Path(path)
 
 
 def write_json(path: str | Path, obj: Any) -> Path:
@@ -54,3 +68,50 @@ def read_toml(path: str | Path) -> dict[str, Any]:
 def dumps_toml(data: dict[str, Any]) -> str:
     """``data`` (scalars, lists, tables, arrays of tables) as TOML text."""
     return tomli_w.dumps(data)
+
+
+STALE_AFTER_S = 3600.0  # a temporary older than this is left by a killed writer
+
+
+def remove_stale(folder: str | Path, pattern: str) -> None:
+    """Delete files or folders matching ``pattern`` in ``folder`` untouched for over an hour:
+    the temporaries of a writer that was killed (a live writer's are minutes old at most)."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return
+    now = time.time()
+    for p in folder.glob(pattern):
+        try:
+            if now - p.lstat().st_mtime > STALE_AFTER_S:
+                shutil.rmtree(p) if p.is_dir() and not p.is_symlink() else p.unlink()
+        except OSError:
+            pass  # another process cleaned it, or it is not ours to remove
+
+
+@contextmanager
+def output_folder(path: str | Path) -> Iterator[Path]:
+    """A folder replaced as a whole or not at all.
+
+    Yields a fresh temporary folder beside ``path``; when the block ends normally it takes
+    the place of ``path`` (an older folder there is removed), and when it raises (an error,
+    Ctrl-C) the temporary is removed and ``path`` stays as it was. Temporaries of killed
+    writers are cleaned on the next call.
+    """
+    path = Path(path)
+    parent = path.parent
+    parent.mkdir(parents=True, exist_ok=True)
+    remove_stale(parent, f".{path.name}.*.tmp*")
+    tmp = Path(tempfile.mkdtemp(dir=parent, prefix=f".{path.name}.", suffix=".tmp"))
+    try:
+        os.chmod(tmp, 0o755)
+        yield tmp
+        if path.is_dir() and not path.is_symlink():
+            old = Path(tempfile.mkdtemp(dir=parent, prefix=f".{path.name}.", suffix=".tmp"))
+            os.replace(path, old / path.name)   # both renames are atomic; between them
+            os.replace(tmp, path)               # ``path`` is briefly absent, never mixed
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, path)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise

@@ -20,6 +20,7 @@ from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
 from matplotlib.patches import Circle, Polygon, Rectangle  # noqa: E402
 
 from .dynamics import wrap  # noqa: E402
+from .fileio import atomic_write, replacing  # noqa: E402
 from .problem import outside_workspace  # noqa: E402
 from .scenario import Scenario  # noqa: E402
 from .simulate import SimResult  # noqa: E402
@@ -170,9 +171,11 @@ def plot_panels(scenario: Scenario, results: Mapping[str, SimResult], titles: Ma
 
 
 def save_figure(fig: plt.Figure, path: str | Path) -> Path:
-    """Save ``fig`` as PNG at ``path`` and close it."""
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    """Save ``fig`` as PNG at ``path`` (whole or not at all) and close it."""
+    try:
+        atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=110, bbox_inches="tight"))
+    finally:
+        plt.close(fig)
     return Path(path)
 
 
@@ -198,6 +201,9 @@ def save_gif(scenario: Scenario, result: SimResult, path: str | Path, fps: int =
         return trail, target, robot, label
 
     anim = FuncAnimation(fig, draw, frames=frames, blit=False)
-    anim.save(path, writer=PillowWriter(fps=fps))
-    plt.close(fig)
+    try:
+        with replacing(path) as tmp:
+            anim.save(tmp, writer=PillowWriter(fps=fps))
+    finally:
+        plt.close(fig)
     return path

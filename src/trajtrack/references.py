@@ -200,7 +200,7 @@ def reference_from_dict(data: dict[str, Any]) -> Reference:
     """Build a reference from its TOML table: ``kind`` plus the fields of that kind."""
     data = dict(data)
     kind = data.pop("kind", "lissajous")
-    if kind not in REFERENCES:
+    if not isinstance(kind, str) or kind not in REFERENCES:
         raise ConfigError("reference.kind", f"unknown reference {kind!r} (choose from {', '.join(REFERENCES)})")
     cls = REFERENCES[kind]
     check.known_keys("reference", data, check.field_names(cls), f"unknown key for reference {kind!r}")

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any, Iterable
 
 from . import plots
-from .fileio import atomic_write, write_json
+from .fileio import atomic_write, output_folder, write_json
 from .scenario import Scenario
 from .simulate import SimResult
 from .study import Study, summarize
@@ -38,17 +38,17 @@ def summary_table(summary: dict[str, dict[str, Any]]) -> str:
 
 def write_run(scenario: Scenario, result: SimResult, out: str | Path, gif: bool = False,
               options: dict[str, Any] | None = None) -> list[Path]:
-    """Write metrics.json, trajectory.png, errors.png (and run.gif) into ``out``; returns the paths."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    """Write metrics.json, trajectory.png, errors.png (and run.gif) into the folder ``out``,
+    replacing it as a whole (see :func:`~trajtrack.fileio.output_folder`); returns the paths."""
     doc = {**result.metrics, "options": jsonable(options or {}), "scenario": scenario.to_dict()}
-    paths = [write_json(out / "metrics.json", doc)]
-    for name, fig in (("trajectory.png", plots.plot_trajectory(scenario, result)),
-                      ("errors.png", plots.plot_errors(scenario, result))):
-        paths.append(plots.save_figure(fig, out / name))
-    if gif:
-        paths.append(plots.save_gif(scenario, result, out / "run.gif"))
-    return paths
+    with output_folder(out) as tmp:
+        names = [write_json(tmp / "metrics.json", doc).name]
+        for name, fig in (("trajectory.png", plots.plot_trajectory(scenario, result)),
+                          ("errors.png", plots.plot_errors(scenario, result))):
+            names.append(plots.save_figure(fig, tmp / name).name)
+        if gif:
+            names.append(plots.save_gif(scenario, result, tmp / "run.gif").name)
+    return [Path(out) / name for name in names]
 
 
 def study_figures(study: Study) -> dict[str, Any]:
@@ -72,9 +72,8 @@ def study_figures(study: Study) -> dict[str, Any]:
 
 
 def write_study(study: Study, out: str | Path) -> list[Path]:
-    """Write results.json, report.md and the figures of ``study`` into ``out``; returns the paths."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    """Write results.json, report.md and the figures of ``study`` into the folder ``out``,
+    replacing it as a whole (see :func:`~trajtrack.fileio.output_folder`); returns the paths."""
     summary = study.summary()
     doc = {
         "kind": study.kind, "seeds": study.seeds, "noise": study.noise,
@@ -85,11 +84,13 @@ def write_study(study: Study, out: str | Path) -> list[Path]:
         "scenario": study.scenario.to_dict(),
         "environment": environment(),
     }
-    paths = [write_json(out / "results.json", doc)]
     figures = study_figures(study)
-    paths += [plots.save_figure(fig, out / name) for name, fig in figures.items()]
-    paths.append(atomic_write(out / "report.md", study_report(study, summary, figures)))
-    return paths
+    with output_folder(out) as tmp:
+        write_json(tmp / "results.json", doc)
+        for name, fig in figures.items():
+            plots.save_figure(fig, tmp / name)
+        atomic_write(tmp / "report.md", study_report(study, summary, figures))
+    return [Path(out) / name for name in ("results.json", *figures, "report.md")]
 
 
 def study_report(study: Study, summary: dict[str, Any], figures: Iterable[str]) -> str:

@@ -20,6 +20,10 @@ from .references import Lissajous, Reference, reference_from_dict
 HEADING_COSTS = ("1-cos", "(1-cos)^2")
 CONTROL_KEYS = ("v_min", "v_max", "omega_min", "omega_max")
 SCENARIO_KEYS = ("dt", "steps", "x0", "sigma", "controls", "workspace", "obstacles", "reference", "weights")
+# Limits that keep a run's cost within this machine (README "Bad input"): steps of a run and
+# rows of the reference table, each at most a million (minutes of CPU, megabytes of memory).
+MAX_STEPS = 1_000_000
+MAX_PERIOD_STEPS = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -101,25 +105,66 @@ class Scenario:
 
     def __post_init__(self) -> None:
         dt = check.positive("dt", self.dt)
-        check.set_fields(self, dt=dt, steps=check.integer("steps", self.steps), x0=check.vector("x0", self.x0, 3),
+        steps = check.integer("steps", self.steps)
+        if steps > MAX_STEPS:
+            raise ConfigError("steps", f"must be at most {MAX_STEPS:,}, got {steps:,}")
+        check.set_fields(self, dt=dt, steps=steps, x0=check.vector("x0", self.x0, 3),
                          **{k: check.finite(f"controls.{k}", getattr(self, k)) for k in CONTROL_KEYS})
+        ws = check.vector("workspace", self.workspace, 4)
+        if not (ws[0] < ws[1] and ws[2] < ws[3]):
+            raise ConfigError("workspace", "must satisfy x_min < x_max and y_min < y_max")
+        self._check_controls(ws)
+        sigma = check.vector("sigma", self.sigma, 3)
+        size = max(ws[1] - ws[0], ws[3] - ws[2])
+        for i, (value, high) in enumerate(zip(sigma, (size, size, math.pi))):
+            if not 0 <= value <= high:
+                raise ConfigError(f"sigma[{i}]", f"must lie in [0, {high:g}] (the workspace's size, or π for "
+                                                 f"the heading), got {value!r}")
+        if not isinstance(self.obstacles, (list, tuple)):
+            raise ConfigError("obstacles", f"must be a list of Obstacle, got {type(self.obstacles).__name__}")
+        check.set_fields(self, sigma=sigma, workspace=ws, obstacles=tuple(
+            check.instance(f"obstacles[{i}]", o, Obstacle) for i, o in enumerate(self.obstacles)))
+        check.instance("reference", self.reference, Reference, "a Reference")
+        check.instance("weights", self.weights, Weights, "a trajtrack.Weights")
+        n = self.reference.period / dt
+        if abs(n - round(n)) > 1e-9 * max(1.0, n) or round(n) < 2:
+            raise ConfigError("reference.period", f"must be a multiple (>= 2) of dt = {dt} s, got {self.reference.period} s")
+        if round(n) > MAX_PERIOD_STEPS:
+            raise ConfigError("reference.period", f"must be at most {MAX_PERIOD_STEPS:,} steps of dt = {dt} s, "
+                                                  f"got {self.reference.period:g} s")
+        self._check_geometry()
+        self._check_start()
+
+    def _check_controls(self, ws: tuple[float, ...]) -> None:
+        """Ordered bounds, and finite in a physical sense: a step at full speed may not cross
+        the workspace's diagonal ten times over, nor turn more than half a circle."""
         for lo, hi in (("v_min", "v_max"), ("omega_min", "omega_max")):
             if getattr(self, hi) < getattr(self, lo):
                 raise ConfigError(f"controls.{hi}", f"must be >= controls.{lo} ({getattr(self, lo)}), "
                                                     f"got {getattr(self, hi)}")
-        sigma = check.vector("sigma", self.sigma, 3)
-        if min(sigma) < 0:
-            raise ConfigError("sigma", f"must be non-negative, got {list(sigma)}")
-        ws = check.vector("workspace", self.workspace, 4)
-        if not (ws[0] < ws[1] and ws[2] < ws[3]):
-            raise ConfigError("workspace", "must satisfy x_min < x_max and y_min < y_max")
-        check.set_fields(self, sigma=sigma, workspace=ws, obstacles=tuple(
-            check.instance(f"obstacles[{i}]", o, Obstacle) for i, o in enumerate(self.obstacles)))
-        check.instance("reference", self.reference, Reference, "a Reference")
-        n = self.reference.period / dt
-        if abs(n - round(n)) > 1e-9 * max(1.0, n) or round(n) < 2:
-            raise ConfigError("reference.period", f"must be a multiple (>= 2) of dt = {dt} s, got {self.reference.period} s")
-        self._check_start()
+        limits = {"v": 10 * math.hypot(ws[1] - ws[0], ws[3] - ws[2]) / self.dt, "omega": math.pi / self.dt}
+        for name in CONTROL_KEYS:
+            value, high = getattr(self, name), limits[name.split("_")[0]]
+            if abs(value) > high:
+                raise ConfigError(f"controls.{name}", f"must lie within ±{high:.3g} (a step of dt = {self.dt} s "
+                                                      f"may not cross the workspace ten times or turn half a "
+                                                      f"circle), got {value!r}")
+
+    def _check_geometry(self) -> None:
+        """Every disc meets the workspace; the reference stays inside it."""
+        x0, x1, y0, y1 = self.workspace
+        for i, ob in enumerate(self.obstacles):
+            (cx, cy), r = ob.center, ob.radius
+            if math.hypot(cx - min(max(cx, x0), x1), cy - min(max(cy, y0), y1)) >= r:
+                raise ConfigError(f"obstacles[{i}]", f"the disc at {ob.center} lies entirely outside the workspace")
+        p = self.reference_table[:, :2]
+        out = (p[:, 0] < x0) | (p[:, 0] > x1) | (p[:, 1] < y0) | (p[:, 1] > y1)
+        if not np.all(np.isfinite(p)):
+            raise ConfigError("reference", "gives positions that are not finite numbers")
+        if np.any(out):
+            k = int(np.argmax(out))
+            raise ConfigError("reference", f"leaves the workspace at t = {k * self.dt:g} s "
+                                           f"(point ({p[k, 0]:.3g}, {p[k, 1]:.3g}))")
 
     def _check_start(self) -> None:
         """The start lies in the workspace and outside every disc."""

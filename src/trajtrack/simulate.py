@@ -9,6 +9,8 @@ from typing import Any, Callable
 
 import numpy as np
 
+from . import interrupts
+from . import validation as check
 from .controllers.base import Controller, as_controller
 from .dynamics import step
 from .metrics import compute_metrics
@@ -52,9 +54,8 @@ def simulate(scenario: Scenario, controller: Controller | Callable[[int, np.ndar
     Noise is drawn from ``seed`` before the run, so every controller meets the same
     noise for the same seed. Controls outside U are clipped and counted.
     """
-    n = scenario.steps if steps is None else int(steps)
-    if n < 1:
-        raise ValueError(f"steps: must be positive, got {n}")
+    n = scenario.steps if steps is None else check.integer("steps", steps)
+    seed = check.integer("seed", seed, 0)
     ctrl = as_controller(controller, scenario)
     ctrl.reset()
     w = noise_sequence(scenario, seed, n) if noise else np.zeros((n, 3))
@@ -87,11 +88,12 @@ def _loop(scenario: Scenario, ctrl: Controller, w: np.ndarray, progress: bool) -
     step_time = np.empty(n)
     iter_time = np.empty(n)
     status: list[str] = []
-    with _progress(n, ctrl.name, progress) as bar:
+    with interrupts.catching_sigint(), _progress(n, ctrl.name, progress) as bar:
         for t in range(n):
             t0 = time.perf_counter()
             u = np.asarray(ctrl(t, states[t].copy()), dtype=float).reshape(2)
             t1 = time.perf_counter()
+            interrupts.check()  # a Ctrl-C the solver swallowed still ends the run
             if not np.all(np.isfinite(u)):
                 u = np.zeros(2)  # a broken output is clipped to standing still, and counted
                 clipped[t] = True

@@ -133,4 +133,7 @@ def compare_variants(controllers: Sequence[str], options: dict[str, dict[str, An
     """One variant per controller, named after it, with ``options[name]`` (default: none)."""
     if not controllers:
         raise ConfigError("--controllers", "name at least one controller")
+    twice = sorted({c for c in controllers if list(controllers).count(c) > 1})
+    if twice:
+        raise ConfigError("--controllers", f"{twice[0]!r} is named twice (each controller runs once)")
     return [Variant(c, check_name(c, "--controllers"), dict((options or {}).get(c, {}))) for c in controllers]

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from typing import Any, Iterable, Sequence, TypeVar
 
 import numpy as np
@@ -126,3 +127,20 @@ def set_fields(obj: Any, **values: Any) -> None:
     """Store canonical values on a frozen dataclass (for ``__post_init__``)."""
     for name, value in values.items():
         object.__setattr__(obj, name, value)
+
+
+MEMORY_SHARE = 0.75  # a run may plan to use at most this share of the machine's memory
+
+
+def machine_memory() -> int:
+    """Physical memory of this machine in bytes."""
+    return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+
+
+def fits_memory(field: str, nbytes: float, what: str) -> None:
+    """ConfigError naming ``field`` when ``what`` would need more than MEMORY_SHARE of this
+    machine's memory (estimated at ``nbytes``), before anything is allocated."""
+    limit = MEMORY_SHARE * machine_memory()
+    if nbytes > limit:
+        raise ConfigError(field, f"{what} needs about {nbytes / 2**30:,.1f} GiB, more than this machine can "
+                                 f"hold ({limit / 2**30:.1f} GiB, {MEMORY_SHARE:.0%} of its memory)")

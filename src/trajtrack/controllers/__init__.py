@@ -13,9 +13,11 @@ from .registry import REGISTRY, check_name, check_options, controller_class
 _LAZY = {"SimpleController": ".simple", "CEC": ".cec", "GPI": ".gpi"}
 
 
-def make_controller(name: str, scenario: Scenario, **options: Any) -> Controller:
+def make_controller(name: str, scenario: Scenario, /, **options: Any) -> Controller:
     """Build the registered controller ``name`` for ``scenario`` with keyword ``options``
-    (or ``settings=`` a settings object). An unknown name or option raises ConfigError naming it."""
+    (or ``settings=`` a settings object). An unknown name or option raises ConfigError naming
+    it, before anything is built."""
+    check_options(name, options)
     return controller_class(name)(scenario, **options)
 
 

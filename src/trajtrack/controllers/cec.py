@@ -20,6 +20,7 @@ import numpy as np
 
 from .. import validation as check
 from ..dynamics import branch_offset, euler, motion, wrap
+from ..errors import ConfigError
 from ..problem import control_cost, disc_clearance, obstacle_arrays, state_cost, workspace_clearances
 from ..scenario import Scenario, Weights
 from .base import Controller
@@ -27,6 +28,8 @@ from .settings import Settings, check_weights
 
 SOLVERS = ("fatrop", "ipopt")
 OBSTACLE_FORMS = ("distance", "squared")
+MAX_HORIZON = 200             # stages of the NLP (its build grows with T, a solve about as T)
+MAX_STAGE_SOLVES = 20_000_000  # steps × horizon of one run: about half an hour at 0.1 ms a stage
 
 
 def tuned_weights(weights: Weights) -> Weights:
@@ -69,8 +72,10 @@ class CECSettings(Settings):
     rebuild_every_step: bool = False
 
     def __post_init__(self) -> None:
+        if check.integer("horizon", self.horizon) > MAX_HORIZON:
+            raise ConfigError("horizon", f"must be at most {MAX_HORIZON} steps, got {self.horizon:,}")
         check.set_fields(
-            self, horizon=check.integer("horizon", self.horizon), solver=check.one_of("solver", self.solver, SOLVERS),
+            self, horizon=self.horizon, solver=check.one_of("solver", self.solver, SOLVERS),
             weights=check_weights(self.weights),
             **{k: check.non_negative(k, getattr(self, k)) for k in ("margin", "nose", "lag", "terminal_weight")},
             max_iter=check.integer("max_iter", self.max_iter),
@@ -78,6 +83,18 @@ class CECSettings(Settings):
             obstacle_form=check.one_of("obstacle_form", self.obstacle_form, OBSTACLE_FORMS),
             slack_weight=check.positive("slack_weight", self.slack_weight),
             **{k: check.boolean(k, getattr(self, k)) for k in ("retry", "restart", "soft", "rebuild_every_step")})
+
+
+def _check_fits(scenario: Scenario, s: CECSettings) -> None:
+    """The settings make sense for ``scenario``: a run within MAX_STAGE_SOLVES, and a margin
+    that leaves room inside the workspace."""
+    if scenario.steps * s.horizon > MAX_STAGE_SOLVES:
+        raise ConfigError("horizon", f"steps × horizon = {scenario.steps:,} × {s.horizon} exceeds "
+                                     f"{MAX_STAGE_SOLVES:,} stage solves for one run")
+    x0, x1, y0, y1 = scenario.workspace
+    if 2 * s.margin >= min(x1 - x0, y1 - y0):
+        raise ConfigError("margin", f"{s.margin} m from every wall leaves no room in the workspace "
+                                    f"({x1 - x0:g} × {y1 - y0:g} m)")
 
 
 class Plan(NamedTuple):
@@ -120,6 +137,7 @@ class CEC(Controller):
 
     def __init__(self, scenario: Scenario, settings: CECSettings | None = None, **options: Any) -> None:
         s = self.settings = CECSettings.make(settings, **options)
+        _check_fits(scenario, s)
         super().__init__(scenario, s.weights or tuned_weights(scenario.weights))
         T = s.horizon
         self._nu = 3 if s.soft else 2              # (v, ω[, s]) per stage

@@ -1,8 +1,9 @@
 """On-disk cache of solved policies, keyed by a hash of everything that determines them.
 
 Directory: $TRAJTRACK_CACHE_DIR, else ~/.cache/trajtrack. Files are written atomically
-(temporary file in the same directory, then os.replace); a file that cannot be read, or
-whose stored key differs from the expected one, counts as a miss.
+(temporary file in the same directory, then os.replace; a temporary left by a killed
+writer is removed after an hour); a file that cannot be read, or whose stored key differs
+from the expected one, counts as a miss.
 """
 
 from __future__ import annotations
@@ -12,6 +13,8 @@ import json
 import os
 from pathlib import Path
 from typing import Any
+
+from ...fileio import remove_stale
 
 # Bump whenever the file layout, the key or the numbers a solve gives change: every older
 # file then counts as a miss.
@@ -31,5 +34,7 @@ def cache_key(parts: dict[str, Any]) -> str:
 
 
 def cache_path(key: str) -> Path:
-    """Where the solution with ``key`` is stored."""
-    return cache_dir() / f"gpi-{key[:24]}.npz"
+    """Where the solution with ``key`` is stored (temporaries of killed writers are cleaned)."""
+    folder = cache_dir()
+    remove_stale(folder, ".gpi-*.tmp*")
+    return folder / f"gpi-{key[:24]}.npz"

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from ... import validation as check
 from ...fileio import atomic_write
 from ...progress import bar as progress_bar
 from ...scenario import Scenario
@@ -147,6 +148,17 @@ def gpi(model: Model, settings: SolverSettings | None = None,
     return V, policy, {"sweeps": counts, "residuals": history, "converged": converged, "time_s": times}
 
 
+def memory_estimate(scenario: Scenario, grid: Grid) -> float:
+    """Bytes a solve on ``grid`` needs at its peak, estimated before allocating: per state
+    (t, θ̃, p̃x, p̃y) the value, the policy, costs and the kernel's work arrays, and per
+    (t, θ̃, control) the three transition factors; doubled for temporaries (the measured
+    peaks of the default and fine grids lie within this bound)."""
+    nt, nu = scenario.period_steps, grid.nv * grid.nomega
+    states = nt * grid.ntheta * grid.nx * grid.ny
+    factors = nt * grid.ntheta * nu * 3 * (8 + 4 * 12)   # lo, cnt (int32) and up to 12 weights
+    return 2.0 * (48.0 * states + factors)
+
+
 def problem_key(scenario: Scenario, settings: SolverSettings) -> str:
     """The cache key: the scenario fields the policy depends on, the solver settings that
     determine it (not the backend) with the weights resolved, and the format version."""
@@ -169,6 +181,7 @@ def solve_policy(scenario: Scenario, settings: SolverSettings | None = None, *, 
     {tables, value, explicit_tensor}, explicit_entries, cache ("hit", "miss", "off").
     """
     s = SolverSettings.make(settings, **options)
+    check.fits_memory("grid", memory_estimate(scenario, s.grid), "this GPI grid")
     key = problem_key(scenario, s)
     path = _cache.cache_path(key)
     if cache and path.is_file():
