@@ -26,7 +26,7 @@ DT = 0.5
 # ------------------------------------------------------------------ params
 def test_defaults_are_valid_and_round_trip_through_a_table():
     p = MujocoParams()
-    assert p.timestep == 0.002 and p.wheel_radius == 0.0975 and p.track_width == 0.33
+    assert p.timestep == 0.005 and p.wheel_radius == 0.0975 and p.track_width == 0.33
     assert MujocoParams.from_dict(p.to_dict()) == p
     assert MujocoParams.from_dict({}) == p
     q = MujocoParams.from_dict({"wheel_radius": 0.1, "chassis_size": [0.4, 0.3, 0.1], "kv": 3})
@@ -108,7 +108,7 @@ def test_kinematic_plants_are_the_dynamics_functions():
 @needs_mujoco
 def test_the_generated_mjcf_parses():
     model = mujoco.MjModel.from_xml_string(mujoco_xml(MujocoParams(), [(1.0, 2.0, 0.5), (-2, -2, 0.5)]))
-    assert model.nu == 2 and model.njnt == 3 and model.opt.timestep == 0.002
+    assert model.nu == 2 and model.njnt == 3 and model.opt.timestep == 0.005
     assert model.ngeom == 1 + 2 + 2 + 2 * 2  # floor, discs, chassis + caster, wheels + tyres
     np.testing.assert_allclose(model.actuator_forcerange, [[-2, 2], [-2, 2]])
 
@@ -143,9 +143,10 @@ def test_straight_driving_moves_v_dt_forward(v, heading):
 
 
 @needs_mujoco
+@pytest.mark.parametrize("timestep", [0.002, 0.005])
 @pytest.mark.parametrize("om", [1.0, -0.6, 0.3])
-def test_turning_on_the_spot_rotates_omega_dt(om):
-    plant = MujocoPlant(MujocoParams(), DT, x0=(0.5, 0.5, 1.0))
+def test_turning_on_the_spot_rotates_omega_dt(om, timestep):
+    plant = MujocoPlant(MujocoParams(timestep=timestep), DT, x0=(0.5, 0.5, 1.0))
     plant.step((0.0, om))
     before = plant.pose
     after = plant.step((0.0, om))
@@ -233,7 +234,11 @@ def test_timestep_must_divide_dt_and_commands_must_be_finite():
     with pytest.raises(ConfigError) as exc:
         MujocoPlant(MujocoParams(timestep=0.003), 0.5)
     assert exc.value.field == "plant.mujoco.timestep"
-    plant = MujocoPlant(MujocoParams(timestep=0.005), 0.5)
-    assert plant.substeps == 100
+    with pytest.raises(ConfigError) as exc:
+        MujocoPlant(MujocoParams(), 0.5001)
+    assert exc.value.field == "plant.mujoco.timestep"
+    assert MujocoPlant(MujocoParams(), 0.5).substeps == 100
+    plant = MujocoPlant(MujocoParams(timestep=0.002), 0.5)
+    assert plant.substeps == 250
     with pytest.raises(ConfigError):
         plant.step((float("nan"), 0.0))

@@ -86,8 +86,9 @@ class MujocoParams:
     of ≈ 30 ms on this robot (≪ Δ). torque_limit (N·m, 2.0 per wheel): ≈ 41 N of traction,
     ≈ 4 m/s² on 10 kg, under the grip limit (≈ 4 N·m per wheel at μ = 1) and the tipping
     limit. wheel_speed_limit (rad/s, 12.5): 1.22 m/s at the rim, the P3-DX's top speed
-    (the command (1, 1) needs 11.9 rad/s on the outer wheel). timestep (s, 0.002): the
-    physics step; it must divide the scenario's Δ.
+    (the command (1, 1) needs 11.9 rad/s on the outer wheel). timestep (s, 0.005): the
+    physics step; it must divide the scenario’s Δ (100 steps per Δ = 0.5 s). Poses
+    differ from those at 1 ms by < 1 mm a step, at 2.5× less wall time than 2 ms.
     """
 
     chassis_mass: float = 9.0
@@ -103,7 +104,7 @@ class MujocoParams:
     kv: float = 2.0
     torque_limit: float = 2.0
     wheel_speed_limit: float = 12.5
-    timestep: float = 0.002
+    timestep: float = 0.005
 
     def __post_init__(self) -> None:
         size = self.chassis_size
