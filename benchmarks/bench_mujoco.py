@@ -172,7 +172,8 @@ def main(argv: list[str] | None = None) -> str:
         f"(mean over seeds 0..{args.seeds - 1}, the same noise on each plant). Clearance: least "
         "centre-to-disc-edge distance of the noise-free path (m); the tracker ignores discs, and "
         f"where the clearance is below the footprint radius ({p.footprint_radius:.2f} m) MuJoCo's "
-        "body runs into the cylinder (with discs) and is held there.", "",
+        "body runs into the cylinder (with discs): it is stopped, pushes or slides round it, and the "
+        "tracker (which ignores discs) then loses the reference.", "",
         "| scenario | plant | discs in MuJoCo | error | noisy error | clearance m |",
         "|---|---|---|---|---|---|",
         *tracking("default", sc, args.seeds), *tracking("course2026", c26, args.seeds), "",

@@ -169,8 +169,10 @@ def _euler_commands(sc):
 def test_a_240_step_run_stays_near_the_kinematic_path():
     """Open loop on commands from the Euler model (default scenario, discs left out so the
     body cannot catch on them): the MuJoCo path stays within 0.4 m of the exact unicycle's
-    (measured: max 0.22 m, mean 0.12 m over 120 s and ≈ 80 m of track), and each step's
-    motion is within 5 mm mean, 2 cm max of the exact model's from the same pose."""
+    (measured with mujoco 4.0.1: max 0.19 m, mean 0.10 m over 120 s and 53 m of track; heading
+    within 0.094 rad), and each step’s
+    motion is within 5 mm mean, 2 cm max of the exact model’s from the same pose (measured:
+    1.8 mm mean, 12.6 mm max, the first step from rest)."""
     sc = Scenario.default()
     us = _euler_commands(sc)
     assert len(us) == 240
