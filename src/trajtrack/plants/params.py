@@ -1,0 +1,112 @@
+"""The MuJoCo robot's model parameters (the ``[plant.mujoco]`` table of a scenario),
+validated through :mod:`trajtrack.validation`. Kept apart from the plant so that a
+scenario holds them without importing MuJoCo or the plant."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .. import validation as check
+from ..errors import ConfigError
+
+PREFIX = "plant.mujoco"
+
+
+def _f(name: str) -> str:
+    """The field's name as a scenario file spells it."""
+    return f"{PREFIX}.{name}"
+
+
+@dataclass(frozen=True)
+class MujocoParams:
+    """The robot's model, SI units; validated at construction (ConfigError naming
+    ``plant.mujoco.<field>``). Defaults: a Pioneer 3-DX–sized robot, whose 1.2 m/s top
+    speed covers the scenarios' v ≤ 1 m/s, ω ≤ 1 rad/s.
+
+    chassis_mass (kg, 9.0): the box's mass (P3-DX: 9 kg). chassis_size (m,
+    (0.38, 0.30, 0.15)): box length, width, height, centred at axle height.
+    axle_offset (m, 0.06): how far the axle lies ahead of the box centre, so the centre of
+    mass lies between axle and caster and the robot does not rock onto its nose when it
+    brakes. wheel_radius (m, 0.0975; P3-DX 195 mm wheels). wheel_width (m, 0.05).
+    track_width (m, 0.33; P3-DX wheel separation): distance between wheel mid-planes.
+    wheel_mass (kg, 0.5 each). caster_radius (m, 0.04): the rear caster, a sphere.
+    friction (1.0): wheel–floor sliding friction (rubber on a hard floor, 0.8–1.0).
+    caster_friction (0.01): the caster's sliding friction: a swivel caster rolls in every
+    direction; a sphere with low friction stands in for it. kv (N·m·s/rad, 2.0): the
+    velocity actuators' gain, torque = kv·(ω_set − ω), a speed loop with a time constant
+    of ≈ 30 ms on this robot (≪ Δ). torque_limit (N·m, 2.0 per wheel): ≈ 41 N of traction,
+    ≈ 4 m/s² on 10 kg, under the grip limit (≈ 4 N·m per wheel at μ = 1) and the tipping
+    limit. wheel_speed_limit (rad/s, 12.5): 1.22 m/s at the rim, the P3-DX's top speed
+    (the command (1, 1) needs 11.9 rad/s on the outer wheel). timestep (s, 0.005): the
+    physics step; it must divide the scenario’s Δ (100 steps per Δ = 0.5 s). Poses
+    differ from those at 1 ms by < 1 mm a step, at 2.5× less wall time than 2 ms.
+    """
+
+    chassis_mass: float = 9.0
+    chassis_size: tuple[float, float, float] = (0.38, 0.30, 0.15)
+    axle_offset: float = 0.06
+    wheel_radius: float = 0.0975
+    wheel_width: float = 0.05
+    track_width: float = 0.33
+    wheel_mass: float = 0.5
+    caster_radius: float = 0.04
+    friction: float = 1.0
+    caster_friction: float = 0.01
+    kv: float = 2.0
+    torque_limit: float = 2.0
+    wheel_speed_limit: float = 12.5
+    timestep: float = 0.005
+
+    def __post_init__(self) -> None:
+        size = check.vector(_f("chassis_size"), self.chassis_size, 3)
+        check.set_fields(self, chassis_size=tuple(check.positive(_f(f"chassis_size[{i}]"), s) for i, s in enumerate(size)),
+                         axle_offset=check.finite(_f("axle_offset"), self.axle_offset),
+                         **{n: check.positive(_f(n), getattr(self, n)) for n in check.field_names(type(self))
+                            if n not in ("chassis_size", "axle_offset")})
+        length, _width, height = self.chassis_size
+        if self.track_width <= self.wheel_width:
+            raise ConfigError(_f("track_width"), f"must exceed wheel_width ({self.wheel_width} m), got {self.track_width}")
+        if height / 2 >= self.wheel_radius:
+            raise ConfigError(_f("chassis_size"), f"height {height} m must be below 2·wheel_radius "
+                              f"({2 * self.wheel_radius} m) so that the box clears the floor")
+        if self.caster_radius > self.wheel_radius:
+            raise ConfigError(_f("caster_radius"), f"must not exceed wheel_radius ({self.wheel_radius} m), got {self.caster_radius}")
+        if not 0 <= self.axle_offset < length / 2 - self.caster_radius:
+            raise ConfigError(_f("axle_offset"), "must lie in [0, chassis length/2 − caster_radius) "
+                              f"= [0, {length / 2 - self.caster_radius:g}) m, got {self.axle_offset}")
+        if self.caster_friction > self.friction:
+            raise ConfigError(_f("caster_friction"), f"must not exceed friction ({self.friction}), got {self.caster_friction}")
+        if self.timestep > 0.02:
+            raise ConfigError(_f("timestep"), f"must be at most 0.02 s (a few ms; contacts need it), got {self.timestep}")
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "MujocoParams":
+        """Defaults overridden by the keys of a ``[plant.mujoco]`` TOML table."""
+        return check.from_table(cls, data, PREFIX)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``[plant.mujoco]`` TOML form (``from_dict`` reads it back)."""
+        return {n: list(getattr(self, n)) if n == "chassis_size" else getattr(self, n)
+                for n in check.field_names(type(self))}
+
+    @property
+    def footprint_radius(self) -> float:
+        """Radius (m) of the smallest circle about the axle midpoint that holds the robot's
+        outline seen from above (chassis corners, wheel rims): 0.29 m by default. A scenario
+        whose robot_radius is below it lets the body touch a disc the geometry calls clear."""
+        length, width, _ = self.chassis_size
+        rear, front = self.axle_offset + length / 2, length / 2 - self.axle_offset
+        wheel = (self.wheel_radius, self.track_width / 2 + self.wheel_width / 2)
+        return max(math.hypot(rear, width / 2), math.hypot(front, width / 2), math.hypot(*wheel))
+
+    def wheel_speeds(self, u: np.ndarray) -> np.ndarray:
+        """Wheel-speed set points (ω_l, ω_r) in rad/s for commands u = (v, ω) (..., 2)."""
+        u = np.asarray(u, dtype=float)
+        half = 0.5 * self.track_width * u[..., 1]
+        return np.stack([u[..., 0] - half, u[..., 0] + half], axis=-1) / self.wheel_radius
+
+
