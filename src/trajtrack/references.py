@@ -2,7 +2,8 @@
 
 A reference is a closed curve traversed once per ``period`` seconds. It gives the
 position r(t) in m and the velocity ṙ(t) in m/s; the reference heading is
-α(t) = atan2(ṙ_y, ṙ_x). The scenario samples it at t = k·Δ into a table of
+α(t) = atan2(ṙ_y, ṙ_x). Every reference takes a ``phase`` (s): it is sampled as
+r(t) = r_base(t + phase), so a start anywhere along the lap can be written. The scenario samples it at t = k·Δ into a table of
 ``period / Δ`` rows, and step k reads row ``k mod n``.
 """
 
@@ -30,12 +31,14 @@ def _points(field: str, value: Any) -> tuple[tuple[float, float], ...]:
 
 @dataclass(frozen=True)
 class Reference:
-    """Base class: subclasses give ``position`` and ``velocity`` for times t (s)."""
+    """Base class: subclasses give ``position`` and ``velocity`` of the base curve for
+    times t (s); :meth:`states` samples them at t + ``phase`` (s)."""
 
     kind: ClassVar[str] = ""
     # the check of each field: a function (field name, value) -> canonical value
-    checks: ClassVar[dict[str, Callable[[str, Any], Any]]] = {"period": check.positive}
+    checks: ClassVar[dict[str, Callable[[str, Any], Any]]] = {"period": check.positive, "phase": check.finite}
     period: float = 50.0
+    phase: float = 0.0
 
     def __post_init__(self) -> None:
         for name, fn in self.checks.items():
@@ -50,8 +53,9 @@ class Reference:
         raise NotImplementedError
 
     def states(self, t: np.ndarray) -> np.ndarray:
-        """Reference states (len(t), 3): x, y in m and heading α in rad, α ∈ [−π, π)."""
-        t = np.asarray(t, dtype=float)
+        """Reference states (len(t), 3) at times t (s), i.e. of the base curve at t + phase:
+        x, y in m and heading α in rad, α ∈ [−π, π)."""
+        t = np.asarray(t, dtype=float) + self.phase
         p = self.position(t)
         v = self.velocity(t)
         alpha = np.arctan2(v[:, 1], v[:, 0])
