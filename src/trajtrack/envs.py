@@ -2,8 +2,9 @@
 
 Observation (4,) float64: the error state (p̃x, p̃y in m, θ̃ in rad) and the phase of the
 reference (k mod period) / period ∈ [0, 1). Action (2,): (v, ω) in a Box of U.
-Reward: minus the stage cost of the scenario's weights. Terminated on an unsafe step (in
-a disc or outside the workspace). Episodes are cut after ``scenario.steps`` steps by
+Reward: minus the stage cost of the scenario's weights. Terminated on an unsafe step (the
+robot's centre in a disc grown by the robot's radius, or outside the workspace). The
+robot moves as the scenario's plant. Episodes are cut after ``scenario.steps`` steps by
 Gymnasium's TimeLimit: registered with the default scenario's steps, and :func:`make`
 passes a scenario's own. The noise of a run seeded by ``reset(seed=s)`` equals that of
 ``simulate(..., seed=s)``; ``info`` carries the step index ``t`` and the world ``state``
@@ -18,7 +19,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .dynamics import step, to_error
+from .dynamics import to_error
+from .plants import make_plant
 from .problem import stage_cost, unsafe
 from .scenario import Scenario
 
@@ -43,6 +45,7 @@ class TrackingEnv(gym.Env):
         self._sigma = np.asarray(sc.sigma)
         self.t = 0
         self.state = np.asarray(sc.x0, dtype=float)
+        self._plant = make_plant(sc)
         self._path: list[np.ndarray] = []
 
     def _obs(self) -> np.ndarray:
@@ -58,7 +61,7 @@ class TrackingEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         self.t = 0
-        self.state = np.asarray(self.scenario.x0, dtype=float)
+        self.state = self._plant.reset(self.scenario.x0)
         self._path = [self.state.copy()]
         return self._obs(), self._info()
 
@@ -67,7 +70,7 @@ class TrackingEnv(gym.Env):
         u = np.clip(np.asarray(action, dtype=float).reshape(2), sc.u_min, sc.u_max)
         reward = -float(stage_cost(to_error(self.state, sc.ref(self.t)), u, sc.weights))
         w = self.np_random.standard_normal(3) * self._sigma if self.noise else None
-        self.state = step(self.state, u, sc.dt, w)
+        self.state = self._plant.step(u, w)
         self.t += 1
         self._path.append(self.state.copy())
         terminated = bool(unsafe(sc, self.state[:2]))

@@ -50,9 +50,12 @@ def stage_cost(e: Any, u: Any, weights: Weights) -> Any:
 
 # ---------------------------------------------------------------- geometry
 def obstacle_arrays(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
-    """Obstacle centres (n, 2) and radii (n,) in m."""
+    """The discs the robot's *centre* must keep out of: obstacle centres (n, 2) and radii
+    (n,) in m, each radius grown by the robot's radius (docs/problem.md §3: a collision is a
+    centre closer than disc radius + robot radius). Every safety test and constraint on
+    discs (metrics, CEC, GPI, the environment) takes its radii from here."""
     centers = np.array([o.center for o in scenario.obstacles], dtype=float).reshape(-1, 2)
-    radii = np.array([o.radius for o in scenario.obstacles], dtype=float)
+    radii = np.array([o.radius + scenario.robot_radius for o in scenario.obstacles], dtype=float)
     return centers, radii
 
 
@@ -75,12 +78,15 @@ def outside_box(p: np.ndarray, box: tuple[float, float, float, float], margin: f
 
 
 def in_collision(scenario: Scenario, p: np.ndarray, margin: float = 0.0) -> np.ndarray:
-    """Whether positions p (..., 2) lie inside an obstacle disc of ``scenario`` grown by margin."""
+    """Whether robot centres p (..., 2) lie inside an obstacle disc of ``scenario`` grown by
+    the robot's radius and by margin."""
     return inside_discs(p, *obstacle_arrays(scenario), margin)
 
 
 def outside_workspace(scenario: Scenario, p: np.ndarray, margin: float = 0.0) -> np.ndarray:
-    """Whether positions p (..., 2) lie outside the workspace of ``scenario`` shrunk by margin."""
+    """Whether positions p (..., 2) lie outside the workspace of ``scenario`` shrunk by margin
+    (the test is on the robot's centre, not its body: the workspace bounds where the robot
+    is, not a wall it may touch)."""
     return outside_box(p, scenario.workspace, margin)
 
 

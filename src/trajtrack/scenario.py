@@ -1,5 +1,6 @@
 """The tracking problem: time step, start, controls, noise, workspace, obstacles,
-reference and cost weights (docs/problem.md §1). Frozen and validated at construction."""
+robot radius, reference, cost weights and plant (docs/problem.md §1). Frozen and
+validated at construction."""
 
 from __future__ import annotations
 
@@ -15,11 +16,15 @@ import numpy as np
 from . import validation as check
 from .errors import ConfigError
 from .fileio import dumps_toml, read_toml
+from .plants.kinematic import PLANTS
+from .plants.params import MujocoParams
 from .references import Lissajous, Reference, reference_from_dict
 
 HEADING_COSTS = ("1-cos", "(1-cos)^2")
 CONTROL_KEYS = ("v_min", "v_max", "omega_min", "omega_max")
-SCENARIO_KEYS = ("dt", "steps", "x0", "sigma", "controls", "workspace", "obstacles", "reference", "weights")
+SCENARIO_KEYS = ("dt", "steps", "x0", "sigma", "controls", "workspace", "obstacles", "robot_radius", "reference",
+                 "weights", "plant")
+PLANT_KEYS = ("kind", "mujoco")
 
 
 @dataclass(frozen=True)
@@ -83,7 +88,11 @@ class Scenario:
     """The whole problem. Units: m, rad, s; controls v in m/s and ω in rad/s.
 
     ``workspace`` is (x_min, x_max, y_min, y_max); ``sigma`` the noise standard
-    deviations of (x, y, θ) per step; ``steps`` the number of control steps.
+    deviations of (x, y, θ) per step; ``steps`` the number of control steps;
+    ``robot_radius`` the robot's body, a disc about its centre (a collision is a centre
+    closer than disc radius + robot_radius); ``plant`` what the simulator steps: "euler"
+    (the forward-Euler unicycle), "exact" (the exact unicycle) or "mujoco" (a MuJoCo
+    differential-drive robot with model ``mujoco``), each plus the additive noise.
     """
 
     dt: float = 0.5
@@ -98,9 +107,15 @@ class Scenario:
     obstacles: tuple[Obstacle, ...] = (Obstacle((-2.0, -2.0), 0.5), Obstacle((1.0, 2.0), 0.5))
     reference: Reference = field(default_factory=Lissajous)
     weights: Weights = field(default_factory=Weights)
+    robot_radius: float = 0.0
+    plant: str = "euler"
+    mujoco: MujocoParams = field(default_factory=MujocoParams)
 
     def __post_init__(self) -> None:
         dt = check.positive("dt", self.dt)
+        check.set_fields(self, robot_radius=check.non_negative("robot_radius", self.robot_radius),
+                         plant=check.one_of("plant.kind", self.plant, PLANTS),
+                         mujoco=check.instance("plant.mujoco", self.mujoco, MujocoParams))
         check.set_fields(self, dt=dt, steps=check.integer("steps", self.steps), x0=check.vector("x0", self.x0, 3),
                          **{k: check.finite(f"controls.{k}", getattr(self, k)) for k in CONTROL_KEYS})
         for lo, hi in (("v_min", "v_max"), ("omega_min", "omega_max")):
@@ -120,15 +135,21 @@ class Scenario:
         if abs(n - round(n)) > 1e-9 * max(1.0, n) or round(n) < 2:
             raise ConfigError("reference.period", f"must be a multiple (>= 2) of dt = {dt} s, got {self.reference.period} s")
         self._check_start()
+        if self.plant == "mujoco":
+            n = dt / self.mujoco.timestep
+            if abs(n - round(n)) > 1e-9 * max(1.0, n):
+                raise ConfigError("plant.mujoco.timestep", f"must divide dt = {dt} s, got {self.mujoco.timestep} s")
 
     def _check_start(self) -> None:
-        """The start lies in the workspace and outside every disc."""
-        (x, y), ws = self.x0[:2], self.workspace
+        """The start lies in the workspace and outside every disc grown by the robot's radius."""
+        (x, y), ws, rr = self.x0[:2], self.workspace, self.robot_radius
         if not (ws[0] <= x <= ws[1] and ws[2] <= y <= ws[3]):
             raise ConfigError("x0", f"start ({x}, {y}) lies outside the workspace")
         for i, ob in enumerate(self.obstacles):
-            if math.hypot(x - ob.center[0], y - ob.center[1]) <= ob.radius:
-                raise ConfigError("x0", f"start ({x}, {y}) lies inside obstacles[{i}] (centre {ob.center}, radius {ob.radius})")
+            if math.hypot(x - ob.center[0], y - ob.center[1]) <= ob.radius + rr:
+                body = f" grown by robot_radius {rr}" if rr else ""
+                raise ConfigError("x0", f"start ({x}, {y}) lies inside obstacles[{i}] (centre {ob.center}, "
+                                        f"radius {ob.radius}){body}")
 
     # ---------------------------------------------------------------- derived
     @property
@@ -146,6 +167,12 @@ class Scenario:
     def ref(self, k: int | np.ndarray) -> np.ndarray:
         """Reference state(s) at step(s) k (any integer; taken modulo the period)."""
         return self.reference_table[np.asarray(k) % self.period_steps]
+
+    @property
+    def model(self) -> str:
+        """The kinematic model controllers plan with: "euler" for the Euler plant, else
+        "exact" (the exact unicycle is also the best kinematic model of the MuJoCo robot)."""
+        return "euler" if self.plant == "euler" else "exact"
 
     @property
     def u_min(self) -> np.ndarray:
@@ -170,7 +197,7 @@ class Scenario:
         """Override ``base`` (default: docs/problem.md §1) with the keys of a TOML-shaped dict."""
         base = base or cls.default()
         check.known_keys("", check.table("scenario", data), SCENARIO_KEYS)
-        changes = {k: data[k] for k in ("dt", "steps", "x0", "sigma") if k in data}
+        changes = {k: data[k] for k in ("dt", "steps", "x0", "sigma", "robot_radius") if k in data}
         controls = check.table("controls", data.get("controls", {}))
         check.known_keys("controls", controls, CONTROL_KEYS)
         changes.update(controls)
@@ -188,6 +215,8 @@ class Scenario:
             changes["reference"] = reference_from_dict(check.table("reference", data["reference"]))
         if "weights" in data:
             changes["weights"] = Weights.from_dict(data["weights"], base.weights)
+        if "plant" in data:
+            changes.update(_plant_from(data["plant"]))
         return dataclasses.replace(base, **changes)
 
     @classmethod
@@ -204,9 +233,32 @@ class Scenario:
             "workspace": {"x": list(self.workspace[:2]), "y": list(self.workspace[2:])},
             "obstacles": [{"center": list(o.center), "radius": o.radius} for o in self.obstacles],
             "reference": self.reference.to_dict(),
+            "robot_radius": self.robot_radius,
             "weights": self.weights.to_dict(),
+            "plant": self._plant_dict(),
         }
+
+    def _plant_dict(self) -> dict[str, Any]:
+        """The ``[plant]`` table: ``kind``, and the ``[plant.mujoco]`` model where it is
+        used or differs from the default."""
+        out: dict[str, Any] = {"kind": self.plant}
+        if self.plant == "mujoco" or self.mujoco != MujocoParams():
+            out["mujoco"] = self.mujoco.to_dict()
+        return out
 
     def to_toml(self) -> str:
         """This scenario as TOML text."""
         return dumps_toml(self.to_dict())
+
+
+def _plant_from(raw: Any) -> dict[str, Any]:
+    """Scenario fields from ``plant = "KIND"`` or a ``[plant]`` table (``kind`` and an
+    optional ``[plant.mujoco]`` table of :class:`MujocoParams`)."""
+    if isinstance(raw, str):
+        return {"plant": raw}
+    table = check.table("plant", raw)
+    check.known_keys("plant", table, PLANT_KEYS)
+    out = {"plant": table["kind"]} if "kind" in table else {}
+    if "mujoco" in table:
+        out["mujoco"] = MujocoParams.from_dict(table["mujoco"])
+    return out

@@ -1,4 +1,5 @@
-"""The closed loop: a controller drives the noisy unicycle along the reference."""
+"""The closed loop: a controller drives the scenario's plant (the noisy Euler or exact
+unicycle, or the MuJoCo robot) along the reference."""
 
 from __future__ import annotations
 
@@ -10,8 +11,8 @@ from typing import Any, Callable
 import numpy as np
 
 from .controllers.base import Controller, as_controller
-from .dynamics import step
 from .metrics import compute_metrics
+from .plants import make_plant
 from .scenario import Scenario
 
 
@@ -49,16 +50,18 @@ def simulate(scenario: Scenario, controller: Controller | Callable[[int, np.ndar
     """Run ``controller`` (a Controller, or a plain function of (t, state)) in closed loop
     for ``steps`` (default: scenario.steps) steps.
 
-    Noise is drawn from ``seed`` before the run, so every controller meets the same
-    noise for the same seed. Controls outside U are clipped and counted.
+    Noise is drawn from ``seed`` before the run, so every controller (and every plant)
+    meets the same noise for the same seed. Controls outside U are clipped and counted.
+    The plant is ``scenario.plant`` (ConfigError naming ``plant`` if MuJoCo is missing).
     """
     n = scenario.steps if steps is None else int(steps)
     if n < 1:
         raise ValueError(f"steps: must be positive, got {n}")
     ctrl = as_controller(controller, scenario)
+    plant = make_plant(scenario)
     ctrl.reset()
     w = noise_sequence(scenario, seed, n) if noise else np.zeros((n, 3))
-    states, controls, clipped, step_time, iter_time, status = _loop(scenario, ctrl, w, progress)
+    states, controls, clipped, step_time, iter_time, status = _loop(scenario, ctrl, plant, w, progress)
     refs = scenario.ref(np.arange(n + 1))
     counts = Counter(status)
     tuned = ctrl.tuned_weights
@@ -75,7 +78,7 @@ def simulate(scenario: Scenario, controller: Controller | Callable[[int, np.ndar
                      tuple(status), clipped, metrics)
 
 
-def _loop(scenario: Scenario, ctrl: Controller, w: np.ndarray, progress: bool) -> tuple:
+def _loop(scenario: Scenario, ctrl: Controller, plant: Any, w: np.ndarray, progress: bool) -> tuple:
     """The closed loop over len(w) steps: states, controls, clipped, step and iteration
     times, statuses."""
     n = len(w)
@@ -97,7 +100,7 @@ def _loop(scenario: Scenario, ctrl: Controller, w: np.ndarray, progress: bool) -
                 clipped[t] = True
             uc = np.clip(u, lo, hi)
             clipped[t] |= bool(np.any(uc != u))
-            states[t + 1] = step(states[t], uc, scenario.dt, w[t])
+            states[t + 1] = plant.step(uc, w[t])
             t2 = time.perf_counter()
             controls[t] = uc
             step_time[t] = t1 - t0
