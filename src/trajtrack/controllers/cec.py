@@ -19,7 +19,7 @@ import casadi as ca
 import numpy as np
 
 from .. import validation as check
-from ..dynamics import branch_offset, euler, motion, wrap
+from ..dynamics import advance, branch_offset, casadi_step, wrap
 from ..problem import control_cost, disc_clearance, obstacle_arrays, state_cost, workspace_clearances
 from ..scenario import Scenario, Weights
 from .base import Controller
@@ -94,8 +94,11 @@ class CEC(Controller):
     around θ_0), e_k = x_k − r_k and ℓ the stage cost of docs/problem.md §3::
 
         min  Σ_{k<T} γ^k (ℓ(e_k, u_k) + ρ (s_k + s_k²)) + γ^T·w_T·(p̃_Tᵀ Q p̃_T + q h(θ̃_T))
-        s.t. x_{k+1} = F(x_k, u_k) (the noise-free Euler step), u_k ∈ U, s_k ≥ 0,
-             ‖p_{k+1} − c_i‖ ≥ r_i + margin − s_k  for every obstacle disc i,
+        s.t. x_{k+1} = F(x_k, u_k) (the noise-free step of the scenario's kinematic model,
+             ``scenario.model``: Euler, or exact for the exact and MuJoCo plants),
+             u_k ∈ U, s_k ≥ 0,
+             ‖p_{k+1} − c_i‖ ≥ r_i + ρ_robot + margin − s_k  for every obstacle disc i
+             (ρ_robot the scenario's robot radius),
              ‖p_{k+1} + L·(cos θ_{k+1}, sin θ_{k+1}) − c_i‖ ≥ r_i + margin − s_k (the nose,
              L = ``nose``: the robot may not wait at the margin facing a disc),
              p_{k+1} inside the workspace shrunk by margin, up to s_k.
@@ -145,9 +148,9 @@ class CEC(Controller):
 
     # ------------------------------------------------------------------ build
     def _stage_rows(self, x: ca.SX, u: ca.SX) -> tuple[ca.SX, list]:
-        """The Euler successor of stage (x, u) and its path rows (≥ 0 when clear)."""
+        """The successor of stage (x, u) under the scenario's model and its path rows (≥ 0 when clear)."""
         s, sc = self.settings, self.scenario
-        nxt = x + ca.vertcat(*motion(x[2], u[0], u[1], sc.dt, ca.cos, ca.sin))
+        nxt = casadi_step(x, u, sc.dt, sc.model)
         slack = u[2] if s.soft else 0
         points = [nxt[:2]]
         if s.nose:
@@ -223,7 +226,7 @@ class CEC(Controller):
         g[:n - ns] = old[ns:]
         x_last, u_last = old[n - 3:], old[n - 3 - self._nu:n - 3]
         g[n - ns:n - 3] = u_last
-        g[n - 3:] = euler(x_last, u_last[:2], sc.dt)
+        g[n - 3:] = advance(x_last, u_last[:2], sc.dt, sc.model)
         theta = g[2::ns]
         theta -= branch_offset(theta[0], state[2])
         g[:3] = state

@@ -12,7 +12,9 @@ broadcast V_{t+1} per slice.
 
 The improvement exploits the separable factors (see model.py): for each ω the θ̃
 contraction W_l = Σ Θ·V_next is shared by all v; then X (rows) and Y (columns) are
-applied per (v, ω), costing nx·ny·(Kx + Ky) per control instead of nx·ny·Kx·Ky·Kθ.
+applied per (v, ω), costing nx·ny·(Kx + Ky) per control instead of nx·ny·Kx·Ky·Kθ. The
+Numba kernel contracts each position factor c once (X_c V Y_cᵀ for every reachable θ̃
+node) and shares it among the controls with pos[k, l] = c (all ω under the Euler model).
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ EPS = 1e-12
 
 def _tables(m: Model) -> tuple:
     return (m.x.lo, m.x.cnt, m.x.w, m.y.lo, m.y.cnt, m.y.w, m.th.lo, m.th.cnt, m.th.w,
-            m.state_cost, m.penalty, m.control_cost)
+            m.state_cost, m.penalty, m.control_cost, m.pos)
 
 
 # ---------------------------------------------------------------- NumPy reference
@@ -38,8 +40,8 @@ class NumpyKernel:
         self.m = model
 
     def _position(self, f, t, s, k, W, axis: int):
-        """Apply the position factor ``f`` (m.x: axis 1, m.y: axis 2) of control v_k to
-        W (S, nx, ny) -> (S, nx, ny)."""
+        """Apply the position factor ``f`` (m.x: axis 1, m.y: axis 2) number k (pos[k, l]
+        of a control) to W (S, nx, ny) -> (S, nx, ny)."""
         n = W.shape[axis]
         si = np.arange(len(s))[:, None, None]
         out = np.zeros_like(W)
@@ -74,8 +76,9 @@ class NumpyKernel:
         for l in range(nw):
             W = self._theta(t, thetas, l, V_next)
             for k in range(nv):
-                XW = self._position(m.x, t, thetas, k, W, 1)
-                q = base + m.control_cost[k, l] + m.gamma * self._position(m.y, t, thetas, k, XW, 2)
+                c = m.pos[k, l]
+                XW = self._position(m.x, t, thetas, c, W, 1)
+                q = base + m.control_cost[k, l] + m.gamma * self._position(m.y, t, thetas, c, XW, 2)
                 u = k * nw + l
                 better = q < best
                 best = np.where(better, q, best)
@@ -91,6 +94,7 @@ class NumpyKernel:
         nw = m.control_cost.shape[1]
         u = pol[thetas]
         k, l = u // nw, u % nw
+        c = m.pos[k, l]
         s = thetas[:, None, None]
         i = np.arange(nx)[None, :, None]
         j = np.arange(ny)[None, None, :]
@@ -99,20 +103,21 @@ class NumpyKernel:
             wa = m.th.w[t, s, l, ka]
             a2 = (m.th.lo[t, s, l] + ka) % na
             for kx in range(m.x.w.shape[-1]):
-                wax = wa * m.x.w[t, s, k, i, kx]
-                i2 = np.minimum(m.x.lo[t, s, k, i] + kx, nx - 1)
+                wax = wa * m.x.w[t, s, c, i, kx]
+                i2 = np.minimum(m.x.lo[t, s, c, i] + kx, nx - 1)
                 for ky in range(m.y.w.shape[-1]):
-                    j2 = np.minimum(m.y.lo[t, s, k, j] + ky, ny - 1)
-                    acc += wax * m.y.w[t, s, k, j, ky] * V_next[a2, i2, j2]
+                    j2 = np.minimum(m.y.lo[t, s, c, j] + ky, ny - 1)
+                    acc += wax * m.y.w[t, s, c, j, ky] * V_next[a2, i2, j2]
         return m.state_cost[thetas] + m.penalty[t] + m.control_cost[k, l] + m.gamma * acc
 
 
 # ---------------------------------------------------------------- Numba fast path
 @nb.njit(parallel=True, cache=True)
 def _improve_nb(t, V_next, thetas, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw,
-                scost, pen, ccost, gamma, pol_old, eps, V_out, P_out):
+                scost, pen, ccost, pos, gamma, pol_old, eps, V_out, P_out):
     na, nx, ny = V_next.shape
     nv, nw = ccost.shape
+    npos = xlo.shape[2]
     for s in nb.prange(thetas.shape[0]):
         a = thetas[s]
         # the θ̃ nodes any ω reaches from a, and their slots in M
@@ -126,7 +131,7 @@ def _improve_nb(t, V_next, thetas, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw,
                     slot[a2] = nr
                     reach[nr] = a2
                     nr += 1
-        M = np.empty((nr, ny, nx))            # M[r] = (X_k V_next[reach[r]] Y_kᵀ)ᵀ
+        M = np.empty((nr, ny, nx))            # M[r] = (X_c V_next[reach[r]] Y_cᵀ)ᵀ
         T = np.empty((nx, ny))
         Tt = np.empty((ny, nx))
         Q = np.empty((ny, nx))
@@ -139,31 +144,34 @@ def _improve_nb(t, V_next, thetas, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw,
             for j in range(ny):
                 base[j, i] = scost[a, i, j] + pen[t, i, j]
                 old[j, i] = pol_old[a, i, j]
-        for k in range(nv):
+        for c in range(npos):
             for r in range(nr):
                 a2 = reach[r]
                 for i in range(nx):
-                    lo = xlo[t, a, k, i]
+                    lo = xlo[t, a, c, i]
                     for j in range(ny):
                         T[i, j] = 0.0
-                    for kx in range(xcnt[t, a, k, i]):
-                        w = xw[t, a, k, i, kx]
+                    for kx in range(xcnt[t, a, c, i]):
+                        w = xw[t, a, c, i, kx]
                         for j in range(ny):
                             T[i, j] += w * V_next[a2, lo + kx, j]
                 for i in range(nx):
                     for j in range(ny):
                         Tt[j, i] = T[i, j]
                 for j in range(ny):
-                    lo = ylo[t, a, k, j]
+                    lo = ylo[t, a, c, j]
                     for i in range(nx):
                         M[r, j, i] = 0.0
-                    for ky in range(ycnt[t, a, k, j]):
-                        w = yw[t, a, k, j, ky]
+                    for ky in range(ycnt[t, a, c, j]):
+                        w = yw[t, a, c, j, ky]
                         for i in range(nx):
                             M[r, j, i] += w * Tt[lo + ky, i]
-            for l in range(nw):
-                u = k * nw + l
-                c = ccost[k, l]
+            for u in range(nv * nw):
+                k = u // nw
+                l = u % nw
+                if pos[k, l] != c:
+                    continue
+                cu = ccost[k, l]
                 for j in range(ny):
                     for i in range(nx):
                         Q[j, i] = 0.0
@@ -175,7 +183,7 @@ def _improve_nb(t, V_next, thetas, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw,
                             Q[j, i] += w * M[r, j, i]
                 for j in range(ny):
                     for i in range(nx):
-                        q = base[j, i] + c + Q[j, i]
+                        q = base[j, i] + cu + Q[j, i]
                         if q < best[j, i]:
                             best[j, i] = q
                             arg[j, i] = u
@@ -193,7 +201,7 @@ def _improve_nb(t, V_next, thetas, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw,
 
 @nb.njit(parallel=True, cache=True)
 def _evaluate_nb(t, V_next, thetas, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw,
-                 scost, pen, ccost, gamma, pol, V_out):
+                 scost, pen, ccost, pos, gamma, pol, V_out):
     na, nx, ny = V_next.shape
     nw = ccost.shape[1]
     for s in nb.prange(thetas.shape[0]):
@@ -203,16 +211,17 @@ def _evaluate_nb(t, V_next, thetas, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw,
                 u = pol[a, i, j]
                 k = u // nw
                 l = u % nw
+                c = pos[k, l]
                 acc = 0.0
                 for ka in range(tcnt[t, a, l]):
                     a2 = (tlo[t, a, l] + ka) % na
                     wa = tw[t, a, l, ka]
-                    for kx in range(xcnt[t, a, k, i]):
-                        i2 = xlo[t, a, k, i] + kx
-                        wax = wa * xw[t, a, k, i, kx]
-                        lo = ylo[t, a, k, j]
-                        for ky in range(ycnt[t, a, k, j]):
-                            acc += wax * yw[t, a, k, j, ky] * V_next[a2, i2, lo + ky]
+                    for kx in range(xcnt[t, a, c, i]):
+                        i2 = xlo[t, a, c, i] + kx
+                        wax = wa * xw[t, a, c, i, kx]
+                        lo = ylo[t, a, c, j]
+                        for ky in range(ycnt[t, a, c, j]):
+                            acc += wax * yw[t, a, c, j, ky] * V_next[a2, i2, lo + ky]
                 V_out[s, i, j] = scost[a, i, j] + pen[t, i, j] + ccost[k, l] + gamma * acc
 
 

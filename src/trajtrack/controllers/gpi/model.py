@@ -1,11 +1,16 @@
 """The discretised stochastic model: separable transition tables and stage costs.
 
 Error-state motion (docs/problem.md §2) from grid node (t, θ̃_a, p̃x_i, p̃y_j) under control
-(v_k, ω_l): the mean is x' = p̃x_i + sx(t, a, k), y' = p̃y_j + sy(t, a, k),
+(v_k, ω_l): the mean is x' = p̃x_i + sx(t, a, c), y' = p̃y_j + sy(t, a, c),
 θ' = wrap(θ̃_a + Δω_l + α_t − α_{t+1}); the shifts do not depend on p̃, and the noise is
 diagonal, so the successor distribution factors per axis:
 
-    P(i', j', a' | t, a, i, j, k, l) = X[t, a, k, i](i') · Y[t, a, k, j](j') · Θ[t, a, l](a')
+    P(i', j', a' | t, a, i, j, k, l) = X[t, a, c, i](i') · Y[t, a, c, j](j') · Θ[t, a, l](a')
+
+with c = pos[k, l] the control's *position factor*: under the Euler model the position
+shift depends on v only (c = k, nv factors); under the exact model it depends on (v, ω),
+the chord turning by ωΔ/2 (c = k·nω + l, nv·nω factors, so the position contractions of
+a sweep cost nω times more).
 
 Each factor is stored as a window of consecutive nodes: ``lo`` (first node, int32),
 ``cnt`` (window length, int32) and ``w`` (weights, float64, zero-padded to K). θ̃ windows
@@ -29,7 +34,7 @@ import scipy.sparse as sp
 from scipy.special import ndtr
 
 from ... import validation as check
-from ...dynamics import error_step
+from ...dynamics import MODELS, error_step
 from ...errors import ConfigError
 from ...problem import control_cost, state_cost, unsafe
 from ...scenario import Scenario, Weights
@@ -107,15 +112,28 @@ def _gaussian_window(mu: np.ndarray, nodes: np.ndarray, sigma: float) -> Factor:
     return Factor(lo.astype(np.int32), cnt.astype(np.int32), w)
 
 
+def position_factors(nv: int, nomega: int, model: str) -> np.ndarray:
+    """pos (nv, nω) int32: the position factor of control (v_k, ω_l), k under "euler",
+    k·nω + l under "exact" (see the module's docstring)."""
+    check.one_of("model", model, tuple(MODELS))
+    if model == "euler":
+        return np.repeat(np.arange(nv, dtype=np.int32)[:, None], nomega, axis=1)
+    return np.arange(nv * nomega, dtype=np.int32).reshape(nv, nomega)
+
+
 def separable_means(e: np.ndarray, v: np.ndarray, omega: np.ndarray, r: np.ndarray, r_next: np.ndarray,
-                    dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Mean successors of error states e (..., 3) from reference state r to r_next, split
-    as the factors are: positions (..., nv, 2) under (v_k, 0), which depend on v only, and
-    headings (..., nω) under (0, ω_l), which depend on ω only (:func:`error_step`)."""
+                    dt: float, model: str = "euler") -> tuple[np.ndarray, np.ndarray]:
+    """Mean successors of error states e (..., 3) from reference state r to r_next under
+    ``model``, split as the factors are: positions (..., P, 2), one per position factor
+    (Euler: under (v_k, 0), P = nv; exact: under (v_k, ω_l) in k·nω + l order, P = nv·nω),
+    and headings (..., nω) under (0, ω_l), which depend on ω only (:func:`error_step`)."""
     e = np.asarray(e, dtype=float)[..., None, :]
-    uv = np.stack([v, np.zeros_like(v)], axis=-1)
+    if model == "euler":
+        up = np.stack([v, np.zeros_like(v)], axis=-1)
+    else:
+        up = np.stack([np.repeat(v, len(omega)), np.tile(omega, len(v))], axis=-1)
     uw = np.stack([np.zeros_like(omega), omega], axis=-1)
-    return error_step(e, uv, r, r_next, dt)[..., :2], error_step(e, uw, r, r_next, dt)[..., 2]
+    return error_step(e, up, r, r_next, dt, model=model)[..., :2], error_step(e, uw, r, r_next, dt, model=model)[..., 2]
 
 
 def axis_weights(mu: np.ndarray, nodes: np.ndarray, sigma: float, scheme: str, period: float | None = None) -> Factor:
@@ -148,8 +166,8 @@ def _pad(parts: list[Factor]) -> Factor:
 class Model:
     """Transition factors and stage costs on a grid. nt time nodes, na = ntheta, etc.
 
-    x: Factor over (nt, na, nv, nx); y: Factor over (nt, na, nv, ny); th: Factor over
-    (nt, na, nomega). Costs: ``state_cost`` (na, nx, ny) = p̃ᵀQp̃ + q·h(θ̃);
+    x: Factor over (nt, na, P, nx); y: Factor over (nt, na, P, ny), P position factors;
+    th: Factor over (nt, na, nomega); pos (nv, nomega) the position factor of each control. Costs: ``state_cost`` (na, nx, ny) = p̃ᵀQp̃ + q·h(θ̃);
     ``penalty`` (nt, nx, ny) = collision_penalty where p̃ + r_t lies in a disc grown by
     the margin or outside the workspace shrunk by it; ``control_cost`` (nv, nomega) = uᵀRu.
     The stage cost of (t, a, i, j, k, l) is state_cost[a, i, j] + penalty[t, i, j]
@@ -167,6 +185,7 @@ class Model:
     control_cost: np.ndarray
     v: np.ndarray
     omega: np.ndarray
+    pos: np.ndarray
 
     @property
     def shape(self) -> tuple[int, int, int, int]:
@@ -197,7 +216,8 @@ class Model:
 
 def build_model(scenario: Scenario, grid: Grid, scheme: str = "interp", weights: Weights | None = None,
                 collision_penalty: float = 100.0, margin: float = 0.0) -> Model:
-    """Precompute the transition factors and stage costs of ``scenario`` on ``grid``."""
+    """Precompute the transition factors and stage costs of ``scenario`` on ``grid``, under
+    the scenario's kinematic model; penalties where the robot's centre is unsafe."""
     check.one_of("transitions", scheme, SCHEMES)
     weights = weights or scenario.weights
     ref = scenario.reference_table
@@ -210,7 +230,7 @@ def build_model(scenario: Scenario, grid: Grid, scheme: str = "interp", weights:
     xs, ys, ths = [], [], []
     for t in range(scenario.period_steps):
         # from p̃ = 0: the shifts do not depend on p̃
-        shift, heading = separable_means(e0, v, om, ref[t], r_next[t], scenario.dt)    # (na, nv, 2), (na, nω)
+        shift, heading = separable_means(e0, v, om, ref[t], r_next[t], scenario.dt, scenario.model)  # (na, P, 2), (na, nω)
         xs.append(axis_weights(shift[..., 0, None] + xn, xn, sx, scheme))
         ys.append(axis_weights(shift[..., 1, None] + yn, yn, sy, scheme))
         ths.append(axis_weights(heading, th_nodes, st, scheme, period=2 * np.pi))
@@ -219,7 +239,8 @@ def build_model(scenario: Scenario, grid: Grid, scheme: str = "interp", weights:
     P = np.stack(np.broadcast_arrays(xn[None, :, None], yn[None, None, :]), axis=-1) + ref[:, None, None, :2]
     hit = unsafe(scenario, P, margin)
     return Model(grid, scheme, weights.gamma, _pad(xs), _pad(ys), _pad(ths), state_cost(E, weights),
-                 collision_penalty * hit.astype(float), control_cost(U, weights), v, om)
+                 collision_penalty * hit.astype(float), control_cost(U, weights), v, om,
+                 position_factors(len(v), len(om), scenario.model))
 
 
 # ---------------------------------------------------------------- explicit reference
@@ -237,12 +258,13 @@ def transition_matrix(model: Model, k: int, l: int) -> sp.csr_matrix:
     for ka in range(model.th.w.shape[-1]):
         wa = model.th.w[t, a, l, ka]
         a2 = (model.th.lo[t, a, l] + ka) % na
+        c = model.pos[k, l]
         for kx in range(model.x.w.shape[-1]):
-            wx = model.x.w[t, a, k, i, kx]
-            i2 = np.minimum(model.x.lo[t, a, k, i] + kx, nx - 1)
+            wx = model.x.w[t, a, c, i, kx]
+            i2 = np.minimum(model.x.lo[t, a, c, i] + kx, nx - 1)
             for ky in range(model.y.w.shape[-1]):
-                wy = model.y.w[t, a, k, j, ky]
-                j2 = np.minimum(model.y.lo[t, a, k, j] + ky, ny - 1)
+                wy = model.y.w[t, a, c, j, ky]
+                j2 = np.minimum(model.y.lo[t, a, c, j] + ky, ny - 1)
                 p = wa * wx * wy
                 keep = p != 0
                 rows.append(_flat(model, t, a, i, j)[keep])

@@ -12,7 +12,7 @@ from ...problem import control_cost
 from ...scenario import Scenario
 from ..base import Controller
 from .grid import nearest_index
-from .model import axis_weights, separable_means
+from .model import axis_weights, position_factors, separable_means
 from .settings import GPISettings
 from .solve import solve_policy
 
@@ -40,6 +40,7 @@ class GPI(Controller):
         self._nodes = (g.x_nodes, g.y_nodes, g.theta_nodes)
         self._table = self.solution.controls()
         self._v, self._om = g.lookahead_controls(scenario)
+        self._pos = position_factors(len(self._v), len(self._om), scenario.model)
         self.control_costs = control_cost(np.stack(np.meshgrid(self._v, self._om, indexing="ij"), axis=-1),
                                           self.weights)
 
@@ -67,14 +68,14 @@ class GPI(Controller):
         V = self.solution.V[(t + 1) % nt]
         na, nx, ny = V.shape
         xn, yn, thn = self._nodes
-        mx, mth = separable_means(e, self._v, self._om, r, r_next, sc.dt)   # (nv', 2), (nω',)
+        mx, mth = separable_means(e, self._v, self._om, r, r_next, sc.dt, sc.model)   # (P', 2), (nω',)
         sx, sy, st = sc.sigma
         X = axis_weights(mx[:, 0], xn, sx, "interp")
         Y = axis_weights(mx[:, 1], yn, sy, "interp")
         TH = axis_weights(mth, thn, st, "interp", period=2 * math.pi)
         ix = np.minimum(X.lo[:, None] + np.arange(X.w.shape[1]), nx - 1)
         iy = np.minimum(Y.lo[:, None] + np.arange(Y.w.shape[1]), ny - 1)
-        A = np.einsum("avij,vi,vj->va", V[:, ix[:, :, None], iy[:, None, :]], X.w, Y.w)   # (nv', na)
+        A = np.einsum("avij,vi,vj->va", V[:, ix[:, :, None], iy[:, None, :]], X.w, Y.w)   # (P', na)
         ia = (TH.lo[:, None] + np.arange(TH.w.shape[1])) % na
-        EV = np.einsum("vlk,lk->vl", A[:, ia], TH.w)
+        EV = np.einsum("vlk,lk->vl", A[self._pos[:, :, None], ia[None, :, :]], TH.w)
         return self.control_costs + self.weights.gamma * EV

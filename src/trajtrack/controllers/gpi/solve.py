@@ -30,8 +30,8 @@ from .model import Model, build_model
 from .settings import SolverSettings
 
 # the scenario fields a policy depends on (not steps, x0 or the scenario's weights, which
-# enter through the resolved weights)
-POLICY_FIELDS = ("dt", "sigma", "controls", "workspace", "obstacles", "reference")
+# enter through the resolved weights; nor the plant, which enters as the kinematic model)
+POLICY_FIELDS = ("dt", "sigma", "controls", "workspace", "obstacles", "robot_radius", "reference")
 
 
 @dataclass
@@ -148,11 +148,12 @@ def gpi(model: Model, settings: SolverSettings | None = None,
 
 
 def problem_key(scenario: Scenario, settings: SolverSettings) -> str:
-    """The cache key: the scenario fields the policy depends on, the solver settings that
-    determine it (not the backend) with the weights resolved, and the format version."""
+    """The cache key: the scenario fields the policy depends on and its kinematic model
+    ("euler" or "exact"), the solver settings that determine it (not the backend) with the
+    weights resolved, and the format version."""
     sc = scenario.to_dict()
     weights = settings.weights or scenario.weights
-    return _cache.cache_key({"scenario": {k: sc[k] for k in POLICY_FIELDS},
+    return _cache.cache_key({"scenario": {k: sc[k] for k in POLICY_FIELDS}, "model": scenario.model,
                              "solver": settings.problem_dict(weights)})
 
 
