@@ -62,10 +62,31 @@ def summary_lines(m: dict[str, Any]) -> list[str]:
     return lines
 
 
-def cmd_run(args: argparse.Namespace) -> int:
-    from .experiments import load_config, run, write_run
+def _load(args: argparse.Namespace):
+    """The scenario of ``--config`` with ``--plant`` over its plant, and its controller
+    defaults; a MuJoCo plant without MuJoCo installed fails here, before any work."""
+    from .experiments import load_config
+    from .plants import import_mujoco
 
     scenario, defaults = load_config(args.config)
+    if getattr(args, "plant", None) is not None:
+        scenario = scenario.replace(plant=args.plant)
+    if scenario.plant == "mujoco":
+        import_mujoco()
+    return scenario, defaults
+
+
+def _add_plant(p: argparse.ArgumentParser) -> None:
+    from .plants import PLANTS
+
+    p.add_argument("--plant", choices=PLANTS, help="the plant the runs step, over the scenario's plant.kind "
+                   "(mujoco needs: pip install 'trajtrack[mujoco]')")
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from .experiments import run, write_run
+
+    scenario, defaults = _load(args)
     options = {**defaults.get(args.controller, {}), **_parse_options(args.opt)}
     if args.no_cache:
         options["cache"] = False
@@ -103,9 +124,9 @@ def _write_study(study, out: Path) -> None:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from .experiments import compare, load_config
+    from .experiments import compare
 
-    scenario, defaults = load_config(args.config)
+    scenario, defaults = _load(args)
     names = [c.strip() for c in args.controllers.split(",") if c.strip()]
     _start_ray(args)
     study = compare(scenario, names, seeds=args.seeds, options=defaults, noise=not args.no_noise,
@@ -115,9 +136,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from .experiments import load_config, sweep
+    from .experiments import sweep
 
-    scenario, defaults = load_config(args.config)
+    scenario, defaults = _load(args)
     _start_ray(args)
     study = sweep(args.file, seeds=args.seeds, scenario=scenario, defaults=defaults, progress=True, use_ray=args.ray)
     _write_study(study, Path(args.out or f"runs/sweep-{Path(args.file).stem}"))
@@ -206,6 +227,7 @@ def _add_run(sub) -> None:
     p.add_argument("--opt", action="append", default=[], metavar="KEY=VALUE",
                    help="controller option, VALUE in TOML syntax, e.g. --opt horizon=15 (repeatable)")
     p.add_argument("--no-cache", action="store_true", help="do not read or write cached solutions (gpi)")
+    _add_plant(p)
     p.set_defaults(func=cmd_run)
 
 
@@ -242,6 +264,7 @@ def _add_compare(sub) -> None:
     p.add_argument("--no-noise", action="store_true", help="run without motion noise")
     p.add_argument("--out", default="runs/compare", metavar="DIR", help="output folder (default: runs/compare)")
     _add_ray_flags(p, "each (controller, seed) as a task")
+    _add_plant(p)
     p.set_defaults(func=cmd_compare)
 
 
@@ -255,6 +278,7 @@ def _add_sweep(sub) -> None:
     p.add_argument("--config", metavar="FILE", help="scenario TOML file (the sweep file's [scenario] table goes on top)")
     p.add_argument("--out", metavar="DIR", help="output folder (default: runs/sweep-<file name>)")
     _add_ray_flags(p, "each (variant, seed) as a task")
+    _add_plant(p)
     p.set_defaults(func=cmd_sweep)
 
 

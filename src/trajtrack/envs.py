@@ -86,7 +86,7 @@ class TrackingEnv(gym.Env):
         path = np.array(self._path)
         plots.draw_scene(ax, self.scenario)
         ax.plot(path[:, 0], path[:, 1], "-", color="tab:blue")
-        ax.add_patch(plots.Polygon(plots.robot_triangle(self.state), closed=True, fc="tab:blue"))
+        plots.draw_robot(ax, self.scenario, self.state, "tab:blue")
         fig.canvas.draw()
         img = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
         plots.plt.close(fig)

@@ -35,6 +35,19 @@ def robot_triangle(state: np.ndarray, size: float = ROBOT_SIZE) -> np.ndarray:
     return local @ np.array([[c, s], [-s, c]]) + [x, y]
 
 
+def draw_robot(ax: plt.Axes, scenario: Scenario, state: np.ndarray, face: str, edge: str = "k",
+               zorder: int = 5) -> tuple:
+    """The robot at ``state``: a triangle pointing along θ and, with a robot radius, its
+    body as a circle of that radius about the centre (the disc the safety test keeps out
+    of the obstacles). Returns (triangle, body or None) for animation."""
+    tri = ax.add_patch(Polygon(robot_triangle(state), closed=True, fc=face, ec=edge, lw=1.2, zorder=zorder))
+    body = None
+    if scenario.robot_radius > 0:
+        body = ax.add_patch(Circle(tuple(state[:2]), scenario.robot_radius, fill=False, ec=edge, lw=1.0,
+                                   ls="--", zorder=zorder))
+    return tri, body
+
+
 def draw_scene(ax: plt.Axes, scenario: Scenario, reference: bool = True) -> None:
     """Workspace box, obstacle discs and one period of reference points on ``ax``, the
     view fixed to them (a run that leaves is clipped at the view, see :func:`draw_path`)."""
@@ -70,7 +83,7 @@ def draw_path(ax: plt.Axes, scenario: Scenario, result: SimResult, color: str | 
     s = result.states
     (line,) = ax.plot(s[:, 0], s[:, 1], "-", lw=1.4, color=color, label=label or result.controller, zorder=4)
     for state, face in ((s[0], "white"), (s[-1], line.get_color())):
-        ax.add_patch(Polygon(robot_triangle(state), closed=True, fc=face, ec=line.get_color(), lw=1.2, zorder=5))
+        draw_robot(ax, scenario, state, face, line.get_color())
     x0, x1, y0, y1 = scenario.workspace
     for n, k in enumerate(exit_steps(scenario, s)):
         p = np.clip(s[k, :2], [x0, y0], [x1, y1])
@@ -185,8 +198,7 @@ def save_gif(scenario: Scenario, result: SimResult, path: str | Path, fps: int =
     s, r = result.states, result.refs
     (trail,) = ax.plot([], [], "-", color="tab:blue", lw=1.4, zorder=4)
     (target,) = ax.plot([], [], "o", color="tab:red", ms=6, zorder=5)
-    robot = Polygon(robot_triangle(s[0]), closed=True, fc="tab:blue", ec="k", zorder=6)
-    ax.add_patch(robot)
+    robot, body = draw_robot(ax, scenario, s[0], "tab:blue", zorder=6)
     label = ax.set_title("", fontsize=9)
     frames = range(0, len(s), max(1, int(every)))
 
@@ -194,6 +206,8 @@ def save_gif(scenario: Scenario, result: SimResult, path: str | Path, fps: int =
         trail.set_data(s[: k + 1, 0], s[: k + 1, 1])
         target.set_data([r[k, 0]], [r[k, 1]])
         robot.set_xy(robot_triangle(s[k]))
+        if body is not None:
+            body.set_center(tuple(s[k, :2]))
         label.set_text(f"{result.controller}  t = {k * scenario.dt:.1f} s")
         return trail, target, robot, label
 

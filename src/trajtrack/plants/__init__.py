@@ -7,7 +7,7 @@ from __future__ import annotations
 from typing import Any
 
 from .kinematic import KINDS, PLANTS, KinematicPlant
-from .mujoco import MISSING, MujocoPlant, mujoco_xml
+from .mujoco import MISSING, MujocoPlant, import_mujoco, mujoco_xml
 from .params import MujocoParams
 
 
@@ -19,4 +19,4 @@ def make_plant(scenario: Any):
     return KinematicPlant(scenario.plant, scenario.dt, scenario.x0)
 
 
-__all__ = ["KINDS", "MISSING", "PLANTS", "KinematicPlant", "MujocoParams", "MujocoPlant", "make_plant", "mujoco_xml"]
+__all__ = ["KINDS", "MISSING", "PLANTS", "KinematicPlant", "MujocoParams", "import_mujoco", "MujocoPlant", "make_plant", "mujoco_xml"]

@@ -45,7 +45,8 @@ WHEEL_ARMATURE = 0.01
 SETTLE_TIME = 1.0
 
 
-def _import_mujoco():
+def import_mujoco():
+    """The ``mujoco`` module, or ConfigError("plant", MISSING) naming the extra to install."""
     try:
         import mujoco
     except ImportError:
@@ -151,7 +152,7 @@ class MujocoPlant:
         self.dt = float(dt)
         self.substeps = int(round(n))
         self.obstacles = _obstacle_triples(obstacles)
-        mujoco = _import_mujoco()
+        mujoco = import_mujoco()
         self._mj = mujoco
         self.xml = mujoco_xml(self.params, self.obstacles)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
