@@ -90,9 +90,9 @@ def test_collision_penalty_marks_discs_and_outside():
 
 
 # ---------------------------------------------------------------- kernels
-@pytest.mark.parametrize("scheme", ["gaussian", "interp"])
-def test_kernels_match_the_sparse_matrix(short, scheme):
-    model = build_model(short, SMALL, scheme)
+@pytest.mark.parametrize("scheme, plant", [("gaussian", "euler"), ("interp", "euler"), ("interp", "exact")])
+def test_kernels_match_the_sparse_matrix(short, scheme, plant):
+    model = build_model(short.replace(plant=plant), SMALL, scheme)
     rng = np.random.default_rng(1)
     V = 50 * rng.random(model.shape)
     nt, na = model.shape[:2]
@@ -250,11 +250,13 @@ def test_grid_files(tmp_path):
     assert len(Grid(ntheta=40).theta_nodes) == 40 and Grid(ntheta=40).theta_nodes.max() < math.pi
 
 
-def test_transition_means_follow_error_step(short):
+@pytest.mark.parametrize("plant", ["euler", "exact", "mujoco"])
+def test_transition_means_follow_error_step(short, plant):
     """Without noise the "interp" factors are hat weights, so each factor's mean node is the
-    mean successor: it must equal error_step from the node under the control (a sign slip
-    in the shift would move it)."""
-    sc = short.replace(sigma=(0.0, 0.0, 0.0))
+    mean successor: it must equal error_step of the scenario's model (exact for the exact
+    and MuJoCo plants) from the node under the control (a sign slip in the shift, or the
+    Euler shift under the exact model, would move it)."""
+    sc = short.replace(sigma=(0.0, 0.0, 0.0), plant=plant)
     grid = Grid(nx=9, ny=9, ntheta=12, nv=3, nomega=3, spacing="uniform")
     m = build_model(sc, grid, "interp")
     xn, yn, thn = grid.x_nodes, grid.y_nodes, grid.theta_nodes
@@ -264,11 +266,13 @@ def test_transition_means_follow_error_step(short):
     for _ in range(300):
         t, a, i, j, k, l = (int(rng.integers(n)) for n in (sc.period_steps, grid.ntheta, grid.nx, grid.ny, len(v),
                                                            len(om)))
-        want = error_step(np.array([xn[i], yn[j], thn[a]]), np.array([v[k], om[l]]), sc.ref(t), sc.ref(t + 1), sc.dt)
+        want = error_step(np.array([xn[i], yn[j], thn[a]]), np.array([v[k], om[l]]), sc.ref(t), sc.ref(t + 1), sc.dt,
+                          model=sc.model)
+        c = m.pos[k, l]
         if np.max(np.abs(want[:2])) > grid.extent:
             continue                                   # beyond the grid: clamped to its border
-        mx = sum(m.x.w[t, a, k, i, q] * xn[m.x.lo[t, a, k, i] + q] for q in range(m.x.cnt[t, a, k, i]))
-        my = sum(m.y.w[t, a, k, j, q] * yn[m.y.lo[t, a, k, j] + q] for q in range(m.y.cnt[t, a, k, j]))
+        mx = sum(m.x.w[t, a, c, i, q] * xn[m.x.lo[t, a, c, i] + q] for q in range(m.x.cnt[t, a, c, i]))
+        my = sum(m.y.w[t, a, c, j, q] * yn[m.y.lo[t, a, c, j] + q] for q in range(m.y.cnt[t, a, c, j]))
         steps = sum(m.th.w[t, a, l, q] * q for q in range(m.th.cnt[t, a, l]))
         mth = thn[m.th.lo[t, a, l]] + steps * 2 * math.pi / grid.ntheta
         assert (mx, my) == pytest.approx((want[0], want[1]), abs=1e-9)
@@ -287,6 +291,10 @@ def test_cache_key_depends_on_what_the_policy_depends_on(short):
     assert problem_key(short, s.with_options(weights=short.weights)) == key          # weights resolved
     assert problem_key(short.replace(sigma=(0.05, 0.04, 0.004)), s) != key
     assert problem_key(short, s.with_options(tol=1e-4)) != key
+    exact = problem_key(short.replace(plant="exact"), s)
+    assert exact != key                                                              # the model
+    assert problem_key(short.replace(plant="mujoco"), s) == exact                    # its model is exact
+    assert problem_key(short.replace(robot_radius=0.1), s) != key
 
 
 def test_flat_options_go_to_the_dataclass_that_owns_them(short):
