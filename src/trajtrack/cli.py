@@ -76,9 +76,12 @@ def _load(args: argparse.Namespace):
     return scenario, defaults
 
 
-def _add_plant(p: argparse.ArgumentParser) -> None:
+def _add_scenario_flags(p: argparse.ArgumentParser,
+                        config_help: str = "scenario TOML file overriding the default scenario") -> None:
+    """--config and --plant: the scenario the command runs (read by :func:`_load`)."""
     from .plants import PLANTS
 
+    p.add_argument("--config", metavar="FILE", help=config_help)
     p.add_argument("--plant", choices=PLANTS, help="the plant the runs step, over the scenario's plant.kind "
                    "(mujoco needs: pip install 'trajtrack[mujoco]')")
 
@@ -219,7 +222,7 @@ def _add_run(sub) -> None:
                                    "errors.png (and run.gif with --gif) into --out.")
     p.add_argument("--controller", default="simple", metavar="NAME",
                    help=f"controller to run: {', '.join(REGISTRY)} (default: simple)")
-    p.add_argument("--config", metavar="FILE", help="scenario TOML file overriding the default scenario")
+    _add_scenario_flags(p)
     p.add_argument("--seed", type=int, default=0, help="noise seed (default: 0)")
     p.add_argument("--no-noise", action="store_true", help="run without motion noise")
     p.add_argument("--out", metavar="DIR", help="output folder (default: runs/<controller>-<seed>/)")
@@ -227,7 +230,6 @@ def _add_run(sub) -> None:
     p.add_argument("--opt", action="append", default=[], metavar="KEY=VALUE",
                    help="controller option, VALUE in TOML syntax, e.g. --opt horizon=15 (repeatable)")
     p.add_argument("--no-cache", action="store_true", help="do not read or write cached solutions (gpi)")
-    _add_plant(p)
     p.set_defaults(func=cmd_run)
 
 
@@ -260,11 +262,10 @@ def _add_compare(sub) -> None:
     p.add_argument("--controllers", default=",".join(REGISTRY),
                    metavar="A,B", help="comma-separated controllers (default: all registered)")
     p.add_argument("--seeds", type=int, default=20, metavar="N", help="number of noise seeds (default: 20)")
-    p.add_argument("--config", metavar="FILE", help="scenario TOML file overriding the default scenario")
+    _add_scenario_flags(p)
     p.add_argument("--no-noise", action="store_true", help="run without motion noise")
     p.add_argument("--out", default="runs/compare", metavar="DIR", help="output folder (default: runs/compare)")
     _add_ray_flags(p, "each (controller, seed) as a task")
-    _add_plant(p)
     p.set_defaults(func=cmd_compare)
 
 
@@ -275,10 +276,9 @@ def _add_sweep(sub) -> None:
                                    "the controller's cost weights) and write the compare files plus sweep.png.")
     p.add_argument("file", metavar="FILE.toml", help="sweep file, e.g. examples/sweeps/cec_tuning.toml")
     p.add_argument("--seeds", type=int, default=None, metavar="N", help="number of noise seeds (default: the file's, else 5)")
-    p.add_argument("--config", metavar="FILE", help="scenario TOML file (the sweep file's [scenario] table goes on top)")
+    _add_scenario_flags(p, "scenario TOML file (the sweep file's [scenario] table goes on top of it and of --plant)")
     p.add_argument("--out", metavar="DIR", help="output folder (default: runs/sweep-<file name>)")
     _add_ray_flags(p, "each (variant, seed) as a task")
-    _add_plant(p)
     p.set_defaults(func=cmd_sweep)
 
 

@@ -25,41 +25,44 @@ def _f(name: str) -> str:
 class MujocoParams:
     """The robot's model, SI units; validated at construction (ConfigError naming
     ``plant.mujoco.<field>``). Defaults: a Pioneer 3-DX–sized robot, whose 1.2 m/s top
-    speed covers the scenarios' v ≤ 1 m/s, ω ≤ 1 rad/s.
-
-    chassis_mass (kg, 9.0): the box's mass (P3-DX: 9 kg). chassis_size (m,
-    (0.38, 0.30, 0.15)): box length, width, height, centred at axle height.
-    axle_offset (m, 0.06): how far the axle lies ahead of the box centre, so the centre of
-    mass lies between axle and caster and the robot does not rock onto its nose when it
-    brakes. wheel_radius (m, 0.0975; P3-DX 195 mm wheels). wheel_width (m, 0.05).
-    track_width (m, 0.33; P3-DX wheel separation): distance between wheel mid-planes.
-    wheel_mass (kg, 0.5 each). caster_radius (m, 0.04): the rear caster, a sphere.
-    friction (1.0): wheel–floor sliding friction (rubber on a hard floor, 0.8–1.0).
-    caster_friction (0.01): the caster's sliding friction: a swivel caster rolls in every
-    direction; a sphere with low friction stands in for it. kv (N·m·s/rad, 2.0): the
-    velocity actuators' gain, torque = kv·(ω_set − ω), a speed loop with a time constant
-    of ≈ 30 ms on this robot (≪ Δ). torque_limit (N·m, 2.0 per wheel): ≈ 41 N of traction,
-    ≈ 4 m/s² on 10 kg, under the grip limit (≈ 4 N·m per wheel at μ = 1) and the tipping
-    limit. wheel_speed_limit (rad/s, 12.5): 1.22 m/s at the rim, the P3-DX's top speed
-    (the command (1, 1) needs 11.9 rad/s on the outer wheel). timestep (s, 0.005): the
-    physics step; it must divide the scenario’s Δ (100 steps per Δ = 0.5 s). Poses
-    differ from those at 1 ms by < 1 mm a step, at 2.5× less wall time than 2 ms.
-    """
+    speed covers the scenarios' v ≤ 1 m/s, ω ≤ 1 rad/s. Each field's unit and default
+    are in its own docstring below."""
 
     chassis_mass: float = 9.0
+    """kg: the box's mass (P3-DX: 9 kg)."""
     chassis_size: tuple[float, float, float] = (0.38, 0.30, 0.15)
+    """m: box length, width, height, centred at axle height."""
     axle_offset: float = 0.06
+    """m: how far the axle lies ahead of the box centre, so the centre of mass lies between
+    axle and caster and the robot does not rock onto its nose when it brakes."""
     wheel_radius: float = 0.0975
+    """m: P3-DX 195 mm wheels."""
     wheel_width: float = 0.05
+    """m."""
     track_width: float = 0.33
+    """m: distance between wheel mid-planes (P3-DX wheel separation, so ω = (ω_r − ω_l)·
+    wheel_radius / track_width)."""
     wheel_mass: float = 0.5
-    caster_radius: float = 0.04
+    """kg, each wheel."""
     friction: float = 1.0
+    """Wheel–floor sliding friction (rubber on a hard floor, 0.8–1.0)."""
+    caster_radius: float = 0.04
+    """m: the rear caster, a sphere."""
     caster_friction: float = 0.01
+    """The caster's sliding friction: a swivel caster rolls in every direction; a sphere
+    with low friction stands in for it."""
     kv: float = 2.0
+    """N·m·s/rad: the velocity actuators' gain, torque = kv·(ω_set − ω), a speed loop with a
+    time constant of ≈ 30 ms on this robot (≪ Δ)."""
     torque_limit: float = 2.0
+    """N·m per wheel: ≈ 41 N of traction, ≈ 4 m/s² on 10 kg, under the grip limit (≈ 4 N·m
+    per wheel at μ = 1) and the tipping limit."""
     wheel_speed_limit: float = 12.5
+    """rad/s: 1.22 m/s at the rim, the P3-DX's top speed (the command (1, 1) needs 11.9 rad/s
+    on the outer wheel)."""
     timestep: float = 0.005
+    """s: the physics step; it must divide the scenario's Δ (100 steps per Δ = 0.5 s). Poses
+    differ from those at 1 ms by < 1 mm a step, at 2.5× less wall time than 2 ms."""
 
     def __post_init__(self) -> None:
         size = check.vector(_f("chassis_size"), self.chassis_size, 3)
