@@ -1,11 +1,12 @@
 """Benchmark the MuJoCo plant against the kinematic ones (issue 11): the wall time of a
-240-step run with Δ = 0.5 s, and the model mismatch between MuJoCo and the exact unicycle
-under the same commands (those of the proportional tracker, SimpleController).
+240-step run with Δ = 0.5 s through ``simulate``, the model mismatch between MuJoCo and
+the exact unicycle under the same commands, and the tracking error of CEC and GPI (which
+plan with the exact model) on the MuJoCo plant beside the exact plant.
 
     python benchmarks/bench_mujoco.py [--repeats 5] [--seeds 5] [--out benchmarks/results/mujoco.md]
 
-Timing: each plant is built and driven 240 steps in closed loop by the tracker (whose own
-time is the same for every plant), median over repeats, all in this process. Mismatch:
+Timing: ``simulate`` of the proportional tracker (whose own time is the same for every
+plant) on each plant, plant construction included, median over repeats, in this process. Mismatch:
 one command sequence (the reference's feedforward, or the tracker's) replayed open loop on
 the exact unicycle and on MuJoCo; and the tracker's mean per-step position error to the
 reference when closed around each plant (noise-free, and with the scenario's noise).
@@ -22,25 +23,23 @@ import time
 
 import numpy as np
 
-from trajtrack import Scenario
-from trajtrack.controllers import SimpleController
+from trajtrack import Scenario, simulate
+from trajtrack.controllers import CEC, GPI, SimpleController
 from trajtrack.dynamics import exact_step, sinc, wrap
 from trajtrack.plants import KinematicPlant, MujocoParams, MujocoPlant
-from trajtrack.references import Lissajous
-from trajtrack.scenario import Obstacle
+from trajtrack.metrics import is_safe
 from trajtrack.simulate import noise_sequence
+
+ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 
 
 def course2026() -> Scenario:
-    """The 2026 edition's problem as far as Scenario holds it today (no robot radius, and
-    the Euler plant's noise σ): x = 2 sin(at), y = 2 sin(2at), discs r = 0.5."""
-    ref = Lissajous(period=50.0, delta=0.0)
-    x0 = tuple(float(c) for c in ref.states(np.array([1.0]))[0])
-    discs = tuple(Obstacle(c, 0.5) for c in ((2.35, 0.95), (-2.35, -0.95), (1.0, 0.0), (-1.0, 0.0)))
-    return Scenario(x0=x0, v_min=0.1, obstacles=discs, reference=ref)
+    """The 2026 edition: examples/scenarios/course2026.toml (exact plant, robot radius 0.3)."""
+    return Scenario.from_toml(os.path.join(ROOT, "examples", "scenarios", "course2026.toml"))
 
 
 def make_plant(kind: str, sc: Scenario, discs: bool = True):
+    """A plant of ``kind`` for ``sc`` (MuJoCo with or without the discs as cylinders)."""
     if kind == "mujoco":
         return MujocoPlant(MujocoParams(), sc.dt, sc.obstacles if discs else (), sc.x0)
     return KinematicPlant(kind, sc.dt, sc.x0)
@@ -68,20 +67,45 @@ def clearance(sc: Scenario, xs: np.ndarray) -> float:
 
 
 def timing(sc: Scenario, repeats: int) -> list[str]:
+    """Wall time of ``simulate`` (240 steps, the tracker) per plant, and plant builds alone."""
     rows, base = [], None
+    ctrl = SimpleController(sc)
     for kind in ("euler", "exact", "mujoco"):
+        psc = sc.replace(plant=kind)
         builds, runs = [], []
-        for _ in range(repeats):
+        for seed in range(repeats):
             t0 = time.perf_counter()
-            plant = make_plant(kind, sc)
+            make_plant(kind, psc)
             t1 = time.perf_counter()
-            closed_loop(plant, sc)
+            simulate(psc, ctrl, seed=seed)
             t2 = time.perf_counter()
             builds.append(t1 - t0)
             runs.append(t2 - t1)
         b, r = float(np.median(builds)), float(np.median(runs))
-        base = b + r if base is None else base
-        rows.append(f"| {kind} | {b:.4f} | {r:.4f} | {b + r:.4f} | {(b + r) / base:.0f}× | {b + r - base:+.3f} |")
+        base = r if base is None else base
+        rows.append(f"| {kind} | {b:.4f} | {r:.4f} | {r / base:.0f}× | {r - base:+.3f} |")
+    return rows
+
+
+def controllers(name: str, sc: Scenario, seeds: int) -> list[str]:
+    """CEC and GPI (defaults, planning with the exact model) on the exact and MuJoCo plants:
+    mean per-step position error (aligned error_trans / steps), unsafe runs, steps in an
+    inflated disc, and the wall time of a run."""
+    rows = []
+    for cname, make in (("cec", lambda s: CEC(s)), ("gpi", lambda s: GPI(s, progress=False))):
+        for kind in ("exact", "mujoco"):
+            psc = sc.replace(plant=kind)
+            ctrl = make(psc)
+            errs, unsafe, coll, wall = [], 0, 0, []
+            for seed in range(seeds):
+                t0 = time.perf_counter()
+                m = simulate(psc, ctrl, seed=seed).metrics
+                wall.append(time.perf_counter() - t0)
+                errs.append(m["aligned"]["error_trans"] / m["steps"])
+                unsafe += not is_safe(m)
+                coll += m["collisions"]
+            rows.append(f"| {name} | {cname} | {kind} | {np.mean(errs):.3f} ± {np.std(errs):.3f} | "
+                        f"{unsafe}/{seeds} | {coll} | {np.median(wall):.2f} |")
     return rows
 
 
@@ -148,11 +172,12 @@ def main(argv: list[str] | None = None) -> str:
         f"Command: `python benchmarks/bench_mujoco.py {' '.join(argv if argv is not None else sys.argv[1:])}`  ",
         f"MuJoCo plant: default MujocoParams (physics step {p.timestep * 1000:g} ms, "
         f"{int(round(sc.dt / p.timestep))} steps per Δ = {sc.dt} s; footprint radius {p.footprint_radius:.2f} m).", "",
-        "## Wall time of a 240-step run (default scenario, Δ = 0.5 s, tracker closed around the plant)", "",
-        f"Median of {args.repeats} runs, seconds. Build: constructing the plant (MuJoCo: compile the "
-        "generated MJCF and let the robot settle once). Ratio and added: total vs the Euler plant.", "",
-        "| plant | build s | 240 steps s | total s | ratio vs euler | added s |",
-        "|---|---|---|---|---|---|",
+        "## Wall time of a 240-step run (default scenario, Δ = 0.5 s, `simulate` of the tracker)", "",
+        f"Median of {args.repeats} runs (seeds 0..{args.repeats - 1}), seconds. Build: constructing the "
+        "plant alone (MuJoCo: compile the generated MJCF and let the robot settle once). simulate: the "
+        "whole run, plant construction, noise and metrics included. Ratio and added: vs the Euler plant.", "",
+        "| plant | build s | simulate s | ratio vs euler | added s |",
+        "|---|---|---|---|---|",
         *timing(sc, args.repeats), "",
         "## Model mismatch: MuJoCo vs the exact unicycle under the same commands", "",
         "Open-loop replay of one command sequence on both plants from the same start, MuJoCo without "
@@ -177,6 +202,15 @@ def main(argv: list[str] | None = None) -> str:
         "| scenario | plant | discs in MuJoCo | error | noisy error | clearance m |",
         "|---|---|---|---|---|---|",
         *tracking("default", sc, args.seeds), *tracking("course2026", c26, args.seeds), "",
+        "## CEC and GPI under model mismatch: MuJoCo vs the exact plant", "",
+        "Defaults, planning with the exact unicycle on both plants; the scenario's noise, seeds "
+        f"0..{args.seeds - 1} (the same noise on each plant). Error: mean per-step position error "
+        "(aligned error_trans / steps, m), mean ± std over seeds. Unsafe: runs with a step in an "
+        "inflated disc or outside the workspace. Disc steps: steps in an inflated disc, all seeds. "
+        "Wall: median s per run (GPI's solve, once per plant and scenario, excluded).", "",
+        "| scenario | controller | plant | error m | unsafe runs | disc steps | wall s |",
+        "|---|---|---|---|---|---|---|",
+        *controllers("default", sc, args.seeds), *controllers("course2026", c26, args.seeds), "",
         f"Total wall time {time.perf_counter() - start:.0f} s.",
     ]
     report = "\n".join(lines) + "\n"
