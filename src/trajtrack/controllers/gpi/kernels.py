@@ -112,31 +112,6 @@ class NumpyKernel:
 
 
 # ---------------------------------------------------------------- Numba fast path
-@nb.njit(cache=True)
-def _contract(Va, t, a, c, xlo, xcnt, xw, ylo, ycnt, yw, T, Tt, out):
-    """out (ny, nx) = (X_c Va Y_cᵀ)ᵀ for one θ̃ slice Va (nx, ny) of V_next; T, Tt scratch."""
-    nx, ny = Va.shape
-    for i in range(nx):
-        lo = xlo[t, a, c, i]
-        for j in range(ny):
-            T[i, j] = 0.0
-        for kx in range(xcnt[t, a, c, i]):
-            w = xw[t, a, c, i, kx]
-            for j in range(ny):
-                T[i, j] += w * Va[lo + kx, j]
-    for i in range(nx):
-        for j in range(ny):
-            Tt[j, i] = T[i, j]
-    for j in range(ny):
-        lo = ylo[t, a, c, j]
-        for i in range(nx):
-            out[j, i] = 0.0
-        for ky in range(ycnt[t, a, c, j]):
-            w = yw[t, a, c, j, ky]
-            for i in range(nx):
-                out[j, i] += w * Tt[lo + ky, i]
-
-
 @nb.njit(parallel=True, cache=True)
 def _improve_nb(t, V_next, thetas, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw,
                 scost, pen, ccost, pos, gamma, pol_old, eps, V_out, P_out):
@@ -171,7 +146,26 @@ def _improve_nb(t, V_next, thetas, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw,
                 old[j, i] = pol_old[a, i, j]
         for c in range(npos):
             for r in range(nr):
-                _contract(V_next[reach[r]], t, a, c, xlo, xcnt, xw, ylo, ycnt, yw, T, Tt, M[r])
+                a2 = reach[r]
+                for i in range(nx):
+                    lo = xlo[t, a, c, i]
+                    for j in range(ny):
+                        T[i, j] = 0.0
+                    for kx in range(xcnt[t, a, c, i]):
+                        w = xw[t, a, c, i, kx]
+                        for j in range(ny):
+                            T[i, j] += w * V_next[a2, lo + kx, j]
+                for i in range(nx):
+                    for j in range(ny):
+                        Tt[j, i] = T[i, j]
+                for j in range(ny):
+                    lo = ylo[t, a, c, j]
+                    for i in range(nx):
+                        M[r, j, i] = 0.0
+                    for ky in range(ycnt[t, a, c, j]):
+                        w = yw[t, a, c, j, ky]
+                        for i in range(nx):
+                            M[r, j, i] += w * Tt[lo + ky, i]
             for u in range(nv * nw):
                 k = u // nw
                 l = u % nw
