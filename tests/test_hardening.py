@@ -150,23 +150,23 @@ def test_obstacles_of_the_wrong_type(center, radius):
 
 # ------------------------------------------------------------------ Gymnasium
 def test_env_refuses_non_finite_actions_and_steps_after_the_end():
-    import gymnasium as gym
-    import trajtrack.envs  # noqa: F401
+    from trajtrack import envs
 
-    env = gym.make("trajtrack/Tracking-v0", disable_env_checker=True)
+    sc = Scenario(x0=(1.5, 0.0, 0.0), obstacles=(Obstacle((2.3, 0.0), 0.5),))   # 0.3 m ahead: one step in
+    env = envs.make(sc, noise=False, disable_env_checker=True)
     env.reset(seed=0)
     with pytest.raises(ValueError, match="action"):
         env.step(np.array([np.nan, 0.0]))
-    obs, *_ = env.step(np.array([0.5, 0.0]))         # the refused action left the state alone
-    assert np.all(np.isfinite(obs))
-    base = env.unwrapped
-    base.state = np.array([-2.0, -2.0, 0.0])        # inside a disc: the next step terminates
-    _, _, terminated, _, _ = env.step(np.array([0.0, 0.0]))
+    with pytest.raises(ValueError, match="action"):
+        env.step([1.0, 0.0, 3.0])
+    assert env.unwrapped.t == 0 and np.allclose(env.unwrapped.state, sc.x0)   # refused: nothing moved
+    _, _, terminated, _, _ = env.step(np.array([1.0, 0.0]))
     assert terminated
     with pytest.raises(RuntimeError, match="reset"):
         env.step(np.array([0.0, 0.0]))
     env.reset(seed=1)
-    env.step(np.array([0.5, 0.0]))                   # a new episode steps again
+    _, _, terminated, _, _ = env.step(np.array([0.0, 0.5]))         # a new episode steps again
+    assert not terminated
 
 
 # ------------------------------------------------------------------ Ray addresses

@@ -26,8 +26,9 @@ LAYERS = ["the problem", "measuring, services", "controllers", "running", "what 
 # a gap. An import may go to any lower row, or to the right within its row: the order
 # below (each row read right to left, bottom row first) is the one the check uses.
 ROWS: list[tuple[int, list[str | None]]] = [
-    (0, ["problem", "dynamics", "scenario", "fileio", "references", "validation", "errors"]),
-    (1, ["metrics", "progress", "interrupts", "cluster", "statistics"]),
+    (0, ["problem", "scenario", "plants.kinematic", "dynamics", "plants.params", "fileio", "references",
+         "validation", "errors"]),
+    (1, ["metrics", "plants", "plants.mujoco", "progress", "interrupts", "cluster", "statistics"]),
     (2, [None, "controllers.base", None, "controllers.settings", None]),
     (2, ["controllers.gpi", "controllers.gpi.policy", "controllers.gpi.solve", "controllers.gpi.cache",
          "controllers.gpi.settings", "controllers.gpi.distributed", "controllers.gpi.kernels",
@@ -43,11 +44,12 @@ RUN_PATH = [("cli", "experiments"), ("experiments", "config"), ("config", "filei
             ("config", "controllers"), ("config", "controllers.settings"), ("experiments", "controllers"),
             ("controllers", "controllers.registry"), ("controllers.registry", "controllers.simple"),
             ("controllers.registry", "controllers.cec"), ("controllers.registry", "controllers.gpi"),
-            ("experiments", "simulate"), ("simulate", "controllers.base"), ("simulate", "dynamics"),
+            ("experiments", "simulate"), ("simulate", "controllers.base"), ("simulate", "plants"),
+            ("plants", "plants.kinematic"), ("plants.kinematic", "dynamics"),
             ("simulate", "metrics"), ("metrics", "problem"), ("metrics", "dynamics"),
             ("experiments", "report"), ("report", "fileio"), ("report", "plots"), ("plots", "problem")]
 STEPS = {"cli": 1, "config": 2, "experiments": 3, "controllers": 4, "controllers.registry": 4,
-         "controllers.settings": 4, "simulate": 5, "controllers.base": 5, "dynamics": 6, "metrics": 7,
+         "controllers.settings": 4, "simulate": 5, "controllers.base": 5, "plants": 6, "dynamics": 6, "metrics": 7,
          "problem": 7, "report": 8, "fileio": 8, "plots": 8}
 
 

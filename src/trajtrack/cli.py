@@ -73,10 +73,34 @@ def summary_lines(m: dict[str, Any]) -> list[str]:
     return lines
 
 
-def cmd_run(args: argparse.Namespace) -> int:
-    from .experiments import load_config, run, write_run
+def _load(args: argparse.Namespace):
+    """The scenario of ``--config`` with ``--plant`` over its plant, and its controller
+    defaults; a MuJoCo plant without MuJoCo installed fails here, before any work."""
+    from .experiments import load_config
+    from .plants import import_mujoco
 
     scenario, defaults = load_config(args.config)
+    if getattr(args, "plant", None) is not None:
+        scenario = scenario.replace(plant=args.plant)
+    if scenario.plant == "mujoco":
+        import_mujoco()
+    return scenario, defaults
+
+
+def _add_scenario_flags(p: argparse.ArgumentParser,
+                        config_help: str = "scenario TOML file overriding the default scenario") -> None:
+    """--config and --plant: the scenario the command runs (read by :func:`_load`)."""
+    from .plants import PLANTS
+
+    p.add_argument("--config", metavar="FILE", help=config_help)
+    p.add_argument("--plant", choices=PLANTS, help="the plant the runs step, over the scenario's plant.kind "
+                   "(mujoco needs: pip install 'trajtrack[mujoco]')")
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from .experiments import run, write_run
+
+    scenario, defaults = _load(args)
     options = {**defaults.get(args.controller, {}), **_parse_options(args.opt)}
     if args.no_cache:
         options["cache"] = False
@@ -114,9 +138,9 @@ def _write_study(study, out: Path) -> None:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from .experiments import compare, load_config
+    from .experiments import compare
 
-    scenario, defaults = load_config(args.config)
+    scenario, defaults = _load(args)
     names = [c.strip() for c in args.controllers.split(",") if c.strip()]
     _start_ray(args)
     study = compare(scenario, names, seeds=args.seeds, options=defaults, noise=not args.no_noise,
@@ -126,9 +150,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from .experiments import load_config, sweep
+    from .experiments import sweep
 
-    scenario, defaults = load_config(args.config)
+    scenario, defaults = _load(args)
     _start_ray(args)
     study = sweep(args.file, seeds=args.seeds, scenario=scenario, defaults=defaults, progress=True, use_ray=args.ray)
     _write_study(study, Path(args.out or f"runs/sweep-{Path(args.file).stem}"))
@@ -209,7 +233,7 @@ def _add_run(sub) -> None:
                                    "errors.png (and run.gif with --gif) into --out.")
     p.add_argument("--controller", default="simple", metavar="NAME",
                    help=f"controller to run: {', '.join(REGISTRY)} (default: simple)")
-    p.add_argument("--config", metavar="FILE", help="scenario TOML file overriding the default scenario")
+    _add_scenario_flags(p)
     p.add_argument("--seed", type=_seed, default=0, help="noise seed, an integer >= 0 (default: 0)")
     p.add_argument("--no-noise", action="store_true", help="run without motion noise")
     p.add_argument("--out", metavar="DIR", help="output folder (default: runs/<controller>-<seed>/)")
@@ -249,7 +273,7 @@ def _add_compare(sub) -> None:
     p.add_argument("--controllers", default=",".join(REGISTRY),
                    metavar="A,B", help="comma-separated controllers (default: all registered)")
     p.add_argument("--seeds", type=int, default=20, metavar="N", help="number of noise seeds (default: 20)")
-    p.add_argument("--config", metavar="FILE", help="scenario TOML file overriding the default scenario")
+    _add_scenario_flags(p)
     p.add_argument("--no-noise", action="store_true", help="run without motion noise")
     p.add_argument("--out", default="runs/compare", metavar="DIR", help="output folder (default: runs/compare)")
     _add_ray_flags(p, "each (controller, seed) as a task")
@@ -263,7 +287,7 @@ def _add_sweep(sub) -> None:
                                    "the controller's cost weights) and write the compare files plus sweep.png.")
     p.add_argument("file", metavar="FILE.toml", help="sweep file, e.g. examples/sweeps/cec_tuning.toml")
     p.add_argument("--seeds", type=int, default=None, metavar="N", help="number of noise seeds (default: the file's, else 5)")
-    p.add_argument("--config", metavar="FILE", help="scenario TOML file (the sweep file's [scenario] table goes on top)")
+    _add_scenario_flags(p, "scenario TOML file (the sweep file's [scenario] table goes on top of it and of --plant)")
     p.add_argument("--out", metavar="DIR", help="output folder (default: runs/sweep-<file name>)")
     _add_ray_flags(p, "each (variant, seed) as a task")
     p.set_defaults(func=cmd_sweep)
