@@ -51,28 +51,6 @@ def _seed(text: str) -> int:
     return value
 
 
-def _fmt(x: float) -> str:
-    return f"{x:.3f}" if abs(x) < 10 else f"{x:.2f}"
-
-
-def summary_lines(m: dict[str, Any]) -> list[str]:
-    """The short table ``trajtrack run`` prints for one run's metrics."""
-    st = m["step_time_ms"]
-    lines = [
-        f"controller {m['controller']}   seed {m['seed']}   noise {'on' if m['noise'] else 'off'}   steps {m['steps']}",
-        f"  {'':10s}{'error_trans':>14s}{'error_rot':>12s}",
-        f"  {'official':10s}{_fmt(m['official']['error_trans']):>14s}{_fmt(m['official']['error_rot']):>12s}"
-        f"   avg iteration {m['official']['avg_iter_ms']:.3f} ms",
-        f"  {'aligned':10s}{_fmt(m['aligned']['error_trans']):>14s}{_fmt(m['aligned']['error_rot']):>12s}",
-        f"  cost {_fmt(m['cost'])}   mean stage cost {_fmt(m['mean_stage_cost'])}",
-        f"  collisions {m['collisions']}   out of bounds {m['out_of_bounds']}   clipped controls {m['clipped_controls']}",
-        f"  step time median {st['median']:.3f} ms   p99 {st['p99']:.3f} ms   max {st['max']:.3f} ms"
-        f"   build {m['build_time_s']:.2f} s",
-        "  status " + ", ".join(f"{k} {v}" for k, v in m["solver"].items()),
-    ]
-    return lines
-
-
 def _load(args: argparse.Namespace):
     """The scenario of ``--config`` with ``--plant`` over its plant, and its controller
     defaults; a MuJoCo plant without MuJoCo installed fails here, before any work."""
@@ -98,6 +76,7 @@ def _add_scenario_flags(p: argparse.ArgumentParser,
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    from . import report
     from .experiments import run, write_run
 
     scenario, defaults = _load(args)
@@ -108,7 +87,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                  progress=sys.stderr.isatty())
     out = Path(args.out or f"runs/{args.controller}-{args.seed}")
     paths = write_run(scenario, result, out, gif=args.gif, options=options)
-    print("\n".join(summary_lines(result.metrics)))
+    print("\n".join(report.summary_lines(result.metrics)))
     print(f"wrote {', '.join(str(p) for p in paths)}")
     return 0
 
@@ -159,31 +138,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
-def _bytes(n: float) -> str:
-    for unit in ("B", "KB", "MB", "GB", "TB"):
-        if n < 1000 or unit == "TB":
-            return f"{n:.1f} {unit}"
-        n /= 1000
-    return f"{n:.1f} TB"
-
-
-def gpi_stats_lines(stats: dict[str, Any]) -> list[str]:
-    """What ``trajtrack gpi solve`` prints about a solution's statistics."""
-    t = stats["time_s"]
-    lines = [f"cache {stats['cache']}   converged {stats['converged']}   sweeps: "
-             + ", ".join(f"{k} {v}" for k, v in stats["sweeps"].items())]
-    lines.append("time [s]: " + ", ".join(f"{k} {v:.3f}" for k, v in t.items()))
-    mem = stats["memory_bytes"]
-    lines.append(f"memory: tables {_bytes(mem['tables'])}, value+policy {_bytes(mem['value'])}; "
-                 f"an explicit transition tensor would take {_bytes(mem['explicit_tensor'])}")
-    lines.append("residuals (sup-norm change of V per sweep):")
-    for r in stats["residuals"]:
-        changed = f", {r['changed']} controls changed" if r["kind"] == "improve" else ""
-        lines.append(f"  {r['sweep']:3d} {r['kind']:<9s} {r['residual']:.3e}{changed}")
-    return lines
-
-
 def cmd_gpi_solve(args: argparse.Namespace) -> int:
+    from . import report
     from .controllers.gpi import GPISettings, solve_policy
     from .experiments import load_config
 
@@ -198,7 +154,7 @@ def cmd_gpi_solve(args: argparse.Namespace) -> int:
     g = sol.grid
     print(f"gpi solve: grid nt={sol.V.shape[0]} ntheta={g.ntheta} nx={g.nx} ny={g.ny}, "
           f"controls {g.nv}x{g.nomega}, transitions {sol.transitions}")
-    print("\n".join(gpi_stats_lines(sol.stats)))
+    print("\n".join(report.gpi_stats_lines(sol.stats)))
     if args.out:
         sol.save(args.out)
         print(f"wrote {args.out}")

@@ -36,6 +36,52 @@ def summary_table(summary: dict[str, dict[str, Any]]) -> str:
     return "\n".join(rows)
 
 
+def _fmt(x: float) -> str:
+    return f"{x:.3f}" if abs(x) < 10 else f"{x:.2f}"
+
+
+def summary_lines(m: dict[str, Any]) -> list[str]:
+    """The short table ``trajtrack run`` prints for one run's metrics."""
+    st = m["step_time_ms"]
+    lines = [
+        f"controller {m['controller']}   seed {m['seed']}   noise {'on' if m['noise'] else 'off'}   steps {m['steps']}",
+        f"  {'':10s}{'error_trans':>14s}{'error_rot':>12s}",
+        f"  {'official':10s}{_fmt(m['official']['error_trans']):>14s}{_fmt(m['official']['error_rot']):>12s}"
+        f"   avg iteration {m['official']['avg_iter_ms']:.3f} ms",
+        f"  {'aligned':10s}{_fmt(m['aligned']['error_trans']):>14s}{_fmt(m['aligned']['error_rot']):>12s}",
+        f"  cost {_fmt(m['cost'])}   mean stage cost {_fmt(m['mean_stage_cost'])}",
+        f"  collisions {m['collisions']}   out of bounds {m['out_of_bounds']}   clipped controls {m['clipped_controls']}",
+        f"  step time median {st['median']:.3f} ms   p99 {st['p99']:.3f} ms   max {st['max']:.3f} ms"
+        f"   build {m['build_time_s']:.2f} s",
+        "  status " + ", ".join(f"{k} {v}" for k, v in m["solver"].items()),
+    ]
+    return lines
+
+
+def _bytes(n: float) -> str:
+    for unit in ("B", "KB", "MB", "GB", "TB"):
+        if n < 1000 or unit == "TB":
+            return f"{n:.1f} {unit}"
+        n /= 1000
+    return f"{n:.1f} TB"
+
+
+def gpi_stats_lines(stats: dict[str, Any]) -> list[str]:
+    """What ``trajtrack gpi solve`` prints about a solution's statistics."""
+    t = stats["time_s"]
+    lines = [f"cache {stats['cache']}   converged {stats['converged']}   sweeps: "
+             + ", ".join(f"{k} {v}" for k, v in stats["sweeps"].items())]
+    lines.append("time [s]: " + ", ".join(f"{k} {v:.3f}" for k, v in t.items()))
+    mem = stats["memory_bytes"]
+    lines.append(f"memory: tables {_bytes(mem['tables'])}, value+policy {_bytes(mem['value'])}; "
+                 f"an explicit transition tensor would take {_bytes(mem['explicit_tensor'])}")
+    lines.append("residuals (sup-norm change of V per sweep):")
+    for r in stats["residuals"]:
+        changed = f", {r['changed']} controls changed" if r["kind"] == "improve" else ""
+        lines.append(f"  {r['sweep']:3d} {r['kind']:<9s} {r['residual']:.3e}{changed}")
+    return lines
+
+
 def write_run(scenario: Scenario, result: SimResult, out: str | Path, gif: bool = False,
               options: dict[str, Any] | None = None) -> list[Path]:
     """Write metrics.json, trajectory.png, errors.png (and run.gif) into the folder ``out``,
