@@ -15,7 +15,8 @@ from trajtrack import ConfigError, Obstacle, Scenario, Weights, simulate
 from trajtrack.controllers import GPI, REGISTRY
 from trajtrack.controllers.gpi import Grid, PRESETS, Solution, build_model, cost_vector, solve_policy, transition_matrix
 from trajtrack.controllers.gpi.kernels import NumbaKernel, NumpyKernel
-from trajtrack.controllers.gpi.model import axis_weights
+from trajtrack.controllers.gpi.model import auto_penalty, axis_weights
+from trajtrack.controllers.gpi.settings import SolverSettings
 from trajtrack.dynamics import error_step, wrap
 from trajtrack.references import Circle, Lissajous
 
@@ -87,6 +88,25 @@ def test_collision_penalty_marks_discs_and_outside():
     assert model.penalty[t, 0, 0] == 7.0                            # (−3, −3) off it: outside the workspace
     assert model.penalty[t, len(xn) // 2, len(yn) // 2] == 7.0        # the reference itself is in the disc
     assert model.penalty[0, len(xn) // 2, len(yn) // 2] == 0.0        # but free at t = 0
+
+
+def test_auto_penalty_is_the_worst_discounted_tracking_cost():
+    """collision_penalty="auto" = (max state cost + max control cost) / (1 − γ) on the grid:
+    for the default scenario (Q = 4·I, q = 2, h = 1 − cos, R = 0.1·I, γ = 0.95, extent 3 m)
+    that is (4·(3² + 3²) + 2·2 + 0.1·(1² + 1²)) / 0.05 = 1524."""
+    sc = Scenario.default()
+    model = build_model(sc, PRESETS["default"], "gaussian", collision_penalty="auto")
+    assert auto_penalty(model.state_cost, model.control_cost, 0.95) == pytest.approx(1524.0)
+    assert model.penalty.max() == pytest.approx(1524.0)
+    fixed = build_model(sc, PRESETS["default"], "gaussian", collision_penalty=1524.0)
+    np.testing.assert_array_equal(model.penalty > 0, fixed.penalty > 0)
+
+
+def test_auto_penalty_option():
+    assert SolverSettings(collision_penalty="auto").collision_penalty == "auto"
+    with pytest.raises(ConfigError) as err:
+        SolverSettings(collision_penalty="big")
+    assert err.value.field == "collision_penalty"
 
 
 # ---------------------------------------------------------------- kernels

@@ -214,10 +214,19 @@ class Model:
         return 12 * self.explicit_entries
 
 
+def auto_penalty(state_cost: np.ndarray, control_cost: np.ndarray, gamma: float) -> float:
+    """The ``collision_penalty="auto"`` value: the largest discounted cost any policy can incur
+    on the grid, (max state cost + max control cost) / (1 − γ), i.e. staying at the worst
+    tracking error of the grid forever. One unsafe step then costs more than any tracking
+    error it could avoid, so the solved policy never trades a collision for tracking."""
+    return float((np.max(state_cost) + np.max(control_cost)) / (1.0 - gamma))
+
+
 def build_model(scenario: Scenario, grid: Grid, scheme: str = "interp", weights: Weights | None = None,
-                collision_penalty: float = 100.0, margin: float = 0.0) -> Model:
+                collision_penalty: float | str = 100.0, margin: float = 0.0) -> Model:
     """Precompute the transition factors and stage costs of ``scenario`` on ``grid``, under
-    the scenario's kinematic model; penalties where the robot's centre is unsafe."""
+    the scenario's kinematic model; penalties where the robot's centre is unsafe
+    (``collision_penalty`` a number, or "auto": :func:`auto_penalty`)."""
     check.one_of("transitions", scheme, SCHEMES)
     weights = weights or scenario.weights
     ref = scenario.reference_table
@@ -238,8 +247,11 @@ def build_model(scenario: Scenario, grid: Grid, scheme: str = "interp", weights:
     U = np.stack(np.meshgrid(v, om, indexing="ij"), axis=-1)
     P = np.stack(np.broadcast_arrays(xn[None, :, None], yn[None, None, :]), axis=-1) + ref[:, None, None, :2]
     hit = unsafe(scenario, P, margin)
-    return Model(grid, scheme, weights.gamma, _pad(xs), _pad(ys), _pad(ths), state_cost(E, weights),
-                 collision_penalty * hit.astype(float), control_cost(U, weights), v, om,
+    sc_cost, u_cost = state_cost(E, weights), control_cost(U, weights)
+    if collision_penalty == "auto":
+        collision_penalty = auto_penalty(sc_cost, u_cost, weights.gamma)
+    return Model(grid, scheme, weights.gamma, _pad(xs), _pad(ys), _pad(ths), sc_cost,
+                 collision_penalty * hit.astype(float), u_cost, v, om,
                  position_factors(len(v), len(om), scenario.model))
 
 

@@ -33,7 +33,10 @@ class SolverSettings(Settings):
     "interp" or "gaussian"; ``evaluations``: m, evaluation sweeps per improvement;
     ``tol``: stop when an improvement sweep changes no control and V by less than tol;
     ``max_iterations``: improvement sweeps at most; ``collision_penalty`` added to the
-    stage cost where p̃ + r_t lies within ``margin`` m of a disc or of the workspace border;
+    stage cost where p̃ + r_t lies within ``margin`` m of a disc or of the workspace border
+    (a number, or "auto": (max stage cost on the grid) / (1 − γ), the most any policy can
+    lose by tracking badly forever, so no collision is ever worth it; see
+    :func:`~trajtrack.controllers.gpi.model.auto_penalty`);
     ``weights``: cost weights (None: the scenario's); ``backend``: "numba", "numpy" or
     "ray" (the numba kernel on ``workers`` Ray actors; same result, same cache entry).
     """
@@ -44,7 +47,7 @@ class SolverSettings(Settings):
     evaluations: int = 4
     tol: float = 1e-3
     max_iterations: int = 50
-    collision_penalty: float = 100.0
+    collision_penalty: float | str = 100.0
     margin: float = 0.0
     weights: Weights | None = None
     backend: str = "numba"
@@ -55,7 +58,8 @@ class SolverSettings(Settings):
             self, grid=resolve_grid(self.grid), transitions=check.one_of("transitions", self.transitions, SCHEMES),
             evaluations=check.integer("evaluations", self.evaluations, 0),
             tol=check.positive("tol", self.tol), max_iterations=check.integer("max_iterations", self.max_iterations),
-            collision_penalty=check.non_negative("collision_penalty", self.collision_penalty),
+            collision_penalty=(self.collision_penalty if self.collision_penalty == "auto"
+                               else check.non_negative("collision_penalty", self.collision_penalty)),
             margin=check.non_negative("margin", self.margin), weights=check_weights(self.weights),
             backend=check.one_of("backend", self.backend, SOLVER_BACKENDS),
             workers=check.integer("workers", self.workers))
