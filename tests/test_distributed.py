@@ -46,7 +46,7 @@ def test_compare_on_ray_equals_serial(local_ray):
     same_runs(serial, remote)
 
     def untimed(study):
-        return {name: ({k: v for k, v in s["metrics"].items() if k not in TIMING}, s["safe_runs"], s["solver"])
+        return {name: ({k: v for k, v in s["metrics"].items() if k not in TIMING}, s["unsafe_runs"], s["solver"])
                 for name, s in study.summary().items()}
 
     assert untimed(serial) == untimed(remote)

@@ -25,9 +25,15 @@ def test_summary_statistics():
     s = summarize(runs)
     x = [r.metrics["aligned"]["error_trans"] for r in runs]
     assert s["runs"] == 3
-    assert s["metrics"]["aligned.error_trans"] == pytest.approx(
+    a = s["metrics"]["aligned.error_trans"]
+    assert {k: a[k] for k in ("mean", "std", "min", "max")} == pytest.approx(
         {"mean": np.mean(x), "std": np.std(x), "min": min(x), "max": max(x)})
-    assert s["safe_runs"] == sum(r.metrics["collisions"] == 0 and r.metrics["out_of_bounds"] == 0 for r in runs)
+    assert a["low"] <= a["mean"] <= a["high"]               # its 95 % bootstrap interval
+    unsafe = sum(bool(r.metrics["collisions"] or r.metrics["out_of_bounds"] or r.metrics["path_collisions"])
+                 for r in runs)
+    assert s["unsafe_runs"] == unsafe
+    rate = s["unsafe_rate"]
+    assert rate["estimate"] == unsafe / 3 and rate["low"] <= rate["estimate"] <= rate["upper"] <= rate["high"]
     assert set(s["metrics"]) == set(SUMMARY_METRICS)
 
 

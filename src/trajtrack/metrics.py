@@ -1,4 +1,4 @@
-"""The run metrics of docs/problem.md §5: what a run is measured by, and when it is safe.
+"""The run metrics of docs/problem.md §5: what a run is measured by, and when it is unsafe.
 
 This module only measures; the cost and the safety geometry it measures with live in
 :mod:`trajtrack.problem`.
@@ -6,12 +6,13 @@ This module only measures; the cost and the safety geometry it measures with liv
 
 from __future__ import annotations
 
+import math
 from typing import Any, Iterable
 
 import numpy as np
 
-from .dynamics import to_error, wrap
-from .problem import in_collision, outside_workspace, stage_cost
+from .dynamics import step, to_error, wrap
+from .problem import in_collision, obstacle_arrays, outside_workspace, segment_clearance, stage_cost
 from .scenario import Scenario
 
 
@@ -50,20 +51,59 @@ def compute_metrics(scenario: Scenario, states: np.ndarray, refs: np.ndarray, co
         "mean_stage_cost": float(np.mean(costs)) if n else 0.0,
         "collisions": int(np.sum(in_collision(scenario, p))),
         "out_of_bounds": int(np.sum(outside_workspace(scenario, p))),
+        **path_safety(scenario, states),
         "step_time_ms": _step_times(step_time_s),
     }
 
 
+def path_safety(scenario: Scenario, states: np.ndarray) -> dict[str, Any]:
+    """Safety along the path x_0 → x_1 → … → x_N (states (N+1, ≥ 2)), not only at samples.
+
+    ``path_collisions``: steps t whose segment p_t → p_{t+1} meets a disc or leaves the
+    workspace; ``min_clearance`` (m): the least clearance of any segment (its end points
+    included) to a disc's edge or the workspace boundary, negative inside a disc or
+    outside the workspace (inf for a run of no steps).
+    """
+    p = np.asarray(states, dtype=float)[:, :2]
+    clear = segment_clearance(scenario, p[:-1], p[1:])
+    return {"path_collisions": int(np.sum(clear < 0)),
+            "min_clearance": float(np.min(clear)) if len(clear) else math.inf}
+
+
+def step_risk(scenario: Scenario, states: np.ndarray, controls: np.ndarray) -> np.ndarray:
+    """The predicted risk of each step taken: p_t = P(x_{t+1} in a disc or outside the
+    workspace | x_t, u_t), t = 0..N−1, for x_{t+1} = F(x_t, u_t) + w, w ~ N(0, diag σ²),
+    exactly (non-central χ² for a disc, Φ for each wall, the larger of σ_x, σ_y, the events
+    taken as independent). Summed over a run it is the expected number of sample
+    collisions, what the observed count calibrates."""
+    from scipy.stats import ncx2, norm
+
+    s = max(scenario.sigma[0], scenario.sigma[1])
+    mu = step(np.asarray(states)[:-1], np.asarray(controls), scenario.dt)[:, :2]
+    centers, radii = obstacle_arrays(scenario)
+    p_in = np.zeros(len(mu))
+    if len(radii):
+        d = np.linalg.norm(mu[:, None] - centers, axis=-1)
+        p_in = 1 - np.prod(1 - ncx2.cdf((radii / s) ** 2, 2, (d / s) ** 2), axis=1)
+    x0, x1, y0, y1 = scenario.workspace
+    walls = np.stack([mu[:, 0] - x0, x1 - mu[:, 0], mu[:, 1] - y0, y1 - mu[:, 1]], axis=1)
+    p_out = 1 - np.prod(1 - norm.sf(walls / s), axis=1)
+    return 1 - (1 - p_in) * (1 - p_out)
+
+
 def unsafe_steps(metrics: dict[str, Any]) -> int:
-    """Steps of a run that end in a disc or outside the workspace."""
-    return int(metrics["collisions"] + metrics["out_of_bounds"])
+    """Steps of a run that are unsafe: the sample x_{t+1} in a disc or outside the
+    workspace, or the segment p_t → p_{t+1} meeting a disc or leaving it (a step counted
+    by both is counted by each)."""
+    return int(metrics["collisions"] + metrics["out_of_bounds"] + metrics["path_collisions"])
 
 
-def is_safe(metrics: dict[str, Any]) -> bool:
-    """A safe run: no step in a disc and none outside the workspace."""
-    return unsafe_steps(metrics) == 0
+def is_unsafe(metrics: dict[str, Any]) -> bool:
+    """The one definition of an unsafe run (docs/problem.md §5): a sample in a disc or
+    outside the workspace, or a path segment that meets a disc or leaves the workspace."""
+    return unsafe_steps(metrics) > 0
 
 
-def safe_runs(runs: Iterable[dict[str, Any]]) -> int:
-    """How many of the runs (their metrics) are safe."""
-    return sum(1 for m in runs if is_safe(m))
+def unsafe_runs(runs: Iterable[dict[str, Any]]) -> int:
+    """How many of the runs (their metrics) are unsafe (:func:`is_unsafe`)."""
+    return sum(1 for m in runs if is_unsafe(m))

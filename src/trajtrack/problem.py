@@ -100,3 +100,52 @@ def workspace_clearances(px: Any, py: Any, box: tuple[float, float, float, float
     """Signed distances of (px, py) to the four sides of ``box`` shrunk by margin (all ≥ 0 inside)."""
     x_lo, x_hi, y_lo, y_hi = box
     return [px - (x_lo + margin), (x_hi - margin) - px, py - (y_lo + margin), (y_hi - margin) - py]
+
+
+def segment_distance(a: np.ndarray, b: np.ndarray, centers: np.ndarray) -> np.ndarray:
+    """Distance from each centre (n, 2) to each segment a–b (a, b: (..., 2)) -> (..., n).
+
+    The closest point is a + τ(b − a) with τ the projection of c − a on b − a clipped
+    to [0, 1] (τ = 0 for a zero-length segment)."""
+    a = np.asarray(a, dtype=float)[..., None, :]
+    d = np.asarray(b, dtype=float)[..., None, :] - a
+    c = np.asarray(centers, dtype=float).reshape(-1, 2)
+    dd = np.sum(d * d, axis=-1)
+    tau = np.clip(np.sum((c - a) * d, axis=-1) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+    return np.linalg.norm(a + tau[..., None] * d - c, axis=-1)
+
+
+def box_clearance(p: np.ndarray, box: tuple[float, float, float, float]) -> np.ndarray:
+    """Signed distance (m) of positions p (..., 2) to the boundary of ``box``: positive
+    inside, negative outside (by the largest violated side)."""
+    p = np.asarray(p, dtype=float)
+    x0, x1, y0, y1 = box
+    return np.minimum.reduce([p[..., 0] - x0, x1 - p[..., 0], p[..., 1] - y0, y1 - p[..., 1]])
+
+
+def segment_clearance(scenario: Scenario, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Least clearance (m) of each segment a → b (a, b: (..., 2)) to the obstacle discs'
+    edges and the workspace boundary; negative where the segment meets a disc or leaves
+    the workspace (the box is convex, so a segment leaves it iff an end does)."""
+    box = scenario.workspace
+    clear = np.minimum(box_clearance(a, box), box_clearance(b, box))
+    centers, radii = obstacle_arrays(scenario)
+    if len(radii):
+        clear = np.minimum(clear, np.min(segment_distance(a, b, centers) - radii, axis=-1))
+    return clear
+
+
+def gaps(scenario: Scenario) -> np.ndarray:
+    """Narrowest free gap (m) of each disc, then of each workspace side (x_lo, x_hi, y_lo,
+    y_hi), to any other disc or side it faces (inf for a side no disc faces)."""
+    centers, radii = obstacle_arrays(scenario)
+    x_lo, x_hi, y_lo, y_hi = scenario.workspace
+    n = len(radii)
+    out = np.full(n + 4, np.inf)
+    for i in range(n):
+        cx, cy = centers[i]
+        to_walls = np.array([cx - x_lo, x_hi - cx, cy - y_lo, y_hi - cy]) - radii[i]
+        to_discs = [float(np.linalg.norm(centers[i] - centers[j])) - radii[i] - radii[j] for j in range(n) if j != i]
+        out[i] = max(0.0, min([*to_walls, *to_discs]))
+        out[n:] = np.minimum(out[n:], np.maximum(to_walls, 0.0))
+    return out

@@ -14,25 +14,52 @@ from . import plots
 from .fileio import atomic_write, write_json
 from .scenario import Scenario
 from .simulate import SimResult
-from .study import Study, summarize
+from .study import Study, paired_differences, summarize
 
-# (summary metric, column title, decimals, with ± std)
+# (summary metric, column title, decimals, with its 95 % interval)
 COLUMNS = [("aligned.error_trans", "aligned err", 1, True), ("official.error_trans", "official err", 1, True),
-           ("aligned.error_rot", "heading err", 1, True), ("mean_stage_cost", "mean stage cost", 2, True),
-           ("cost", "cost J", 1, True), ("step_time_ms.median", "median ms", 3, False),
-           ("step_time_ms.p99", "p99 ms", 3, False), ("build_time_s", "build s", 2, False)]
+           ("aligned.error_rot", "heading err", 1, True), ("mean_stage_cost", "mean stage cost", 3, True),
+           ("cost", "cost J", 2, True), ("min_clearance", "min clearance m", 3, True),
+           ("step_time_ms.median", "median ms", 3, False), ("step_time_ms.p99", "p99 ms", 2, False),
+           ("build_time_s", "build s", 2, False)]
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.2g} %" if x else "0 %"
+
+
+def unsafe_cell(s: dict[str, Any]) -> str:
+    """Unsafe runs k/n, the rate's 95 % Clopper–Pearson interval and one-sided upper bound."""
+    r = s["unsafe_rate"]
+    return f"{s['unsafe_runs']}/{s['runs']} [{_pct(r['low'])}, {_pct(r['high'])}], ≤ {_pct(r['upper'])}"
 
 
 def summary_table(summary: dict[str, dict[str, Any]]) -> str:
-    """Markdown table of the main metrics, one row per variant (means ± std over seeds)."""
-    head = "| variant | " + " | ".join(c[1] for c in COLUMNS) + " | safe runs | status |"
+    """Markdown table of the main metrics, one row per variant: means over seeds with their
+    95 % bootstrap intervals [low, high] (step times: means of the per-run statistic), and
+    the unsafe runs (metrics.is_unsafe) with the rate's interval and upper bound."""
+    head = "| variant | " + " | ".join(c[1] for c in COLUMNS) + " | unsafe runs [95 % CI], 95 % upper | status |"
     rows = [head, "|" + " --- |" * (len(COLUMNS) + 3)]
     for name, s in summary.items():
         m = s["metrics"]
-        cells = [f"{m[k]['mean']:.{d}f} ± {m[k]['std']:.{d}f}" if std else f"{m[k]['mean']:.{d}f}"
-                 for k, _, d, std in COLUMNS]
+        cells = [f"{m[k]['mean']:.{d}f} [{m[k]['low']:.{d}f}, {m[k]['high']:.{d}f}]" if ci else f"{m[k]['mean']:.{d}f}"
+                 for k, _, d, ci in COLUMNS]
         status = ", ".join(f"{k} {v}" for k, v in s["solver"].items() if v)
-        rows.append(f"| {name} | " + " | ".join(cells) + f" | {s['safe_runs']}/{s['runs']} | {status} |")
+        rows.append(f"| {name} | " + " | ".join(cells) + f" | {unsafe_cell(s)} | {status} |")
+    return "\n".join(rows)
+
+
+def paired_table(pairs: list[dict[str, Any]]) -> str:
+    """Markdown table of paired differences a − b on the same seeds: mean with its 95 %
+    interval and the Wilcoxon signed-rank p-value, per metric."""
+    if not pairs:
+        return "(one variant, or too few seeds: no paired comparison)"
+    keys = [k for k in pairs[0] if k not in ("a", "b")]
+    rows = ["| a − b | " + " | ".join(keys) + " |", "|" + " --- |" * (len(keys) + 1)]
+    for p in pairs:
+        cells = [f"{p[k]['difference_estimate']:+.3f} [{p[k]['difference_low']:+.3f}, {p[k]['difference_high']:+.3f}], "
+                 f"p = {p[k]['p_value']:.2g}" for k in keys]
+        rows.append(f"| {p['a']} − {p['b']} | " + " | ".join(cells) + " |")
     return "\n".join(rows)
 
 
@@ -76,11 +103,13 @@ def write_study(study: Study, out: str | Path) -> list[Path]:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     summary = study.summary()
+    pairs = paired_differences(study.results)
     doc = {
         "kind": study.kind, "seeds": study.seeds, "noise": study.noise,
         "variants": [{"name": v.name, "controller": v.controller, "options": jsonable(v.options)}
                      for v in study.variants],
         "summary": summary,
+        "paired": pairs,
         "runs": {name: [r.metrics for r in runs] for name, runs in study.results.items()},
         "scenario": study.scenario.to_dict(),
         "environment": environment(),
@@ -88,18 +117,26 @@ def write_study(study: Study, out: str | Path) -> list[Path]:
     paths = [write_json(out / "results.json", doc)]
     figures = study_figures(study)
     paths += [plots.save_figure(fig, out / name) for name, fig in figures.items()]
-    paths.append(atomic_write(out / "report.md", study_report(study, summary, figures)))
+    paths.append(atomic_write(out / "report.md", study_report(study, summary, figures, pairs)))
     return paths
 
 
-def study_report(study: Study, summary: dict[str, Any], figures: Iterable[str]) -> str:
-    """report.md: the table, the figures and the set-up needed to repeat the study."""
+def study_report(study: Study, summary: dict[str, Any], figures: Iterable[str],
+                 pairs: list[dict[str, Any]] | None = None) -> str:
+    """report.md: the table with its intervals, the paired differences, the figures and the
+    set-up needed to repeat the study."""
     sc = study.scenario
     lines = [f"# trajtrack {study.kind}", "",
              f"{len(study.variants)} variant(s) × {len(study.seeds)} seed(s) "
              f"({study.seeds[0]}–{study.seeds[-1]}), noise {'on' if study.noise else 'off'}, "
              f"{sc.steps} steps of {sc.dt} s.", "",
-             "## Summary (mean ± std over seeds)", "", summary_table(summary), ""]
+             "## Summary (mean over seeds [95 % bootstrap interval])", "",
+             "An unsafe run has a sample in a disc or outside the workspace, or a step whose "
+             "segment meets a disc or leaves it (metrics.is_unsafe); its rate has the exact "
+             "Clopper–Pearson interval and the one-sided 95 % upper bound.", "",
+             summary_table(summary), "",
+             "## Paired differences (same seeds; mean [95 % interval], Wilcoxon signed-rank p)", "",
+             paired_table(pairs or []), ""]
     lines += [f"![{f}]({f})" for f in figures] + [""]
     lines += ["## Set-up", "", "| variant | controller | options |", "| --- | --- | --- |"]
     lines += [f"| {v.name} | {v.controller} | `{jsonable(v.options)}` |" for v in study.variants]

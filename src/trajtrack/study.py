@@ -2,7 +2,9 @@
 
 A :class:`Variant` is a named controller set-up (registry name and keyword options); a
 :class:`Study` runs each variant of one scenario over the same seeds, in this process or
-as Ray tasks. :func:`summarize` gives mean, std, min and max of each summary metric.
+as Ray tasks. :func:`summarize` gives mean (with its 95 % bootstrap interval), std, min and
+max of each summary metric and the unsafe-run rate with its exact intervals;
+:func:`paired_differences` compares variants on the same seeds.
 """
 
 from __future__ import annotations
@@ -16,16 +18,17 @@ from . import validation as check
 from .controllers import check_name, check_options, controller_class
 from .distributed import simulate_many
 from .errors import ConfigError
-from .metrics import safe_runs
+from .metrics import unsafe_runs
 from .progress import bar as progress_bar
 from .scenario import Scenario
 from .simulate import SimResult, simulate
+from .statistics import mean_ci, paired, rate_ci, rate_upper
 
 # Metrics summarised per variant, as dotted paths into SimResult.metrics.
 SUMMARY_METRICS = (
     "official.error_trans", "official.error_rot", "official.avg_iter_ms",
     "aligned.error_trans", "aligned.error_rot", "cost", "mean_stage_cost",
-    "collisions", "out_of_bounds", "clipped_controls",
+    "collisions", "out_of_bounds", "path_collisions", "min_clearance", "clipped_controls",
     "step_time_ms.median", "step_time_ms.p99", "step_time_ms.max", "build_time_s",
 )
 
@@ -66,24 +69,52 @@ def summarize(results: Sequence[SimResult]) -> dict[str, Any]:
 
 
 def summarize_metrics(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """Mean, std, min and max of each summary metric over runs (their metrics dicts);
-    ``safe_runs``: runs with no collision and no step outside the workspace; solver
-    statuses summed."""
+    """Over runs (their metrics dicts): mean with its 95 % bootstrap interval (``low``,
+    ``high``: statistics.mean_ci), std, min and max of each summary metric; ``unsafe_runs``
+    (metrics.is_unsafe) and ``unsafe_rate`` (estimate with its Clopper–Pearson interval and
+    ``upper``, the one-sided 95 % upper bound); solver statuses summed."""
     flat = [flatten(m) for m in runs]
     stats: dict[str, Any] = {}
     for key in SUMMARY_METRICS:
         x = np.array([f[key] for f in flat], dtype=float)
-        stats[key] = {"mean": float(x.mean()), "std": float(x.std()), "min": float(x.min()), "max": float(x.max())}
+        ci = mean_ci(x) if np.all(np.isfinite(x)) else None
+        stats[key] = {"mean": float(x.mean()), "std": float(x.std()), "min": float(x.min()), "max": float(x.max()),
+                      "low": ci.low if ci else float("nan"), "high": ci.high if ci else float("nan")}
     solver: dict[str, int] = {}
     for m in runs:
         for k, v in m["solver"].items():
             solver[k] = solver.get(k, 0) + v
-    return {"runs": len(runs), "safe_runs": safe_runs(runs), "solver": solver, "metrics": stats}
+    k, n = unsafe_runs(runs), len(runs)
+    rate = {**rate_ci(k, n).to_dict(), "upper": rate_upper(k, n)}
+    return {"runs": n, "unsafe_runs": k, "unsafe_rate": rate, "solver": solver, "metrics": stats}
 
 
-def check_seeds(n: Any, field: str = "seeds") -> list[int]:
-    """Seeds 0..n−1 for a positive integer n, else ConfigError naming ``field``."""
-    return list(range(check.integer(field, n)))
+PAIRED_METRICS = ("aligned.error_trans", "official.error_trans", "mean_stage_cost", "min_clearance")
+
+
+def paired_differences(results: dict[str, Sequence[SimResult]],
+                       metrics: Sequence[str] = PAIRED_METRICS) -> list[dict[str, Any]]:
+    """Every pair of variants (a, b) run on the same seeds: for each metric the mean of
+    a − b with its 95 % bootstrap interval and the Wilcoxon signed-rank p-value."""
+    names = list(results)
+    out = []
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            fa = [flatten(r.metrics) for r in results[a]]
+            fb = [flatten(r.metrics) for r in results[b]]
+            if [r.seed for r in results[a]] != [r.seed for r in results[b]] or len(fa) < 2:
+                continue
+            out.append({"a": a, "b": b, **{key: paired(np.array([f[key] for f in fa]),
+                                                       np.array([f[key] for f in fb])).to_dict()
+                                           for key in metrics}})
+    return out
+
+
+def check_seeds(n: Any, field: str = "seeds", start: Any = 0) -> list[int]:
+    """Seeds start..start+n−1 for a positive integer n and an integer start ≥ 0, else
+    ConfigError naming ``field`` (or --seed-start)."""
+    k = check.integer("--seed-start", start, least=0)
+    return list(range(k, k + check.integer(field, n)))
 
 
 @dataclass

@@ -2,9 +2,10 @@
 Ray Tune, replacing the original report's hand tuning.
 
 Each trial builds the controller with sampled options, runs it on seeds 0..K−1 and
-scores the mean of one metric; a trial with an unsafe run (a collision or a step outside
-the workspace) is rejected. The best options are written as a scenario TOML with a ``[controller.NAME]``
-table, which ``trajtrack run --config`` reads.
+scores the mean of one metric (K ≤ 100: tuning sees seeds 0–99 only, so that reports on
+seeds from 1000 are held out); a trial with an unsafe run (metrics.is_unsafe) is rejected.
+The best options are written as a scenario TOML with a ``[controller.NAME]`` table, which
+``trajtrack run --config`` reads.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from . import validation as check
 from .cluster import connect
 from .errors import ConfigError
 from .fileio import atomic_write, dumps_toml
-from .metrics import unsafe_steps
+from .metrics import is_unsafe, unsafe_steps
 from .progress import bar as progress_bar
 from .report import jsonable
 from .scenario import Scenario, Weights
@@ -33,6 +34,7 @@ from .study import SUMMARY_METRICS, flatten
 
 TUNABLE = ("cec", "gpi")
 REJECTED = math.inf  # the score of a trial with an unsafe run
+TUNING_SEEDS = 100   # tuning sees seeds 0–99 only; reports use held-out seeds from 1000
 
 
 def search_space(controller: str) -> dict[str, Any]:
@@ -62,7 +64,7 @@ def score(runs: Sequence[SimResult], metric: str) -> tuple[float, float, int]:
     is unsafe."""
     unsafe = sum(unsafe_steps(r.metrics) for r in runs)
     value = float(np.mean([flatten(r.metrics)[metric] for r in runs]))
-    return (REJECTED if unsafe else value), value, int(unsafe)
+    return (REJECTED if any(is_unsafe(r.metrics) for r in runs) else value), value, int(unsafe)
 
 
 def evaluate(scenario: Scenario, controller: str, options: dict[str, Any], metric: str,
@@ -113,6 +115,9 @@ def tune_controller(scenario: Scenario, controller: str = "cec", metric: str = "
         raise ConfigError("--metric", f"unknown metric {metric!r} (choose from {', '.join(SUMMARY_METRICS)})")
     for name, value in (("--samples", samples), ("--seeds", seeds)):
         check.integer(name, value)
+    if seeds > TUNING_SEEDS:
+        raise ConfigError("--seeds", f"tuning uses seeds 0–{TUNING_SEEDS - 1} only (seeds from 1000 are held out "
+                                     f"for reports), got {seeds}")
     base = dict(options or {})
     if controller == "gpi":
         base.update(cache=False, progress=False)

@@ -1,0 +1,84 @@
+"""Path-collision geometry against a brute-force dense sampling of each segment."""
+
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from trajtrack import Obstacle, Scenario
+from trajtrack.metrics import is_unsafe, path_safety, unsafe_runs
+from trajtrack.problem import segment_distance
+
+coord = st.floats(-3.0, 3.0, allow_nan=False, allow_infinity=False)
+point = st.tuples(coord, coord)
+BOX = (-2.5, 2.5, -2.5, 2.5)
+
+
+def _dense_min(a, b, c, n=20001):
+    tau = np.linspace(0.0, 1.0, n)[:, None]
+    q = np.asarray(a) + tau * (np.asarray(b) - np.asarray(a))
+    return float(np.min(np.linalg.norm(q - np.asarray(c), axis=1)))
+
+
+@settings(max_examples=300, deadline=None)
+@given(point, point, st.lists(point, min_size=1, max_size=4))
+def test_segment_distance_matches_dense_sampling(a, b, centers):
+    d = segment_distance(np.array(a), np.array(b), np.array(centers))
+    assert d.shape == (len(centers),)
+    seg = math.dist(a, b)
+    for c, got in zip(centers, d):
+        dense = _dense_min(a, b, c)
+        # the dense minimum is at most half a sample spacing above the true one
+        assert got <= dense + 1e-9
+        assert dense - got <= seg / 20000 + 1e-9
+
+
+class _Geometry:
+    """What path_safety reads of a scenario (a Scenario refuses a start inside a disc)."""
+
+    def __init__(self, discs):
+        self.obstacles = tuple(Obstacle(c, r) for c, r in discs)
+        self.workspace = BOX
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(point, min_size=2, max_size=6),
+       st.lists(st.tuples(point, st.floats(0.05, 1.0)), min_size=1, max_size=3))
+def test_path_safety_matches_dense_sampling(pts, discs):
+    states = np.array([[x, y, 0.0] for x, y in pts])
+    out = path_safety(_Geometry(discs), states)
+    inside, not_outside, clear = 0, 0, math.inf
+    tau = np.linspace(0.0, 1.0, 2001)[:, None]
+    for a, b in zip(states[:-1, :2], states[1:, :2]):
+        q = a + tau * (b - a)
+        wall = np.min(np.minimum.reduce([q[:, 0] - BOX[0], BOX[1] - q[:, 0], q[:, 1] - BOX[2], BOX[3] - q[:, 1]]))
+        disc = min(np.min(np.linalg.norm(q - np.asarray(c), axis=1)) - r for c, r in discs)
+        c_seg = min(wall, disc)
+        clear = min(clear, c_seg)
+        inside += bool(c_seg < -1e-3)        # clearly a collision
+        not_outside += bool(c_seg <= 1e-3)   # a collision or too close to tell by sampling
+    spacing = np.linalg.norm(np.diff(states[:, :2], axis=0), axis=1).max() / 2000
+    assert out["min_clearance"] <= clear + 1e-9
+    assert clear - out["min_clearance"] <= spacing + 1e-9
+    assert inside <= out["path_collisions"] <= not_outside
+
+
+def test_path_collision_between_safe_samples():
+    # both samples outside the disc, the segment through it; then a sample outside the box
+    sc = Scenario(x0=(-1.0, 0.0, 0.0), obstacles=(Obstacle((0.0, 0.0), 0.3),))
+    states = np.array([[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 2.0, 0.0], [1.0, 3.5, 0.0]])
+    out = path_safety(sc, states)
+    assert out["path_collisions"] == 2      # through the disc, then out of the workspace
+    assert out["min_clearance"] == -0.5     # 0.5 m beyond y = 3
+    safe = path_safety(sc, np.array([[-1.0, 0.0, 0.0], [-1.0, 1.0, 0.0]]))
+    assert safe["path_collisions"] == 0
+    assert safe["min_clearance"] == 0.7     # the segment's closest point to the disc, (−1, 0)
+
+
+def test_unsafe_run_is_defined_once():
+    clean = {"collisions": 0, "out_of_bounds": 0, "path_collisions": 0}
+    assert not is_unsafe(clean)
+    for key in clean:                       # a sample in a disc, outside, or a path crossing
+        assert is_unsafe({**clean, key: 1})
+    assert unsafe_runs([clean, {**clean, "path_collisions": 2}, {**clean, "collisions": 1}]) == 2
