@@ -109,7 +109,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     names = [c.strip() for c in args.controllers.split(",") if c.strip()]
     _start_ray(args)
     study = compare(scenario, names, seeds=args.seeds, options=defaults, noise=not args.no_noise,
-                    progress=True, use_ray=args.ray)
+                    progress=True, use_ray=args.ray, seed_start=args.seed_start)
     _write_study(study, Path(args.out))
     return 0
 
@@ -119,7 +119,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     scenario, defaults = load_config(args.config)
     _start_ray(args)
-    study = sweep(args.file, seeds=args.seeds, scenario=scenario, defaults=defaults, progress=True, use_ray=args.ray)
+    study = sweep(args.file, seeds=args.seeds, scenario=scenario, defaults=defaults, progress=True, use_ray=args.ray,
+                  seed_start=args.seed_start)
     _write_study(study, Path(args.out or f"runs/sweep-{Path(args.file).stem}"))
     return 0
 
@@ -230,14 +231,21 @@ def _add_gpi(sub) -> None:
     p.set_defaults(func=cmd_gpi_solve)
 
 
+def _add_seed_start(p) -> None:
+    p.add_argument("--seed-start", type=int, default=0, metavar="K",
+                   help="first noise seed (default: 0; the defaults were tuned on 0-99, report held-out seeds "
+                        "from 1000)")
+
+
 def _add_compare(sub) -> None:
     """The ``compare`` command."""
     p = sub.add_parser("compare", help="run several controllers over many seeds and write a report",
-                       description="Run every controller over seeds 0..N-1 and write results.json, report.md, "
+                       description="Run every controller over seeds K..K+N-1 and write results.json, report.md, "
                                    "trajectories.png, errors.png and timing.png into --out.")
     p.add_argument("--controllers", default=",".join(REGISTRY),
                    metavar="A,B", help="comma-separated controllers (default: all registered)")
     p.add_argument("--seeds", type=int, default=20, metavar="N", help="number of noise seeds (default: 20)")
+    _add_seed_start(p)
     p.add_argument("--config", metavar="FILE", help="scenario TOML file overriding the default scenario")
     p.add_argument("--no-noise", action="store_true", help="run without motion noise")
     p.add_argument("--out", default="runs/compare", metavar="DIR", help="output folder (default: runs/compare)")
@@ -252,6 +260,7 @@ def _add_sweep(sub) -> None:
                                    "the controller's cost weights) and write the compare files plus sweep.png.")
     p.add_argument("file", metavar="FILE.toml", help="sweep file, e.g. examples/sweeps/cec_tuning.toml")
     p.add_argument("--seeds", type=int, default=None, metavar="N", help="number of noise seeds (default: the file's, else 5)")
+    _add_seed_start(p)
     p.add_argument("--config", metavar="FILE", help="scenario TOML file (the sweep file's [scenario] table goes on top)")
     p.add_argument("--out", metavar="DIR", help="output folder (default: runs/sweep-<file name>)")
     _add_ray_flags(p, "each (variant, seed) as a task")
@@ -267,7 +276,8 @@ def _add_tune(sub) -> None:
     p.add_argument("--controller", default="cec", choices=("cec", "gpi"), help="controller to tune (default: cec)")
     p.add_argument("--metric", default="aligned.error_trans", help="metric to minimise (default: aligned.error_trans)")
     p.add_argument("--samples", type=int, default=16, metavar="N", help="number of trials (default: 16)")
-    p.add_argument("--seeds", type=int, default=3, metavar="K", help="noise seeds per trial (default: 3)")
+    p.add_argument("--seeds", type=int, default=3, metavar="K",
+                   help="noise seeds 0..K-1 per trial (default: 3; at most 100: tuning uses seeds 0-99 only)")
     p.add_argument("--seed", type=int, default=0, help="seed of the search itself (default: 0)")
     p.add_argument("--config", metavar="FILE", help="scenario TOML file to tune on")
     p.add_argument("--out", metavar="FILE", help="output TOML (default: runs/tune-<controller>.toml)")

@@ -25,19 +25,21 @@ def run(scenario: Scenario, controller: str, seed: int = 0, noise: bool = True,
 
 def compare(scenario: Scenario, controllers: Sequence[str] = ("simple", "cec", "gpi"), seeds: int = 20,
             options: dict[str, dict[str, Any]] | None = None, noise: bool = True,
-            progress: bool = True, use_ray: bool = False) -> Study:
-    """Run each controller (default options, or ``options[name]``) over seeds 0..seeds−1."""
-    seed_list = check_seeds(seeds, "--seeds")
+            progress: bool = True, use_ray: bool = False, seed_start: int = 0) -> Study:
+    """Run each controller (default options, or ``options[name]``) over seeds
+    seed_start..seed_start+seeds−1 (held-out seeds: 1000 on; the defaults were tuned on 0–99)."""
+    seed_list = check_seeds(seeds, "--seeds", seed_start)
     study = Study(scenario, compare_variants(controllers, options), seed_list, noise=noise)
     return study.run(progress=progress, use_ray=use_ray)
 
 
 def sweep(path: str | Path, seeds: int | None = None, scenario: Scenario | None = None,
           defaults: dict[str, dict[str, Any]] | None = None, progress: bool = True,
-          use_ray: bool = False) -> Study:
-    """Run the variants of a sweep file over seeds 0..seeds−1 (default: the file's, else 5)."""
+          use_ray: bool = False, seed_start: int = 0) -> Study:
+    """Run the variants of a sweep file over seeds seed_start..seed_start+seeds−1 (seeds:
+    default the file's, else 5)."""
     base, variants, settings = load_sweep(path, scenario, defaults)
-    seed_list = check_seeds(seeds if seeds is not None else settings.get("seeds", 5))
+    seed_list = check_seeds(seeds if seeds is not None else settings.get("seeds", 5), "seeds", seed_start)
     return Study(base, variants, seed_list, kind="sweep").run(progress=progress, use_ray=use_ray)
 
 
