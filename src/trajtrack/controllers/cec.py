@@ -19,11 +19,13 @@ import casadi as ca
 import numpy as np
 
 from .. import validation as check
-from ..dynamics import branch_offset, euler, motion, wrap
-from ..problem import control_cost, disc_clearance, obstacle_arrays, state_cost, workspace_clearances
+from ..dynamics import branch_offset, euler
+from ..problem import control_cost, state_cost
 from ..scenario import Scenario, Weights
 from .base import Controller
-from .settings import Settings, check_weights
+from .cec_nlp import safe_control, solver_options, stage_rows, variable_bounds
+from .risk import default_risk, margins, position_spread, reaction_nose, reaction_steps
+from .settings import Settings, auto_or, check_risk, check_weights
 
 SOLVERS = ("fatrop", "ipopt")
 OBSTACLE_FORMS = ("distance", "squared")
@@ -49,6 +51,19 @@ class CECSettings(Settings):
     ``restart`` re-solve a slack-using solution from a neutral guess; ``slack_weight`` ρ;
     ``soft`` slack on the path rows; ``rebuild_every_step`` (as the original report did;
     for benchmarks).
+
+    Noise-aware options (issue #9; :mod:`trajtrack.controllers.risk`): ``risk`` ε per step
+    and constraint ("auto": 1/(1000·steps); None: the fixed ``margin``) gives stage k the
+    margin ``margin_base`` + z·σ_k, z = Φ⁻¹(1 − ε), σ_k the spread after min(k + 1,
+    ``cap_steps``) uncorrected steps (None: the reaction steps; 0: no cap); ``gap_cap``
+    keeps half the first step's free width in a disc's narrowest gap; ``nose`` "auto" is
+    the reaction nose L = z(σ_n − σ_1) (risk.reaction_nose, n the reaction steps; with the
+    fixed margin z = margin/σ_1), its rows at the first-stage margin, shortened as
+    L·max(0, 1 − v/``nose_speed``) ("auto": z·σ_1/Δ for the reaction nose, else 0: fixed);
+    ``midpoint`` adds disc rows on the midpoint of each step; ``risk_weight`` λ adds
+    λ·Σ_k γ^k Σ_i Φ(−c_ik/σ_k); ``slack_quad`` weighs the slack's square. A primary solve
+    stopped at ``max_iter`` is used when its first step is clear (``accept_clear``, status
+    "capped"), else, with ``resume``, continued once from where it stopped.
     """
 
     controller = "cec"
@@ -56,9 +71,9 @@ class CECSettings(Settings):
     solver: str = "fatrop"
     weights: Weights | None = None
     margin: float = 0.12
-    nose: float = 0.03
+    nose: float | str = "auto"
     lag: float = 0.03
-    max_iter: int = 50
+    max_iter: int = 15
     retry: bool = True
     retry_max_iter: int = 300
     terminal_weight: float = 5.0
@@ -67,17 +82,32 @@ class CECSettings(Settings):
     slack_weight: float = 1e4
     soft: bool = True
     rebuild_every_step: bool = False
+    risk: float | str | None = "auto"
+    cap_steps: int | None = 2
+    margin_base: float = 0.0
+    gap_cap: bool = True
+    midpoint: bool = True
+    risk_weight: float = 0.0
+    slack_quad: float = 1.0
+    nose_speed: float | str = "auto"
+    accept_clear: bool = True
+    resume: bool = True
 
     def __post_init__(self) -> None:
         check.set_fields(
             self, horizon=check.integer("horizon", self.horizon), solver=check.one_of("solver", self.solver, SOLVERS),
-            weights=check_weights(self.weights),
-            **{k: check.non_negative(k, getattr(self, k)) for k in ("margin", "nose", "lag", "terminal_weight")},
+            weights=check_weights(self.weights), risk=auto_or(self.risk, "risk", check_risk, none=True),
+            nose=auto_or(self.nose, "nose", check.non_negative),
+            nose_speed=auto_or(self.nose_speed, "nose_speed", check.non_negative),
+            cap_steps=None if self.cap_steps is None else check.integer("cap_steps", self.cap_steps, least=0),
+            **{k: check.non_negative(k, getattr(self, k))
+               for k in ("margin", "lag", "terminal_weight", "margin_base", "risk_weight", "slack_quad")},
             max_iter=check.integer("max_iter", self.max_iter),
             retry_max_iter=check.integer("retry_max_iter", self.retry_max_iter),
             obstacle_form=check.one_of("obstacle_form", self.obstacle_form, OBSTACLE_FORMS),
             slack_weight=check.positive("slack_weight", self.slack_weight),
-            **{k: check.boolean(k, getattr(self, k)) for k in ("retry", "restart", "soft", "rebuild_every_step")})
+            **{k: check.boolean(k, getattr(self, k)) for k in ("retry", "restart", "soft", "rebuild_every_step",
+                                                               "gap_cap", "midpoint", "accept_clear", "resume")})
 
 
 class Plan(NamedTuple):
@@ -115,7 +145,7 @@ class CEC(Controller):
     """
 
     name = "cec"
-    statuses = ("ok", "retried", "fallback_plan", "fallback_safe")
+    statuses = ("ok", "retried", "capped", "fallback_plan", "fallback_safe")
     settings_type = CECSettings
 
     def __init__(self, scenario: Scenario, settings: CECSettings | None = None, **options: Any) -> None:
@@ -132,11 +162,34 @@ class CEC(Controller):
         table = np.tile(base, (reps, 1))[:P + T + 1].copy()
         table[:, 2] = np.unwrap(table[:, 2])       # continuous headings along any window
         self._table = table
+        self._resolve_margins()
         self.n_builds = 0
         t0 = time.perf_counter()
         self._build()
         self.build_time_s = time.perf_counter() - t0
         self.reset()
+
+    def _resolve_margins(self) -> None:
+        """``risk`` (ε, None for the fixed margin), ``cap_steps``, ``nose_length`` (m) and the
+        margin tables ``margins`` (discs + 4 walls, T) and ``mid_margins`` (discs, T), NLP
+        parameters, so they are reported and change without a rebuild."""
+        s, sc = self.settings, self.scenario
+        self.risk = default_risk(sc) if s.risk == "auto" else s.risk
+        self.cap_steps = reaction_steps(sc) if s.cap_steps is None else s.cap_steps
+        lookahead = 0.0 if s.nose == "auto" else s.nose
+        table = margins(sc, s.horizon, self.risk, s.margin, s.margin_base, self.cap_steps, s.gap_cap, lookahead)
+        self.z = table.z if table.z is not None else s.margin / float(table.spreads[0])
+        self.nose_length = reaction_nose(sc, self.z) if s.nose == "auto" else s.nose
+        if s.nose_speed != "auto":
+            self.nose_speed = s.nose_speed
+        else:                                      # only the reaction nose is gated by speed
+            self.nose_speed = self.z * float(table.spreads[0]) / sc.dt if s.nose == "auto" else 0.0
+        self.margins, self.mid_margins, self.spreads = table.stage, table.mid, table.spreads
+        self.risk_spreads = position_spread(sc, np.arange(1, s.horizon + 1))
+
+    def parameters(self, state: np.ndarray, ref: np.ndarray) -> np.ndarray:
+        """The NLP's parameters: x_0, the reference window (T+1, 3), the margin tables."""
+        return np.concatenate([state, np.ravel(ref), self.margins.ravel(order="F"), self.mid_margins.ravel(order="F")])
 
     def reference_window(self, t: int) -> np.ndarray:
         """The planned reference r_{t+k−lag}, k = 0..T, (T+1, 3), headings continuous."""
@@ -144,20 +197,6 @@ class CEC(Controller):
         return self._table[k:k + self.settings.horizon + 1].copy()
 
     # ------------------------------------------------------------------ build
-    def _stage_rows(self, x: ca.SX, u: ca.SX) -> tuple[ca.SX, list]:
-        """The Euler successor of stage (x, u) and its path rows (≥ 0 when clear)."""
-        s, sc = self.settings, self.scenario
-        nxt = x + ca.vertcat(*motion(x[2], u[0], u[1], sc.dt, ca.cos, ca.sin))
-        slack = u[2] if s.soft else 0
-        points = [nxt[:2]]
-        if s.nose:
-            points.append(nxt[:2] + s.nose * ca.vertcat(ca.cos(nxt[2]), ca.sin(nxt[2])))
-        squared = s.obstacle_form == "squared"
-        rows = [disc_clearance(q[0], q[1], c, r + s.margin, squared, ca.sqrt) + slack
-                for c, r in zip(*obstacle_arrays(sc)) for q in points]
-        rows += [d + slack for d in workspace_clearances(nxt[0], nxt[1], sc.workspace, s.margin)]
-        return nxt, rows
-
     def _build(self) -> None:
         """Build the NLP and its solvers (the primary and, with ``retry``, the other)."""
         s, wt, T = self.settings, self.weights, self.settings.horizon
@@ -165,35 +204,36 @@ class CEC(Controller):
         U = [ca.SX.sym(f"u{k}", self._nu) for k in range(T)]
         x_init = ca.SX.sym("x_init", 3)
         ref = ca.SX.sym("r", 3, T + 1)             # reference window, column k = r_{t+k}
+        nd = len(self.scenario.obstacles)
+        M = ca.SX.sym("margin", nd + 4, T)         # margins (m): discs then walls × stages
+        MM = ca.SX.sym("mid_margin", nd, T)        # midpoint margins (m)
         J, rows, lbg, ubg, eq, variables = 0, [X[0] - x_init], [0.0] * 3, [0.0] * 3, [True] * 3, []
         for k in range(T):
             x, u = X[k], U[k]
             variables += [x, u]
-            nxt, path = self._stage_rows(x, u)
+            nxt, path, risk = stage_rows(s, self.scenario, self.nose_length, self.nose_speed,
+                                         float(self.risk_spreads[k]), k, x, u, M, MM)
             rows += [X[k + 1] - nxt, *path]        # fatrop: the gap first, then the path rows
+            if k == 0:
+                first = ca.vertcat(*rows[1:])      # stage 0's gap and path rows
             lbg += [0.0] * (3 + len(path))
             ubg += [0.0] * 3 + [math.inf] * len(path)
             eq += [True] * 3 + [False] * len(path)
             slack = u[2] if s.soft else 0
-            J += wt.gamma ** k * (state_cost(x - ref[:, k], wt, ca.cos) + control_cost(u, wt)
-                                  + s.slack_weight * (slack + slack * slack))
+            J += wt.gamma ** k * (state_cost(x - ref[:, k], wt, ca.cos) + control_cost(u, wt) + risk
+                                  + s.slack_weight * (slack + s.slack_quad * slack * slack))
         variables.append(X[T])
         J += wt.gamma ** T * s.terminal_weight * state_cost(X[T] - ref[:, T], wt, ca.cos)
-        w, p = ca.vertcat(*variables), ca.vertcat(x_init, ca.vec(ref))
+        w, p = ca.vertcat(*variables), ca.vertcat(x_init, ca.vec(ref), ca.vec(M), ca.vec(MM))
         nlp = {"x": w, "p": p, "f": J, "g": ca.vertcat(*rows)}
         self.objective = ca.Function("objective", [w, p], [J])
-        sc = self.scenario
-        lbx, ubx = np.full(self._n, -np.inf), np.full(self._n, np.inf)
-        for k in range(T):
-            i = k * self._ns + 3
-            lbx[i:i + 2], ubx[i:i + 2] = sc.u_min, sc.u_max
-            if s.soft:
-                lbx[i + 2] = 0.0
+        self._first_rows = ca.Function("first_rows", [w, p], [first])
+        lbx, ubx = variable_bounds(self.scenario, T, self._ns, s.soft)
         # nlpsol inputs lbx, ubx, lbg, ubg (fixed) and empty multiplier guesses lam_x0, lam_g0
         self._bounds = [ca.DM(b) for b in (lbx, ubx, lbg, ubg)] + [ca.DM(), ca.DM()]
         names = [s.solver] + ([n for n in SOLVERS if n != s.solver] if s.retry else [])
         caps = [s.max_iter, s.retry_max_iter]
-        self._solvers = [ca.nlpsol(f"cec_{n}", n, nlp, _solver_options(n, cap, eq)) for n, cap in zip(names, caps)]
+        self._solvers = [ca.nlpsol(f"cec_{n}", n, nlp, solver_options(n, cap, eq)) for n, cap in zip(names, caps)]
         self.n_builds += 1
 
     # ------------------------------------------------------------------ run
@@ -236,12 +276,15 @@ class CEC(Controller):
         ref = self.reference_window(t)
         if not np.all(np.isfinite(state)):        # nothing to plan from: stand still
             self.status = "fallback_safe"
-            return self._safe_control(state, ref[0])
+            return safe_control(self.scenario, state, ref[0])
         ref[:, 2] -= branch_offset(ref[0, 2], state[2])
         guess = self._shifted_guess(state)
-        p = ca.DM(np.concatenate([state, ref.ravel()]))
+        p = ca.DM(self.parameters(state, ref))
         for i, solver in enumerate(self._solvers):
+            self._capped, self._iterate = False, None
             sol = self._solve(solver, guess, p)
+            if sol is None and i == 0 and self._iterate is not None and self.settings.resume:
+                sol = self._solve(solver, self._iterate, p)   # stopped at its cap: go on once
             if sol is not None and self.settings.restart and self._max_slack(sol[0]) > 1e-6:
                 # the warm start may have led into a penalised local minimum cutting into the
                 # margin: solve once more from a neutral guess, keep that if clean and cheaper
@@ -250,7 +293,7 @@ class CEC(Controller):
                     sol = alt
             if sol is not None:
                 self._accept(sol[0])
-                self.status = "ok" if i == 0 else "retried"
+                self.status = "capped" if self._capped else ("ok" if i == 0 else "retried")
                 return self.plan.controls[0].copy()
         return self._fallback(state, ref[0], guess)
 
@@ -262,7 +305,7 @@ class CEC(Controller):
             self.status = "fallback_plan"
             return self.plan.controls[self._age].copy()
         self.status = "fallback_safe"
-        return self._safe_control(state, ref)
+        return safe_control(self.scenario, state, ref)
 
     def _max_slack(self, w: np.ndarray) -> float:
         return float(np.max(w[5:self.settings.horizon * self._ns:self._ns])) if self.settings.soft else 0.0
@@ -281,9 +324,22 @@ class CEC(Controller):
             return None
         w = out[0].full().ravel()
         f = float(out[1])
-        if not (solver.stats()["success"] and np.all(np.isfinite(w)) and math.isfinite(f)):
+        if not (np.all(np.isfinite(w)) and math.isfinite(f)):
             return None
+        if not solver.stats()["success"]:
+            self._iterate = w
+            if not (self.settings.accept_clear and self._first_step_clear(w, p)):
+                return None
+            self._capped = True
         return w, f
+
+    def _first_step_clear(self, w: np.ndarray, p: ca.DM) -> bool:
+        """Whether an unconverged iterate's first step can be used: x_1 = F(x_0, u_0) (gap
+        ≤ 1e-6 m), every stage-0 row clear with its margin, no slack."""
+        rows = self._first_rows(w, p).full().ravel()
+        slack = w[5] if self.settings.soft else 0.0
+        return bool(np.all(np.abs(rows[:3]) <= 1e-6) and np.all(rows[3:] >= -1e-6) and slack <= 1e-6
+                    and abs(w[0:3] - np.asarray(p[:3]).ravel()).max() <= 1e-6)
 
     def _accept(self, w: np.ndarray) -> None:
         ns, T = self._ns, self.settings.horizon
@@ -291,24 +347,3 @@ class CEC(Controller):
         self._age = 0
         stages = w[:T * ns].reshape(T, ns)
         self.plan = Plan(np.concatenate([stages[:, :3], w[None, -3:]]), stages[:, 3:5].copy())
-
-    def _safe_control(self, state: np.ndarray, ref: np.ndarray) -> np.ndarray:
-        """Stop (v = 0) and turn toward the reference point (its heading when within 5 cm)."""
-        sc = self.scenario
-        dx, dy = ref[0] - state[0], ref[1] - state[1]
-        target = math.atan2(dy, dx) if math.hypot(dx, dy) > 0.05 else ref[2]
-        turn = target - state[2]
-        om = min(max(wrap(turn) / sc.dt, sc.omega_min), sc.omega_max) if math.isfinite(turn) else 0.0
-        return np.array([min(max(0.0, sc.v_min), sc.v_max), om])
-
-
-def _solver_options(solver: str, max_iter: int, equality: list[bool]) -> dict[str, Any]:
-    """nlpsol options of ``solver`` (fatrop tol 1e-4: at 1e-6 some solves crawled to the
-    iteration cap when an obstacle entered the horizon)."""
-    common = {"expand": True, "print_time": False, "error_on_fail": False}
-    if solver == "fatrop":
-        return {**common, "structure_detection": "auto", "equality": equality,
-                "fatrop": {"print_level": 0, "max_iter": max_iter, "tol": 1e-4, "mu_init": 1e-2,
-                           "bound_push": 1e-4, "bound_frac": 1e-4}}
-    return {**common, "ipopt": {"print_level": 0, "sb": "yes", "max_iter": max_iter,
-                                "linear_solver": "mumps", "warm_start_init_point": "yes", "mu_init": 1e-3}}

@@ -70,3 +70,15 @@ def _plain(value: Any) -> Any:
 def check_weights(value: Any) -> Weights | None:
     """None (the controller's default weights) or a Weights."""
     return None if value is None else check.instance("weights", value, Weights, "a trajtrack.Weights")
+
+
+def check_risk(field: str, value: Any) -> float:
+    """A per-step risk: a probability in (0, 0.5)."""
+    return check.number(field, value, 0.0, 0.5, low_open=True, high_open=True, what="a probability in (0, 0.5)")
+
+
+def auto_or(value: Any, field: str, rule, none: bool = False) -> Any:
+    """"auto", (with ``none``) None, or a value checked by ``rule(field, value)``."""
+    if value == "auto" or (none and value is None):
+        return value
+    return rule(field, value)

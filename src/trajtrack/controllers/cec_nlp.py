@@ -1,0 +1,80 @@
+"""CEC's NLP, stage by stage: the Euler successor, the path rows with their margin
+parameters (centre, nose and midpoint of each step against every disc; the workspace),
+the optional risk cost, and the solvers' options (docs/problem.md §4, issue #9)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from ..dynamics import motion, wrap
+from ..problem import disc_clearance, obstacle_arrays, workspace_clearances
+from ..scenario import Scenario
+from .settings import Settings
+
+
+def stage_rows(s: Settings, sc: Scenario, nose: float, nose_speed: float, spread: float, k: int,
+               x: ca.SX, u: ca.SX, M: ca.SX, MM: ca.SX) -> tuple[ca.SX, list, Any]:
+    """Stage k (x, u) of a CEC with settings ``s``: the Euler successor, its path rows (≥ 0
+    when clear, slack added) with the margin parameters M (discs then walls, × T) and MM
+    (midpoints, discs × T), and its risk cost λ·Σ_i Φ(−c_i/σ_k), σ_k = ``spread``.
+
+    The nose point p + L(cos θ, sin θ), L = ``nose``, keeps the first-stage margin M[:, 0]:
+    facing a disc the centre keeps L more, tangent to it none (risk.reaction_nose)."""
+    nxt = x + ca.vertcat(*motion(x[2], u[0], u[1], sc.dt, ca.cos, ca.sin))
+    squared = s.obstacle_form == "squared"
+    centers, radii = obstacle_arrays(sc)
+    length = nose * ca.fmax(0.0, 1.0 - u[0] / nose_speed) if nose_speed > 0 else nose
+    nose_pt = nxt[:2] + length * ca.vertcat(ca.cos(nxt[2]), ca.sin(nxt[2]))
+    mid = 0.5 * (x[:2] + nxt[:2])
+    rows = []
+    for i, (c, r) in enumerate(zip(centers, radii)):
+        rows.append(disc_clearance(nxt[0], nxt[1], c, r + M[i, k], squared, ca.sqrt))
+        if nose:
+            rows.append(disc_clearance(nose_pt[0], nose_pt[1], c, r + M[i, 0], squared, ca.sqrt))
+        if s.midpoint:
+            rows.append(disc_clearance(mid[0], mid[1], c, r + MM[i, k], squared, ca.sqrt))
+    walls = workspace_clearances(nxt[0], nxt[1], sc.workspace)
+    rows += [d - M[len(radii) + j, k] for j, d in enumerate(walls)]
+    risk = 0
+    if s.risk_weight:
+        clear = [disc_clearance(nxt[0], nxt[1], c, r, False, ca.sqrt) for c, r in zip(centers, radii)] + walls
+        risk = s.risk_weight * sum(0.5 * (1.0 + ca.erf(-q / (spread * math.sqrt(2.0)))) for q in clear)
+    slack = u[2] if s.soft else 0
+    return nxt, [row + slack for row in rows], risk
+
+
+def solver_options(solver: str, max_iter: int, equality: list[bool]) -> dict[str, Any]:
+    """nlpsol options of ``solver`` (fatrop tol 1e-4: at 1e-6 some solves crawled to the
+    iteration cap when an obstacle entered the horizon)."""
+    common = {"expand": True, "print_time": False, "error_on_fail": False}
+    if solver == "fatrop":
+        return {**common, "structure_detection": "auto", "equality": equality,
+                "fatrop": {"print_level": 0, "max_iter": max_iter, "tol": 1e-4, "mu_init": 1e-2,
+                           "bound_push": 1e-4, "bound_frac": 1e-4}}
+    return {**common, "ipopt": {"print_level": 0, "sb": "yes", "max_iter": max_iter,
+                                "linear_solver": "mumps", "warm_start_init_point": "yes", "mu_init": 1e-3}}
+
+
+def variable_bounds(sc: Scenario, horizon: int, ns: int, soft: bool) -> tuple[np.ndarray, np.ndarray]:
+    """lbx, ubx of the stage-ordered variables (x_0, u_0[, s_0], …, x_T): u ∈ U, s ≥ 0."""
+    n = horizon * ns + 3
+    lbx, ubx = np.full(n, -np.inf), np.full(n, np.inf)
+    for k in range(horizon):
+        i = k * ns + 3
+        lbx[i:i + 2], ubx[i:i + 2] = sc.u_min, sc.u_max
+        if soft:
+            lbx[i + 2] = 0.0
+    return lbx, ubx
+
+
+def safe_control(sc: Scenario, state: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """Stop (v = 0) and turn toward the reference point (its heading when within 5 cm)."""
+    dx, dy = ref[0] - state[0], ref[1] - state[1]
+    target = math.atan2(dy, dx) if math.hypot(dx, dy) > 0.05 else ref[2]
+    turn = target - state[2]
+    om = min(max(wrap(turn) / sc.dt, sc.omega_min), sc.omega_max) if math.isfinite(turn) else 0.0
+    return np.array([min(max(0.0, sc.v_min), sc.v_max), om])

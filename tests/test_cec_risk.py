@@ -1,0 +1,103 @@
+"""Noise-aware CEC (issue #9): margins from σ and the geometry, the reaction nose, and what
+they buy on seeds where the fixed-margin CEC stood by a disc and was carried in."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.stats import norm
+
+from trajtrack import ConfigError, Scenario, simulate
+from trajtrack.controllers import CEC
+from trajtrack.controllers.risk import default_risk, position_spread, reaction_nose, reaction_steps
+from trajtrack.problem import gaps
+
+ROOT = Path(__file__).resolve().parents[1]
+FIXED = dict(risk=None, nose=0.03, midpoint=False)       # the CEC of before issue #9
+
+
+@pytest.fixture(scope="module")
+def sc() -> Scenario:
+    return Scenario.default()
+
+
+def test_spread_reaction_steps_and_nose(sc):
+    # σ = 0.04 m per step: √n·σ plus the (small) heading walk carried at v_max
+    s = position_spread(sc, np.array([1, 2, 4]))
+    assert s[0] == pytest.approx(0.04)
+    assert s[1] == pytest.approx(math.sqrt(2 * 0.04 ** 2 + (0.5 * 0.004) ** 2))
+    assert np.all(np.diff(s) > 0)
+    # |ω| ≤ 1 rad/s, Δ = 0.5 s: a quarter turn takes ⌈π/2 / 0.5⌉ = 4 steps, then one to move
+    assert reaction_steps(sc) == 5
+    z = norm.isf(default_risk(sc))
+    s1, s5 = position_spread(sc, np.array([1, 5]))
+    assert reaction_nose(sc, z) == pytest.approx(z * (s5 - s1))
+    assert default_risk(sc) == pytest.approx(1 / (1000 * 240))
+
+
+def test_risk_margins_and_their_report(sc):
+    c = CEC(sc, horizon=6)
+    z = norm.isf(default_risk(sc))
+    assert c.z == pytest.approx(z) and c.risk == pytest.approx(default_risk(sc))
+    assert c.margins.shape == (len(sc.obstacles) + 4, 6) and c.mid_margins.shape == (2, 6)
+    assert c.margins[:, 0] == pytest.approx(z * 0.04, rel=1e-4)        # first stage: one step of noise
+    assert c.mid_margins[:, 0] == pytest.approx(z * 0.02, rel=1e-3)    # its midpoint: half of it
+    two = z * position_spread(sc, np.array([2]))[0]
+    # later stages: two steps, capped halfway between the first stage's margin and half the
+    # narrowest gap (the discs are 0.5 m from the walls)
+    assert two > 0.25
+    assert c.margins[0, 1:] == pytest.approx(0.5 * (z * 0.04 + 0.25), rel=1e-4)
+    assert c.nose_length == pytest.approx(reaction_nose(sc, z))
+    assert c.nose_speed == pytest.approx(z * 0.04 / sc.dt)            # moving z·σ per step outruns the noise
+    fixed = CEC(sc, horizon=3, **FIXED)
+    assert fixed.margins == pytest.approx(np.full((6, 3), 0.12)) and fixed.nose_length == 0.03
+    assert fixed.nose_speed == 0.0
+
+
+def test_gap_cap_keeps_a_narrow_gap_open():
+    sc = Scenario.from_toml(ROOT / "examples" / "scenarios" / "figure8_discs.toml")
+    g = gaps(sc)
+    assert g[0] == pytest.approx(0.4) and g[1] == pytest.approx(0.4)
+    c = CEC(sc, horizon=4)
+    assert np.all(c.margins[:2, 1:] < 0.2) and np.all(c.margins[:2, 0] < 0.2)   # the gap stays open
+    assert np.all(CEC(sc, horizon=4, gap_cap=False).margins[:2, 1:] > 0.2)
+
+
+def test_figure8_scenario_is_trackable():
+    sc = Scenario.from_toml(ROOT / "examples" / "scenarios" / "figure8_discs.toml")
+    assert len(sc.obstacles) >= 3
+    t = np.linspace(0, sc.reference.period, 2001)
+    assert np.linalg.norm(sc.reference.velocity(t), axis=1).max() < sc.v_max
+    omega = np.diff(np.unwrap(sc.reference_table[:, 2])) / sc.dt
+    assert np.abs(omega).max() < sc.omega_max
+    x0 = np.array(sc.x0[:2])
+    assert all(np.linalg.norm(x0 - o.center) > o.radius for o in sc.obstacles)
+
+
+@pytest.mark.parametrize("option, value", [
+    ("risk", 0.0), ("risk", 0.7), ("risk", True), ("risk", "high"), ("cap_steps", -1), ("nose", "long"),
+    ("nose_speed", -1.0), ("margin_base", -0.1), ("risk_weight", -1.0), ("midpoint", 1), ("gap_cap", "no"),
+    ("slack_quad", -2.0),
+])
+def test_bad_risk_options(sc, option, value):
+    with pytest.raises(ConfigError) as exc:
+        CEC(sc, horizon=3, **{option: value})
+    assert exc.value.field == option
+
+
+def test_risk_cost_builds_and_runs(sc):
+    c = CEC(sc, horizon=5, risk_weight=100.0)
+    r = simulate(sc, c, seed=0, steps=20)
+    assert r.metrics["solver"]["fallback_plan"] + r.metrics["solver"]["fallback_safe"] == 0
+
+
+@pytest.mark.parametrize("seed", [119, 181])
+def test_default_keeps_clear_where_the_fixed_margin_stood_into_a_disc(sc, seed):
+    # seeds of issue #9 (from 100–299, neither tuning nor held-out seeds) where the fixed-margin
+    # CEC stopped by the (1, 2) disc, turned on the spot and the noise carried it in
+    assert simulate(sc, CEC(sc, **FIXED), seed=seed).metrics["collisions"] > 0
+    m = simulate(sc, CEC(sc), seed=seed).metrics
+    assert m["collisions"] == m["path_collisions"] == 0 and m["min_clearance"] > 0.02
