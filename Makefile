@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(VENV)/bin/trajtrack compare --out runs/compare
+	$(VENV)/bin/trajtrack compare --seed-start 1000 --out runs/compare
 
 test: $(STAMP)
 	$(PY) -m pytest
@@ -22,6 +22,7 @@ bench: $(STAMP)  # writes the results files the README cites
 	$(PY) benchmarks/bench_cec.py --out benchmarks/results/cec.md
 	$(PY) benchmarks/bench_gpi.py --out benchmarks/results/gpi.md
 	$(PY) benchmarks/bench_ray.py --out benchmarks/results/ray.md
+	sh benchmarks/run_safety.sh  # long (about an hour on 2 cores); resumable, writes benchmarks/results/safety.md
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache
