@@ -42,7 +42,7 @@ BINS = (0.0, 1e-8, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1, 1.0001)
 
 
 def _pct(x: float) -> str:
-    return f"{100 * x:.2g} %"
+    return f"{100 * x:.3g} %"
 
 
 def _mean(x: np.ndarray, d: int = 2) -> str:
@@ -96,15 +96,19 @@ def frontier_figure(points: list[dict], path) -> None:
 
 
 def estimate(args) -> float:
-    total = sum(BUILD_S[c] + SECONDS_PER_RUN[c] * args.seeds for c in args.controllers) * len(args.scenarios)
+    total = sum(BUILD_S[c] + SECONDS_PER_RUN[c] * _seeds(args, c) for c in args.controllers) * len(args.scenarios)
     if "cec" in args.controllers and args.frontier_seeds:
         total += SECONDS_PER_RUN["cec"] * args.frontier_seeds * (len(FRONTIER) + len(RISKS)) * len(args.scenarios)
     return total
 
 
+def _seeds(args, controller: str) -> int:
+    return args.simple_seeds if controller == "simple" and args.simple_seeds else args.seeds
+
+
 def collect(args, bar) -> tuple[dict, list[dict]]:
     """Every cell's runs (from the cache where present), then the frontier points."""
-    main = {(c, s): cell(c, "default", CONTROLLERS[c], s, args.seed_start, args.seeds, bar)
+    main = {(c, s): cell(c, "default", CONTROLLERS[c], s, args.seed_start, _seeds(args, c), bar)
             for s in args.scenarios for c in args.controllers}
     points = []
     if "cec" in args.controllers and args.frontier_seeds:
@@ -127,7 +131,8 @@ def report(args, main: dict, points: list[dict], wall_s: float) -> str:
              f"Command: `python benchmarks/bench_safety.py {' '.join(sys.argv[1:])}` ({wall_s / 60:.0f} min of "
              f"new runs; cached runs are read back).  ",
              f"Held-out seeds {args.seed_start}–{args.seed_start + args.seeds - 1} (the defaults were tuned on "
-             f"0–99). Every controller with its defaults.", "",
+             f"0–99). Every controller with its defaults"
+             + (f"; the simple baseline on the first {args.simple_seeds} of them." if args.simple_seeds else ".") , "",
              "| controller | scenario | runs | unsafe runs [95 % CP] | 95 % upper | path collisions "
              "| min clearance m: min / 1 % / 5 % / median | aligned err [95 %] | official err [95 %] "
              "| mean stage cost [95 %] | wall ms median / p99 | CPU ms median / p99 |",
@@ -170,6 +175,7 @@ def main() -> None:
     ap.add_argument("--seed-start", type=int, default=1000)
     ap.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=list(CONTROLLERS))
     ap.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=list(SCENARIOS))
+    ap.add_argument("--simple-seeds", type=int, default=0, help="seeds for the simple baseline (0: --seeds)")
     ap.add_argument("--frontier-seeds", type=int, default=200, help="held-out seeds per frontier design (0: none)")
     ap.add_argument("--estimate", action="store_true", help="print the estimated time of new runs and exit")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "safety.md"))
@@ -181,7 +187,7 @@ def main() -> None:
         return
     from tqdm import tqdm
 
-    total = len(args.controllers) * len(args.scenarios) * args.seeds
+    total = sum(_seeds(args, c) for c in args.controllers) * len(args.scenarios)
     if "cec" in args.controllers and args.frontier_seeds:
         total += len(args.scenarios) * (len(FRONTIER) - 1 + len(RISKS)) * args.frontier_seeds
     t0 = time.perf_counter()

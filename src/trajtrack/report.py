@@ -25,7 +25,7 @@ COLUMNS = [("aligned.error_trans", "aligned err", 1, True), ("official.error_tra
 
 
 def _pct(x: float) -> str:
-    return f"{100 * x:.2g} %" if x else "0 %"
+    return f"{100 * x:.3g} %" if x else "0 %"
 
 
 def unsafe_cell(s: dict[str, Any]) -> str:
