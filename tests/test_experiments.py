@@ -97,3 +97,19 @@ def test_sweep_command_bad_file_exits_2(tmp_path, capsys):
     assert "no such file" in capsys.readouterr().err
     assert main(["compare", "--controllers", "simple,bogus"]) == 2
     assert "--controllers" in capsys.readouterr().err
+
+
+def test_seed_start_gives_held_out_seeds_and_paired_differences():
+    from trajtrack.study import paired_differences
+
+    sc = Scenario.default().replace(steps=30)
+    study = compare(sc, ["simple", "cec"], seeds=3, seed_start=1000, progress=False)
+    assert [r.seed for r in study.results["cec"]] == [1000, 1001, 1002]
+    (pair,) = paired_differences(study.results)
+    a = [r.metrics["aligned"]["error_trans"] for r in study.results["simple"]]
+    b = [r.metrics["aligned"]["error_trans"] for r in study.results["cec"]]
+    d = pair["aligned.error_trans"]
+    assert pair["a"] == "simple" and d["difference_estimate"] == pytest.approx(np.mean(np.subtract(a, b)))
+    assert d["difference_low"] <= d["difference_estimate"] <= d["difference_high"] and d["n"] == 3
+    with pytest.raises(ConfigError, match="--seed-start"):
+        compare(sc, ["simple"], seeds=2, seed_start=-1, progress=False)

@@ -38,6 +38,8 @@ def test_bad_tune_arguments():
         tune_controller(sc, "simple")
     with pytest.raises(ConfigError, match="--metric"):
         tune_controller(sc, "cec", metric="speed")
+    with pytest.raises(ConfigError, match="seeds 0–99 only"):      # held-out seeds stay held out
+        tune_controller(sc, "cec", seeds=101)
     with pytest.raises(ConfigError, match="--samples"):
         tune_controller(sc, "cec", samples=0)
 
