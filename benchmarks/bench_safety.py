@@ -89,7 +89,7 @@ def frontier_figure(points: list[dict], path) -> None:
         ax.set_title(sc)
         ax.set_xlabel("predicted sample collisions per run")
     axes[0][0].set_ylabel("aligned error_trans (mean)")
-    fig.suptitle("CEC frontier on held-out seeds (o: 0 unsafe runs, x: some)")
+    fig.suptitle("CEC frontier, held-out seeds (o: no unsafe run, x: some)")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
