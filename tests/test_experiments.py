@@ -25,9 +25,15 @@ def test_summary_statistics():
     s = summarize(runs)
     x = [r.metrics["aligned"]["error_trans"] for r in runs]
     assert s["runs"] == 3
-    assert s["metrics"]["aligned.error_trans"] == pytest.approx(
+    a = s["metrics"]["aligned.error_trans"]
+    assert {k: a[k] for k in ("mean", "std", "min", "max")} == pytest.approx(
         {"mean": np.mean(x), "std": np.std(x), "min": min(x), "max": max(x)})
-    assert s["safe_runs"] == sum(r.metrics["collisions"] == 0 and r.metrics["out_of_bounds"] == 0 for r in runs)
+    assert a["low"] <= a["mean"] <= a["high"]               # its 95 % bootstrap interval
+    unsafe = sum(bool(r.metrics["collisions"] or r.metrics["out_of_bounds"] or r.metrics["path_collisions"])
+                 for r in runs)
+    assert s["unsafe_runs"] == unsafe
+    rate = s["unsafe_rate"]
+    assert rate["estimate"] == unsafe / 3 and rate["low"] <= rate["estimate"] <= rate["upper"] <= rate["high"]
     assert set(s["metrics"]) == set(SUMMARY_METRICS)
 
 
@@ -91,3 +97,19 @@ def test_sweep_command_bad_file_exits_2(tmp_path, capsys):
     assert "no such file" in capsys.readouterr().err
     assert main(["compare", "--controllers", "simple,bogus"]) == 2
     assert "--controllers" in capsys.readouterr().err
+
+
+def test_seed_start_gives_held_out_seeds_and_paired_differences():
+    from trajtrack.study import paired_differences
+
+    sc = Scenario.default().replace(steps=30)
+    study = compare(sc, ["simple", "cec"], seeds=3, seed_start=1000, progress=False)
+    assert [r.seed for r in study.results["cec"]] == [1000, 1001, 1002]
+    (pair,) = paired_differences(study.results)
+    a = [r.metrics["aligned"]["error_trans"] for r in study.results["simple"]]
+    b = [r.metrics["aligned"]["error_trans"] for r in study.results["cec"]]
+    d = pair["aligned.error_trans"]
+    assert pair["a"] == "simple" and d["difference_estimate"] == pytest.approx(np.mean(np.subtract(a, b)))
+    assert d["difference_low"] <= d["difference_estimate"] <= d["difference_high"] and d["n"] == 3
+    with pytest.raises(ConfigError, match="--seed-start"):
+        compare(sc, ["simple"], seeds=2, seed_start=-1, progress=False)
