@@ -34,7 +34,7 @@ ROWS: list[tuple[int, list[str | None]]] = [
          "controllers.gpi.settings", "controllers.gpi.distributed", "controllers.gpi.kernels",
          "controllers.gpi.model", "controllers.gpi.grid"]),
     (2, ["controllers", "controllers.registry", "controllers.simple", "controllers.cec", "controllers.cec_nlp",
-         "controllers.risk"]),
+         "controllers.cec_settings", "controllers.risk"]),
     (3, [None, "distributed", "simulate", None, None, None]),
     (4, ["cli", "tuning", "envs", "experiments", "config", "report", "plots", "study", "trajtrack"]),
 ]

@@ -9,123 +9,20 @@ The numbers behind the defaults are in benchmarks/results/cec.md.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
-from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import casadi as ca
 import numpy as np
 
-from .. import validation as check
 from ..dynamics import advance, branch_offset
-from ..errors import ConfigError
 from ..problem import control_cost, state_cost
-from ..scenario import Scenario, Weights
+from ..scenario import Scenario
 from .base import Controller
 from .cec_nlp import safe_control, solver_options, stage_rows, variable_bounds
+from .cec_settings import SOLVERS, CECSettings, check_fits, tuned_weights
 from .risk import default_risk, margins, position_spread, reaction_nose, reaction_steps
-from .settings import Settings, auto_or, check_risk, check_weights
-
-SOLVERS = ("fatrop", "ipopt")
-OBSTACLE_FORMS = ("distance", "squared")
-MAX_HORIZON = 200             # stages of the NLP (its build grows with T, a solve about as T)
-MAX_STAGE_SOLVES = 20_000_000  # steps × horizon of one run: about half an hour at 0.1 ms a stage
-
-
-def tuned_weights(weights: Weights) -> Weights:
-    """The controller's default weights: the scenario's with Q ×8, q ×¼ and R ×⅒ (γ and h kept)."""
-    return dataclasses.replace(weights, Q=tuple(8.0 * v for v in weights.Q), q=0.25 * weights.q,
-                               R=tuple(v / 10.0 for v in weights.R))
-
-
-@dataclass(frozen=True)
-class CECSettings(Settings):
-    """CEC's options (units: steps, m).
-
-    ``horizon`` T; ``solver`` "fatrop" or "ipopt" (MUMPS); ``weights`` the controller's
-    cost weights (None: :func:`tuned_weights` of the scenario's; reported costs always use
-    the scenario's); ``margin`` kept from discs and the workspace border; ``nose`` the
-    distance ahead of the robot of a second point kept clear of the discs (0 drops it);
-    ``lag`` (steps) plans along r(t + k − lag); ``max_iter`` the primary solver's iteration
-    cap; ``retry`` a failed solve with the other solver, capped at ``retry_max_iter``;
-    ``terminal_weight`` w_T; ``obstacle_form`` "distance" or "squared" disc rows;
-    ``restart`` re-solve a slack-using solution from a neutral guess; ``slack_weight`` ρ;
-    ``soft`` slack on the path rows; ``rebuild_every_step`` (as the original report did;
-    for benchmarks).
-
-    Noise-aware options (issue #9; :mod:`trajtrack.controllers.risk`): ``risk`` ε per step
-    and constraint ("auto": 1/(1000·steps); None: the fixed ``margin``) gives stage k the
-    margin ``margin_base`` + z·σ_k, z = Φ⁻¹(1 − ε), σ_k the spread after min(k + 1,
-    ``cap_steps``) uncorrected steps (None: the reaction steps; 0: no cap); ``gap_cap``
-    keeps half the first step's free width in a disc's narrowest gap; ``nose`` "auto" is
-    the reaction nose L = z(σ_n − σ_1) (risk.reaction_nose, n the reaction steps; with the
-    fixed margin z = margin/σ_1), its rows at the first-stage margin, shortened as
-    L·max(0, 1 − v/``nose_speed``) ("auto": z·σ_1/Δ for the reaction nose, else 0: fixed);
-    ``midpoint`` adds disc rows on the midpoint of each step; ``risk_weight`` λ adds
-    λ·Σ_k γ^k Σ_i Φ(−c_ik/σ_k); ``slack_quad`` weighs the slack's square. A primary solve
-    stopped at ``max_iter`` is used when its first step is clear (``accept_clear``, status
-    "capped"), else, with ``resume``, continued once from where it stopped.
-    """
-
-    controller = "cec"
-    horizon: int = 10
-    solver: str = "fatrop"
-    weights: Weights | None = None
-    margin: float = 0.12
-    nose: float | str = "auto"
-    lag: float = 0.03
-    max_iter: int = 15
-    retry: bool = True
-    retry_max_iter: int = 300
-    terminal_weight: float = 5.0
-    obstacle_form: str = "distance"
-    restart: bool = False
-    slack_weight: float = 1e4
-    soft: bool = True
-    rebuild_every_step: bool = False
-    risk: float | str | None = "auto"
-    cap_steps: int | None = 2
-    margin_base: float = 0.0
-    gap_cap: bool = True
-    midpoint: bool = True
-    risk_weight: float = 0.0
-    slack_quad: float = 1.0
-    nose_speed: float | str = "auto"
-    accept_clear: bool = True
-    resume: bool = True
-
-    def __post_init__(self) -> None:
-        if check.integer("horizon", self.horizon) > MAX_HORIZON:
-            raise ConfigError("horizon", f"must be at most {MAX_HORIZON} steps, got {self.horizon:,}")
-        check.set_fields(
-            self, horizon=self.horizon, solver=check.one_of("solver", self.solver, SOLVERS),
-            weights=check_weights(self.weights), risk=auto_or(self.risk, "risk", check_risk, none=True),
-            nose=auto_or(self.nose, "nose", check.non_negative),
-            nose_speed=auto_or(self.nose_speed, "nose_speed", check.non_negative),
-            cap_steps=None if self.cap_steps is None else check.integer("cap_steps", self.cap_steps, least=0),
-            **{k: check.non_negative(k, getattr(self, k))
-               for k in ("margin", "lag", "terminal_weight", "margin_base", "risk_weight", "slack_quad")},
-            max_iter=check.integer("max_iter", self.max_iter),
-            retry_max_iter=check.integer("retry_max_iter", self.retry_max_iter),
-            obstacle_form=check.one_of("obstacle_form", self.obstacle_form, OBSTACLE_FORMS),
-            slack_weight=check.positive("slack_weight", self.slack_weight),
-            **{k: check.boolean(k, getattr(self, k)) for k in ("retry", "restart", "soft", "rebuild_every_step",
-                                                               "gap_cap", "midpoint", "accept_clear", "resume")})
-
-
-def _check_fits(scenario: Scenario, s: CECSettings) -> None:
-    """The settings make sense for ``scenario``: a run within MAX_STAGE_SOLVES, and a margin
-    that leaves room inside the workspace."""
-    if scenario.steps * s.horizon > MAX_STAGE_SOLVES:
-        raise ConfigError("horizon", f"steps × horizon = {scenario.steps:,} × {s.horizon} exceeds "
-                                     f"{MAX_STAGE_SOLVES:,} stage solves for one run")
-    x0, x1, y0, y1 = scenario.workspace
-    if 2 * s.margin >= min(x1 - x0, y1 - y0):
-        raise ConfigError("margin", f"{s.margin} m from every wall leaves no room in the workspace "
-                                    f"({x1 - x0:g} × {y1 - y0:g} m)")
-
 
 class Plan(NamedTuple):
     """A predicted plan: states (T+1, 3) x_0..x_T and controls (T, 2) u_0..u_{T-1}."""
@@ -170,7 +67,7 @@ class CEC(Controller):
 
     def __init__(self, scenario: Scenario, settings: CECSettings | None = None, **options: Any) -> None:
         s = self.settings = CECSettings.make(settings, **options)
-        _check_fits(scenario, s)
+        check_fits(scenario, s)
         super().__init__(scenario, s.weights or tuned_weights(scenario.weights))
         T = s.horizon
         self._nu = 3 if s.soft else 2              # (v, ω[, s]) per stage
