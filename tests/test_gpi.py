@@ -15,7 +15,7 @@ from trajtrack import ConfigError, Obstacle, Scenario, Weights, simulate
 from trajtrack.controllers import GPI, REGISTRY
 from trajtrack.controllers.gpi import Grid, PRESETS, Solution, build_model, cost_vector, solve_policy, transition_matrix
 from trajtrack.controllers.gpi.kernels import NumbaKernel, NumpyKernel
-from trajtrack.controllers.gpi.model import auto_penalty, axis_weights
+from trajtrack.controllers.gpi.model import auto_margin, auto_penalty, axis_weights
 from trajtrack.controllers.gpi.settings import SolverSettings
 from trajtrack.dynamics import error_step, wrap
 from trajtrack.references import Circle, Lissajous
@@ -107,6 +107,23 @@ def test_auto_penalty_option():
     with pytest.raises(ConfigError) as err:
         SolverSettings(collision_penalty="big")
     assert err.value.field == "collision_penalty"
+
+
+def test_auto_margin_is_the_chord_dip_plus_one_and_a_half_sigma():
+    """margin="auto" = √(R_min² + (v_max·Δ)²/4) − R_min + 1.5·max(σ_x, σ_y), R_min the smallest
+    inflated radius: discs 0.3 and 0.7 m, robot 0.2 m, so R_min = 0.5; a 0.6 m step
+    (1.2 m/s × 0.5 s); σ = (0.04, 0.06): √(0.25 + 0.09) − 0.5 + 0.09 = 0.173095..."""
+    sc = Scenario(obstacles=(Obstacle((0.0, 0.0), 0.3), Obstacle((2.0, 2.0), 0.7)), robot_radius=0.2,
+                  v_max=1.2, dt=0.5, sigma=(0.04, 0.06, 0.004))
+    assert auto_margin(sc) == pytest.approx(math.sqrt(0.25 + 0.09) - 0.5 + 0.09)
+    assert auto_margin(Scenario(obstacles=())) == pytest.approx(0.06)     # no discs: 1.5 σ
+    auto = build_model(sc, PRESETS["default"], "gaussian", collision_penalty=7.0, margin="auto")
+    fixed = build_model(sc, PRESETS["default"], "gaussian", collision_penalty=7.0, margin=auto_margin(sc))
+    np.testing.assert_array_equal(auto.penalty, fixed.penalty)
+    assert SolverSettings(margin="auto").margin == "auto"
+    with pytest.raises(ConfigError) as err:
+        SolverSettings(margin="wide")
+    assert err.value.field == "margin"
 
 
 # ---------------------------------------------------------------- kernels

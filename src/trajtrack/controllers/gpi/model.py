@@ -36,7 +36,7 @@ from scipy.special import ndtr
 from ... import validation as check
 from ...dynamics import MODELS, error_step
 from ...errors import ConfigError
-from ...problem import control_cost, state_cost, unsafe
+from ...problem import control_cost, obstacle_arrays, state_cost, unsafe
 from ...scenario import Scenario, Weights
 from .grid import Grid, nearest_index
 
@@ -222,11 +222,26 @@ def auto_penalty(state_cost: np.ndarray, control_cost: np.ndarray, gamma: float)
     return float((np.max(state_cost) + np.max(control_cost)) / (1.0 - gamma))
 
 
+def auto_margin(scenario: Scenario) -> float:
+    """The ``margin="auto"`` value (m): √(R² + (v_max·Δ)²/4) − R + 1.5·σ_pos, R the smallest
+    inflated disc radius (:func:`~trajtrack.problem.obstacle_arrays`), Δ = dt, σ_pos the
+    larger position noise σ. The first term is the chord's dip: a full step whose two ends
+    lie outside R + that dip keeps its segment outside R; the second is 1.5 σ of one-step
+    noise, what a one-step lookahead controller must absorb. No discs: the noise term only."""
+    _, radii = obstacle_arrays(scenario)
+    step = scenario.v_max * scenario.dt
+    dip = float(np.sqrt(radii.min() ** 2 + step ** 2 / 4) - radii.min()) if len(radii) else 0.0
+    return dip + 1.5 * float(max(scenario.sigma[0], scenario.sigma[1]))
+
+
 def build_model(scenario: Scenario, grid: Grid, scheme: str = "interp", weights: Weights | None = None,
-                collision_penalty: float | str = 100.0, margin: float = 0.0) -> Model:
+                collision_penalty: float | str = 100.0, margin: float | str = 0.0) -> Model:
     """Precompute the transition factors and stage costs of ``scenario`` on ``grid``, under
     the scenario's kinematic model; penalties where the robot's centre is unsafe
-    (``collision_penalty`` a number, or "auto": :func:`auto_penalty`)."""
+    (``collision_penalty`` a number, or "auto": :func:`auto_penalty`; ``margin`` in m, or
+    "auto": :func:`auto_margin`)."""
+    if margin == "auto":
+        margin = auto_margin(scenario)
     check.one_of("transitions", scheme, SCHEMES)
     weights = weights or scenario.weights
     ref = scenario.reference_table

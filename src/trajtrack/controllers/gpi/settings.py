@@ -36,7 +36,10 @@ class SolverSettings(Settings):
     stage cost where p̃ + r_t lies within ``margin`` m of a disc or of the workspace border
     (a number, or "auto": (max stage cost on the grid) / (1 − γ), the most any policy can
     lose by tracking badly forever, so no collision is ever worth it; see
-    :func:`~trajtrack.controllers.gpi.model.auto_penalty`);
+    :func:`~trajtrack.controllers.gpi.model.auto_penalty`; ``margin`` in m, or "auto":
+    √(R_min² + (v_max·Δ)²/4) − R_min + 1.5·σ_pos, the chord's dip of a full step past the
+    smallest inflated disc plus 1.5 σ of one-step noise, see
+    :func:`~trajtrack.controllers.gpi.model.auto_margin`);
     ``weights``: cost weights (None: the scenario's); ``backend``: "numba", "numpy" or
     "ray" (the numba kernel on ``workers`` Ray actors; same result, same cache entry).
     """
@@ -48,7 +51,7 @@ class SolverSettings(Settings):
     tol: float = 1e-3
     max_iterations: int = 50
     collision_penalty: float | str = 100.0
-    margin: float = 0.0
+    margin: float | str = 0.0
     weights: Weights | None = None
     backend: str = "numba"
     workers: int = 2
@@ -60,7 +63,8 @@ class SolverSettings(Settings):
             tol=check.positive("tol", self.tol), max_iterations=check.integer("max_iterations", self.max_iterations),
             collision_penalty=(self.collision_penalty if self.collision_penalty == "auto"
                                else check.non_negative("collision_penalty", self.collision_penalty)),
-            margin=check.non_negative("margin", self.margin), weights=check_weights(self.weights),
+            margin=self.margin if self.margin == "auto" else check.non_negative("margin", self.margin),
+            weights=check_weights(self.weights),
             backend=check.one_of("backend", self.backend, SOLVER_BACKENDS),
             workers=check.integer("workers", self.workers))
         if self.backend == "ray" and importlib.util.find_spec("ray") is None:
