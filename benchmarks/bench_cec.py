@@ -34,17 +34,18 @@ def row(solver: str, horizon: int, runs: list[dict], rebuilt: list[dict]) -> str
     n = s["runs"]
     return (f"| {solver} | {horizon} | {st['median']:.3f} | {st['p99']:.2f} | {m['step_time_ms.max']['max']:.1f} "
             f"| {np.median([r['build_time_s'] for r in runs]):.3f} "
-            + "".join(f"| {m[k]['mean']:.2f} ± {m[k]['std']:.2f} "
+            + "".join(f"| {m[k]['mean']:.2f} [{m[k]['low']:.2f}, {m[k]['high']:.2f}] "
                       for k in ("official.error_trans", "aligned.error_trans"))
             + f"| {m['mean_stage_cost']['mean']:.4f} "
-            f"| {m['collisions']['mean'] * n:.0f} | {m['out_of_bounds']['mean'] * n:.0f} "
+            f"| {s['unsafe_runs']}/{n} | {m['collisions']['mean'] * n:.0f} | {m['path_collisions']['mean'] * n:.0f} "
             f"| {s['solver']['retried']} / {s['solver']['fallback_plan']} / {s['solver']['fallback_safe']} "
             f"| {base:.1f} | {base / st['median']:.0f}× |")
 
 
 def main(argv: list[str] | None = None) -> str:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=20, help="seeds 0..N-1 per configuration")
+    ap.add_argument("--seeds", type=int, default=20, help="seeds K..K+N-1 per configuration")
+    ap.add_argument("--seed-start", type=int, default=1000, help="first seed K (default 1000: held out from tuning)")
     ap.add_argument("--rebuild-seeds", type=int, default=2, help="seeds for the rebuilt-every-step baseline (0: none)")
     ap.add_argument("--horizons", type=int, nargs="+", default=[5, 10, 20])
     ap.add_argument("--solvers", nargs="+", default=["fatrop", "ipopt"])
@@ -56,24 +57,28 @@ def main(argv: list[str] | None = None) -> str:
         f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
         f"{platform.system()} {platform.release()}, Python {platform.python_version()}.  ",
         f"Command: `python benchmarks/bench_cec.py {' '.join(argv if argv is not None else sys.argv[1:])}`  ",
-        f"Default scenario with noise, seeds 0..{args.seeds - 1}; controller defaults "
+        f"Default scenario with noise, held-out seeds {args.seed_start}..{args.seed_start + args.seeds - 1}; "
+        f"controller defaults "
         f"(weights {CEC(sc, horizon=1).weights}) apart from solver and T. "
         "Step times in ms: medians over seeds of each run's median and p99; max over all runs. "
-        "Errors: mean ± std over seeds. Collisions, out-of-bounds and fallbacks: totals over seeds. "
+        "Errors: mean over seeds [95 % bootstrap interval]. Unsafe runs (metrics.is_unsafe), sample and path "
+        "collisions and fallbacks: totals over seeds. "
         f"Rebuilt: median step time of the same controller rebuilding its NLP every step "
-        f"(retry off, so one solver is built per step), seeds 0..{args.rebuild_seeds - 1}; ratio = rebuilt / built once.",
+        f"(retry off, so one solver is built per step), seeds {args.seed_start}..{args.seed_start + args.rebuild_seeds - 1}; "
+        "ratio = rebuilt / built once.",
         "",
         "| solver | T | median ms | p99 ms | max ms | build s | official error_trans | aligned error_trans "
-        "| mean stage cost | collisions | out of bounds | retried / fb_plan / fb_safe | rebuilt median ms | ratio |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| mean stage cost | unsafe runs | collisions | path collisions | retried / fb_plan / fb_safe | rebuilt median ms | ratio |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     print("\n".join(lines), flush=True)
     t0 = time.perf_counter()
     for solver in args.solvers:
         for horizon in args.horizons:
-            runs = _runs(sc, CEC(sc, horizon=horizon, solver=solver), range(args.seeds))
+            seeds = range(args.seed_start, args.seed_start + args.seeds)
+            runs = _runs(sc, CEC(sc, horizon=horizon, solver=solver), seeds)
             rebuilt = _runs(sc, CEC(sc, horizon=horizon, solver=solver, retry=False, rebuild_every_step=True),
-                            range(args.rebuild_seeds))
+                            seeds[:args.rebuild_seeds])
             lines.append(row(solver, horizon, runs, rebuilt))
             print(lines[-1], flush=True)
     lines += ["", f"Total wall time {time.perf_counter() - t0:.0f} s."]

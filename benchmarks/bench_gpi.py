@@ -25,7 +25,7 @@ CONFIGS = [("default", "gaussian"), ("default", "interp"), ("fine", "gaussian"),
 NAIVE_GRID = dict(nx=9, ny=9, ntheta=8, nv=3, nomega=5, lookahead_nv=5, lookahead_nomega=9)
 
 
-def child(grid: str, transitions: str, seeds: int) -> dict:
+def child(grid: str, transitions: str, seeds: range) -> dict:
     """Solve one configuration (cache off), then run it closed loop with both lookups."""
     from trajtrack import Scenario, simulate
     from trajtrack.controllers import GPI
@@ -42,7 +42,7 @@ def child(grid: str, transitions: str, seeds: int) -> dict:
     for lookup in ("lookahead", "nearest"):
         ctrl = GPI(sc, grid=grid, transitions=transitions, lookup=lookup, progress=False)
         assert ctrl.solution.stats["cache"] == "hit"
-        loops[lookup] = [simulate(sc, ctrl, seed=s).metrics for s in range(seeds)]
+        loops[lookup] = [simulate(sc, ctrl, seed=s).metrics for s in seeds]
     return {"stats": sol.stats, "jit_s": jit, "peak_rss": peak, "states": int(sol.V.size),
             "controls": len(sol.v) * len(sol.omega), "loops": loops}
 
@@ -92,36 +92,38 @@ def naive(tol: float = 1e-3, sweeps: int = 2) -> dict:
             "fast_sweeps": fast.stats["sweeps"]}
 
 
-def cec_loop(seeds: int) -> list[dict]:
+def cec_loop(seeds: range) -> list[dict]:
     from trajtrack import Scenario, simulate
     from trajtrack.controllers import CEC
 
     sc = Scenario.default()
     ctrl = CEC(sc)
-    return [simulate(sc, ctrl, seed=s).metrics for s in range(seeds)]
+    return [simulate(sc, ctrl, seed=s).metrics for s in seeds]
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=20)
+    ap.add_argument("--seeds", type=int, default=20, help="closed-loop seeds K..K+N-1")
+    ap.add_argument("--seed-start", type=int, default=1000, help="first seed K (default 1000: held out from tuning)")
     ap.add_argument("--out", default=None, help="also write the report to this Markdown file")
     ap.add_argument("--child", nargs=2, metavar=("GRID", "TRANSITIONS"), help=argparse.SUPPRESS)
     args = ap.parse_args()
     from trajtrack.study import summarize_metrics
 
     if args.child:
-        print(json.dumps(child(*args.child, args.seeds), default=float))
+        print(json.dumps(child(*args.child, range(args.seed_start, args.seed_start + args.seeds)), default=float))
         return
     lines = ["# GPI benchmark\n",
              f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}, "
              f"{time.strftime('%Y-%m-%d %H:%M')}  ",
-             f"command: `.venv/bin/python benchmarks/bench_gpi.py --seeds {args.seeds}`\n",
+             f"command: `.venv/bin/python benchmarks/bench_gpi.py --seeds {args.seeds} --seed-start {args.seed_start}`\n",
              "## Solve (cache off; numba backend; JIT excluded)\n",
              "| grid | transitions | states × controls | precompute s | sweeps improve/eval | improve s | evaluate s | **solve s** | JIT s | tables MB | peak RSS MB | explicit tensor GB |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     results = {}
     for grid, tr in CONFIGS:
-        out = subprocess.run([sys.executable, __file__, "--child", grid, tr, "--seeds", str(args.seeds)],
+        out = subprocess.run([sys.executable, __file__, "--child", grid, tr, "--seeds", str(args.seeds),
+                              "--seed-start", str(args.seed_start)],
                              check=True, capture_output=True, text=True).stdout
         r = results[grid, tr] = json.loads(out.strip().splitlines()[-1])
         s = r["stats"]
@@ -132,6 +134,7 @@ def main() -> None:
                      f"{r['peak_rss'] / 1e6:.0f} | {s['memory_bytes']['explicit_tensor'] / 1e9:.1f} |")
         print("\n".join(lines[-1:]), file=sys.stderr)
     nv = naive()
+    fast_n = nv["fast_sweeps"]["improve"] + nv["fast_sweeps"]["evaluate"]
     lines += ["", "## Naive baseline (explicit tensor, per-state loops, synchronous sweeps)\n",
               f"grid {nv['grid'].nx}×{nv['grid'].ny}×{nv['grid'].ntheta}, t = 100, controls {nv['controls']}, "
               f"{nv['states']:,} states, gaussian: explicit tensor {nv['tensor_bytes'] / 1e6:.0f} MB built in "
@@ -139,17 +142,23 @@ def main() -> None:
               f"iteration needs {nv['sweeps_needed']} sweeps to tol 1e-3 → projected **{nv['projected_s']:.0f} s**. "
               f"This implementation on the same grid: **{nv['fast_s']:.3f} s** "
               f"({nv['fast_sweeps']['improve']} improvement + {nv['fast_sweeps']['evaluate']} evaluation sweeps) "
-              f"— ratio **{nv['projected_s'] / nv['fast_s']:,.0f}×**."]
-    cec = cec_loop(args.seeds)
-    lines += ["", f"## Closed loop, {args.seeds} seeds (docs/problem.md §5 metrics; mean over seeds)\n",
-              "| controller | grid | transitions | lookup | aligned error_trans mean (max) | collisions | out of bounds | mean stage cost | step ms median (p99) |",
-              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+              f"— {nv['projected_s'] / nv['fast_s']:,.0f}× in all, of which the algorithm (Gauss–Seidel sweeps "
+              f"over periodic t instead of synchronous ones) gives {nv['sweeps_needed'] / fast_n:.0f}× fewer sweeps "
+              f"and the implementation (separable tables, fused kernel) {nv['per_sweep_s'] / (nv['fast_s'] / fast_n):.0f}× "
+              "faster sweeps; the naive total is projected from 2 timed sweeps, not run."]
+    seeds = range(args.seed_start, args.seed_start + args.seeds)
+    cec = cec_loop(seeds)
+    lines += ["", f"## Closed loop, held-out seeds {seeds[0]}–{seeds[-1]} (docs/problem.md §5 metrics; mean over seeds)\n",
+              "| controller | grid | transitions | lookup | aligned error_trans mean [95 %] | unsafe runs | collisions | path collisions | mean stage cost | step ms median (p99) |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
 
     def row(name, grid, tr, lookup, ms):
-        s = summarize_metrics(ms)["metrics"]
-        e, n = s["aligned.error_trans"], len(ms)
-        lines.append(f"| {name} | {grid} | {tr} | {lookup} | {e['mean']:.2f} ({e['max']:.2f}) | "
-                     f"{s['collisions']['mean'] * n:.0f} | {s['out_of_bounds']['mean'] * n:.0f} | "
+        summary = summarize_metrics(ms)
+        s, n = summary["metrics"], len(ms)
+        e = s["aligned.error_trans"]
+        lines.append(f"| {name} | {grid} | {tr} | {lookup} | {e['mean']:.2f} [{e['low']:.2f}, {e['high']:.2f}] | "
+                     f"{summary['unsafe_runs']}/{n} | {s['collisions']['mean'] * n:.0f} | "
+                     f"{s['path_collisions']['mean'] * n:.0f} | "
                      f"{s['mean_stage_cost']['mean']:.4f} | "
                      f"{np.median([m['step_time_ms']['median'] for m in ms]):.3f} "
                      f"({np.max([m['step_time_ms']['p99'] for m in ms]):.3f}) |")
