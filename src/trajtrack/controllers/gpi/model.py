@@ -235,7 +235,7 @@ def auto_margin(scenario: Scenario) -> float:
 
 
 def build_model(scenario: Scenario, grid: Grid, scheme: str = "interp", weights: Weights | None = None,
-                collision_penalty: float | str = 100.0, margin: float | str = 0.0) -> Model:
+                collision_penalty: float | str = "auto", margin: float | str = "auto") -> Model:
     """Precompute the transition factors and stage costs of ``scenario`` on ``grid``, under
     the scenario's kinematic model; penalties where the robot's centre is unsafe
     (``collision_penalty`` a number, or "auto": :func:`auto_penalty`; ``margin`` in m, or

@@ -40,6 +40,8 @@ class SolverSettings(Settings):
     √(R_min² + (v_max·Δ)²/4) − R_min + 1.5·σ_pos, the chord's dip of a full step past the
     smallest inflated disc plus 1.5 σ of one-step noise, see
     :func:`~trajtrack.controllers.gpi.model.auto_margin`);
+    Both default to "auto" (issue #9: penalty 100 with margin 0 left 14–124 unsafe runs in
+    1,000 on circle, cluttered and figure8_discs; see benchmarks/results/gpi_safety.md).
     ``weights``: cost weights (None: the scenario's); ``backend``: "numba", "numpy" or
     "ray" (the numba kernel on ``workers`` Ray actors; same result, same cache entry).
     """
@@ -50,8 +52,8 @@ class SolverSettings(Settings):
     evaluations: int = 4
     tol: float = 1e-3
     max_iterations: int = 50
-    collision_penalty: float | str = 100.0
-    margin: float | str = 0.0
+    collision_penalty: float | str = "auto"
+    margin: float | str = "auto"
     weights: Weights | None = None
     backend: str = "numba"
     workers: int = 2
