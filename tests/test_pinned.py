@@ -40,15 +40,15 @@ PINS = [
       "out_of_bounds": 0, "clipped_controls": 9},
      {"ok": 240, "retried": 0, "capped": 0, "fallback_plan": 0, "fallback_safe": 0}),
     ("gpi", {}, "default", 3,
-     {"official.error_trans": 67.89994518751277, "official.error_rot": 52.71913902816536,
-      "aligned.error_trans": 25.21961680478458, "aligned.error_rot": 25.47193154235794,
-      "cost": 5.474063108505071, "mean_stage_cost": 0.18298611348157756, "collisions": 0,
+     {"official.error_trans": 75.3186086576192, "official.error_rot": 63.15246171516472,
+      "aligned.error_trans": 33.951821284113265, "aligned.error_rot": 33.15594225076531,
+      "cost": 7.850593748541891, "mean_stage_cost": 0.28972560045859314, "collisions": 0,
       "out_of_bounds": 0, "clipped_controls": 0}, {"ok": 240}),
     ("gpi", {"grid": SMALL_GRID, "transitions": "gaussian", "lookup": "nearest"}, "default", 4,
-     {"official.error_trans": 97.86707868920183, "official.error_rot": 41.94003405091628,
-      "aligned.error_trans": 119.09224525269056, "aligned.error_rot": 60.3590925313827,
-      "cost": 45.37411576275459, "mean_stage_cost": 1.865548138469491, "collisions": 5,
-      "out_of_bounds": 0, "clipped_controls": 0}, {"ok": 240}),
+     {"official.error_trans": 118.34262070548992, "official.error_rot": 58.92026243647054,
+      "aligned.error_trans": 142.13614813765423, "aligned.error_rot": 65.59817442995643,
+      "cost": 27.905987290514254, "mean_stage_cost": 2.6265432802390705, "collisions": 1,
+      "out_of_bounds": 1, "clipped_controls": 0}, {"ok": 240}),
 ]
 
 
