@@ -134,3 +134,22 @@ def test_gpi_solve_prints_statistics_and_saves(tmp_path, capsys):
     grid.write_text("[grid]\nnx = 1\n")
     assert main(argv) == 2
     assert "grid.nx" in capsys.readouterr().err
+
+
+def test_run_hybrid_from_a_controller_table_and_a_bad_value_weight(tmp_path, capsys):
+    cfg = tmp_path / "h.toml"
+    cfg.write_text("steps = 6\n[reference]\nkind = \"lissajous\"\nperiod = 5.0\n"
+                   "[controller.hybrid]\nhorizon = 3\n"
+                   "grid = {nx = 7, ny = 7, ntheta = 8, nv = 3, nomega = 5, lookahead_nv = 3, lookahead_nomega = 5}\n"
+                   "gpi = {evaluations = 2}\n")
+    out = tmp_path / "o"
+    code, _, err = _run(capsys, "run", "--controller", "hybrid", "--config", str(cfg), "--no-cache",
+                        "--opt", "value_weight=0.5", "--out", str(out))
+    assert code == 0, err
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["controller"] == "hybrid" and m["steps"] == 6
+    assert m["options"]["horizon"] == 3 and m["options"]["value_weight"] == 0.5
+    assert m["options"]["gpi"] == {"evaluations": 2}
+    code, _, err = _run(capsys, "run", "--controller", "hybrid", "--config", str(cfg), "--no-cache",
+                        "--opt", "value_weight=-1", "--out", str(tmp_path / "p"))
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "value_weight" in err

@@ -197,7 +197,7 @@ def _add_run(sub) -> None:
     p.add_argument("--gif", action="store_true", help="also write an animation run.gif")
     p.add_argument("--opt", action="append", default=[], metavar="KEY=VALUE",
                    help="controller option, VALUE in TOML syntax, e.g. --opt horizon=15 (repeatable)")
-    p.add_argument("--no-cache", action="store_true", help="do not read or write cached solutions (gpi)")
+    p.add_argument("--no-cache", action="store_true", help="do not read or write cached solutions (gpi, hybrid)")
     p.set_defaults(func=cmd_run)
 
 
@@ -260,11 +260,13 @@ def _add_sweep(sub) -> None:
 
 def _add_tune(sub) -> None:
     """The ``tune`` command."""
+    from .tuning import TUNABLE
+
     p = sub.add_parser("tune", help="search a controller's cost weights with Ray Tune",
                        description="Search the cost weights (Q and R diagonals, q; for CEC also horizon and "
-                                   "margin) with Ray Tune, score each trial on K seeds, reject any trial with an "
+                                   "margin, for the hybrid horizon and value weight) with Ray Tune, score each trial on K seeds, reject any trial with an "
                                    "unsafe run, print the best and write it as a scenario TOML.")
-    p.add_argument("--controller", default="cec", choices=("cec", "gpi"), help="controller to tune (default: cec)")
+    p.add_argument("--controller", default="cec", choices=TUNABLE, help="controller to tune (default: cec)")
     p.add_argument("--metric", default="aligned.error_trans", help="metric to minimise (default: aligned.error_trans)")
     p.add_argument("--samples", type=int, default=16, metavar="N", help="number of trials (default: 16)")
     p.add_argument("--seeds", type=int, default=3, metavar="K",

@@ -23,7 +23,7 @@ def run(scenario: Scenario, controller: str, seed: int = 0, noise: bool = True,
     return simulate(scenario, ctrl, seed=seed, noise=noise, progress=progress)
 
 
-def compare(scenario: Scenario, controllers: Sequence[str] = ("simple", "cec", "gpi"), seeds: int = 20,
+def compare(scenario: Scenario, controllers: Sequence[str] = ("simple", "cec", "gpi", "hybrid"), seeds: int = 20,
             options: dict[str, dict[str, Any]] | None = None, noise: bool = True,
             progress: bool = True, use_ray: bool = False, seed_start: int = 0) -> Study:
     """Run each controller (default options, or ``options[name]``) over seeds

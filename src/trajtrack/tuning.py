@@ -1,4 +1,5 @@
-"""Automatic tuning of a controller's cost weights (and CEC's horizon and margin) with
+"""Automatic tuning of a controller's cost weights (and CEC's horizon and margin, the
+hybrid's horizon and value weight) with
 Ray Tune, replacing the original report's hand tuning.
 
 Each trial builds the controller with sampled options, runs it on seeds 0..K−1 and
@@ -32,19 +33,22 @@ from .scenario import Scenario, Weights
 from .simulate import SimResult, simulate
 from .study import SUMMARY_METRICS, flatten
 
-TUNABLE = ("cec", "gpi")
+TUNABLE = ("cec", "gpi", "hybrid")
 REJECTED = math.inf  # the score of a trial with an unsafe run
 TUNING_SEEDS = 100   # tuning sees seeds 0–99 only; reports use held-out seeds from 1000
 
 
 def search_space(controller: str) -> dict[str, Any]:
-    """Ray Tune search space: Q and R diagonals and q (log-uniform), plus CEC's horizon and margin (m)."""
+    """Ray Tune search space: Q and R diagonals and q (log-uniform), plus CEC's horizon and
+    margin (m), or the hybrid's horizon and value weight."""
     from ray import tune
 
     space = {"Qx": tune.loguniform(0.5, 40.0), "Qy": tune.loguniform(0.5, 40.0), "q": tune.loguniform(0.05, 10.0),
              "Rv": tune.loguniform(0.003, 1.0), "Rw": tune.loguniform(0.003, 1.0)}
     if controller == "cec":
         space.update(horizon=tune.randint(5, 21), margin=tune.uniform(0.05, 0.25))
+    if controller == "hybrid":
+        space.update(horizon=tune.randint(3, 11), value_weight=tune.loguniform(0.3, 3.0))
     return space
 
 
@@ -53,7 +57,7 @@ def trial_options(config: dict[str, Any], scenario: Scenario) -> dict[str, Any]:
     options: dict[str, Any] = {"weights": Weights(Q=(config["Qx"], config["Qy"]), q=config["q"],
                                                   R=(config["Rv"], config["Rw"]), gamma=scenario.weights.gamma,
                                                   heading_cost=scenario.weights.heading_cost)}
-    for key in ("horizon", "margin"):
+    for key in ("horizon", "margin", "value_weight"):
         if key in config:
             options[key] = int(config[key]) if key == "horizon" else float(config[key])
     return options
@@ -119,7 +123,7 @@ def tune_controller(scenario: Scenario, controller: str = "cec", metric: str = "
         raise ConfigError("--seeds", f"tuning uses seeds 0–{TUNING_SEEDS - 1} only (seeds from 1000 are held out "
                                      f"for reports), got {seeds}")
     base = dict(options or {})
-    if controller == "gpi":
+    if controller in ("gpi", "hybrid"):              # a GPI solve per trial's weights
         base.update(cache=False, progress=False)
     connect(address)
     from ray import tune

@@ -1,5 +1,5 @@
 """Controllers: the contract (base), the registry the command line reads (name -> class)
-and the three controllers, imported on first use (CEC needs CasADi, GPI Numba)."""
+and the four controllers, imported on first use (CEC needs CasADi, GPI Numba)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from ..scenario import Scenario
 from .base import Controller, FunctionController, as_controller
 from .registry import REGISTRY, check_name, check_options, controller_class
 
-_LAZY = {"SimpleController": ".simple", "CEC": ".cec", "GPI": ".gpi"}
+_LAZY = {"SimpleController": ".simple", "CEC": ".cec", "GPI": ".gpi", "Hybrid": ".hybrid"}
 
 
 def make_controller(name: str, scenario: Scenario, /, **options: Any) -> Controller:
@@ -27,5 +27,5 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-__all__ = ["CEC", "Controller", "FunctionController", "GPI", "REGISTRY", "SimpleController", "as_controller",
+__all__ = ["CEC", "Controller", "FunctionController", "GPI", "Hybrid", "REGISTRY", "SimpleController", "as_controller",
            "check_name", "check_options", "controller_class", "make_controller"]

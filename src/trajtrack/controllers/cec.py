@@ -141,18 +141,33 @@ class CEC(Controller):
             J += wt.gamma ** k * (state_cost(x - ref[:, k], wt, ca.cos) + control_cost(u, wt) + risk
                                   + s.slack_weight * (slack + s.slack_quad * slack * slack))
         variables.append(X[T])
-        J += wt.gamma ** T * s.terminal_weight * state_cost(X[T] - ref[:, T], wt, ca.cos)
         w, p = ca.vertcat(*variables), ca.vertcat(x_init, ca.vec(ref), ca.vec(M), ca.vec(MM))
-        nlp = {"x": w, "p": p, "f": J, "g": ca.vertcat(*rows)}
-        self.objective = ca.Function("objective", [w, p], [J])
         self._first_rows = ca.Function("first_rows", [w, p], [first])
+        self._n_p = p.numel()
+        nlp = self._nlp(w, p, J, ca.vertcat(*rows), X[T] - ref[:, T])
+        self.objective = ca.Function("objective", [nlp["x"], nlp["p"]], [nlp["f"]])
         lbx, ubx = variable_bounds(self.scenario, T, self._ns, s.soft)
         # nlpsol inputs lbx, ubx, lbg, ubg (fixed) and empty multiplier guesses lam_x0, lam_g0
         self._bounds = [ca.DM(b) for b in (lbx, ubx, lbg, ubg)] + [ca.DM(), ca.DM()]
         names = [s.solver] + ([n for n in SOLVERS if n != s.solver] if s.retry else [])
         caps = [s.max_iter, s.retry_max_iter]
-        self._solvers = [ca.nlpsol(f"cec_{n}", n, nlp, solver_options(n, cap, eq)) for n, cap in zip(names, caps)]
+        expand = isinstance(nlp["x"], ca.SX)
+        self._solvers = [ca.nlpsol(f"cec_{n}", n, nlp, solver_options(n, cap, eq, expand))
+                         for n, cap in zip(names, caps)]
         self.n_builds += 1
+
+    def _nlp(self, w: ca.SX, p: ca.SX, J: ca.SX, g: ca.SX, e_T: ca.SX) -> dict[str, Any]:
+        """The nlpsol problem from the variables w, parameters p, the stages' cost J, the rows g
+        and the terminal error e_T = x_T − r_T (3,): here J plus the terminal guess
+        γ^T·w_T·(p̃_Tᵀ Q p̃_T + q h(θ̃_T)). A subclass may replace the tail (and add parameters,
+        see :meth:`tail_parameters`)."""
+        wt = self.weights
+        J = J + wt.gamma ** self.settings.horizon * self.settings.terminal_weight * state_cost(e_T, wt, ca.cos)
+        return {"x": w, "p": p, "f": J, "g": g}
+
+    def tail_parameters(self, t: int) -> np.ndarray:
+        """Parameters of the terminal cost at step t, after :meth:`parameters` (none here)."""
+        return np.empty(0)
 
     # ------------------------------------------------------------------ run
     def reset(self) -> None:
@@ -197,7 +212,7 @@ class CEC(Controller):
             return safe_control(self.scenario, state, ref[0])
         ref[:, 2] -= branch_offset(ref[0, 2], state[2])
         guess = self._shifted_guess(state)
-        p = ca.DM(self.parameters(state, ref))
+        p = ca.DM(np.concatenate([self.parameters(state, ref), self.tail_parameters(t)]))
         for i, solver in enumerate(self._solvers):
             self._capped, self._iterate = False, None
             sol = self._solve(solver, guess, p)
@@ -254,7 +269,7 @@ class CEC(Controller):
     def _first_step_clear(self, w: np.ndarray, p: ca.DM) -> bool:
         """Whether an unconverged iterate's first step can be used: x_1 = F(x_0, u_0) (gap
         ≤ 1e-6 m), every stage-0 row clear with its margin, no slack."""
-        rows = self._first_rows(w, p).full().ravel()
+        rows = self._first_rows(w, p[:self._n_p]).full().ravel()
         slack = w[5] if self.settings.soft else 0.0
         return bool(np.all(np.abs(rows[:3]) <= 1e-6) and np.all(rows[3:] >= -1e-6) and slack <= 1e-6
                     and abs(w[0:3] - np.asarray(p[:3]).ravel()).max() <= 1e-6)

@@ -48,10 +48,11 @@ def stage_rows(s: Settings, sc: Scenario, nose: float, nose_speed: float, spread
     return nxt, [row + slack for row in rows], risk
 
 
-def solver_options(solver: str, max_iter: int, equality: list[bool]) -> dict[str, Any]:
+def solver_options(solver: str, max_iter: int, equality: list[bool], expand: bool = True) -> dict[str, Any]:
     """nlpsol options of ``solver`` (fatrop tol 1e-4: at 1e-6 some solves crawled to the
-    iteration cap when an obstacle entered the horizon)."""
-    common = {"expand": True, "print_time": False, "error_on_fail": False}
+    iteration cap when an obstacle entered the horizon); ``expand`` the problem to SX (not
+    possible for an MX problem holding a B-spline)."""
+    common = {"expand": expand, "print_time": False, "error_on_fail": False}
     if solver == "fatrop":
         return {**common, "structure_detection": "auto", "equality": equality,
                 "fatrop": {"print_level": 0, "max_iter": max_iter, "tol": 1e-4, "mu_init": 1e-2,

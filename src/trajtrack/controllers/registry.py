@@ -31,7 +31,8 @@ class _Registry(dict):
         return [(k, self[k]) for k in self]
 
 
-REGISTRY: dict[str, type] = _Registry(simple=".simple:SimpleController", cec=".cec:CEC", gpi=".gpi:GPI")
+REGISTRY: dict[str, type] = _Registry(simple=".simple:SimpleController", cec=".cec:CEC", gpi=".gpi:GPI",
+                                     hybrid=".hybrid:Hybrid")
 
 
 def check_name(name: Any, field: str = "controller") -> str:

@@ -1,0 +1,113 @@
+"""CEC with GPI's value as its tail (issue #10): the receding-horizon NLP of
+:class:`~trajtrack.controllers.cec.CEC`, its terminal guess replaced by the solved GPI value
+V(t + T, e_T) of the scenario, so a short horizon sees the long run and the noise."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import casadi as ca
+import numpy as np
+
+from .. import validation as check
+from ..problem import state_cost
+from ..scenario import Scenario
+from .cec import CEC
+from .cec_settings import CECSettings
+from .gpi.settings import SolverSettings
+from .gpi.solve import solve_policy
+from .value_tail import value_spline, value_tail
+
+
+DEFAULT_GPI = SolverSettings(margin=0.0)   # the hybrid's GPI solve (see HybridSettings)
+
+
+@dataclass(frozen=True)
+class HybridSettings(CECSettings):
+    """The hybrid's options: every CEC option (:class:`CECSettings`; ``horizon`` defaults to
+    5 and ``terminal_weight`` w_T, now added to the value tail, to 0), plus ``gpi``, the
+    underlying GPI solve (:class:`SolverSettings` or a table of its fields; its weights are
+    always the hybrid's; a table goes over the default, GPI's but ``margin`` 0: the NLP keeps CEC's noise-aware
+    margins, and GPI's own margin on top made the value shun the discs' surroundings, on
+    figure8_discs mean stage cost 0.39 against 0.16, seeds 0–9), whose ``grid`` and
+    ``transitions`` are also flat options;
+    ``value_weight`` scales the value tail; ``cache`` and ``progress`` as for GPI.
+    ``weights`` None means the scenario's (the value is in them), not CEC's tuned ones."""
+
+    controller = "hybrid"
+    GPI_OPTIONS: ClassVar[tuple[str, ...]] = ("grid", "transitions")
+    horizon: int = 5
+    terminal_weight: float = 0.0
+    gpi: SolverSettings | dict = DEFAULT_GPI
+    value_weight: float = 1.0
+    cache: bool = True
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        gpi = self.gpi if isinstance(self.gpi, SolverSettings) else DEFAULT_GPI.with_options(**check.table("gpi", self.gpi))
+        check.set_fields(self, gpi=gpi, value_weight=check.non_negative("value_weight", self.value_weight),
+                         cache=check.boolean("cache", self.cache), progress=check.boolean("progress", self.progress))
+
+    @classmethod
+    def option_names(cls) -> list[str]:
+        """The hybrid's own and CEC's options, and the GPI options taken flat."""
+        return check.field_names(cls) + list(cls.GPI_OPTIONS)
+
+    def with_options(self, **options: Any) -> "HybridSettings":
+        """A copy with keyword ``options`` changed; ``grid`` and ``transitions`` go to ``gpi``."""
+        gpi = {k: options.pop(k) for k in self.GPI_OPTIONS if k in options}
+        out = super().with_options(**options) if options else self
+        return dataclasses.replace(out, gpi=out.gpi.with_options(**gpi)) if gpi else out
+
+
+class Hybrid(CEC):
+    """CEC whose terminal cost is GPI's value: at step t the NLP of :class:`CEC` with
+
+        γ^T·(value_weight·Ṽ_τ(e_T) + w_T·(p̃_Tᵀ Q p̃_T + q h(θ̃_T))),   τ = (t + T) mod nt,
+
+    Ṽ the B-spline of the solved V (:func:`~trajtrack.controllers.value_tail.value_spline`),
+    extended off the grid by κ‖p̃ − clip(p̃)‖², κ = max(Q)/(1 − γ) (the cost of keeping that
+    error forever). τ is an NLP parameter, so the NLP is built once. The stage costs use the
+    scenario's weights, the ones V was solved with. Options: :class:`HybridSettings`.
+
+    ``solution`` is the GPI :class:`~trajtrack.controllers.gpi.Solution` (solved or loaded
+    from the cache); ``value`` the spline; ``build_time_s`` covers the GPI solve (or load),
+    the spline fit and the NLP build.
+    """
+
+    name = "hybrid"
+    settings_type = HybridSettings
+
+    def __init__(self, scenario: Scenario, settings: HybridSettings | None = None, **options: Any) -> None:
+        s = HybridSettings.make(settings, **options)
+        s = dataclasses.replace(s, weights=s.weights or scenario.weights)
+        t0 = time.perf_counter()
+        self.solution = solve_policy(scenario, dataclasses.replace(s.gpi, weights=s.weights), cache=s.cache,
+                                     progress=s.progress)
+        self.value, self.pitch = value_spline(self.solution)
+        self.kappa = max(s.weights.Q) / (1.0 - s.weights.gamma)
+        prepared = time.perf_counter() - t0
+        super().__init__(scenario, s)
+        self.build_time_s += prepared
+
+    def _nlp(self, w: ca.SX, p: ca.SX, J: ca.SX, g: ca.SX, e_T: ca.SX) -> dict[str, Any]:
+        """The CEC stages as one SX function inside an MX problem whose tail is the value
+        spline (a B-spline has no SX form, so this problem is not expanded)."""
+        s, wt = self.settings, self.weights
+        stages = ca.Function("stages", [w, p], [J, g, e_T])
+        W, P, tau = ca.MX.sym("w", w.numel()), ca.MX.sym("p", p.numel()), ca.MX.sym("tau")
+        J_stages, G, e = stages(W, P)
+        tail = s.value_weight * value_tail(self.value, self.pitch, tau, e, self.solution.grid.extent,
+                                               self.kappa)
+        if s.terminal_weight:
+            tail = tail + s.terminal_weight * state_cost(e, wt, ca.cos)
+        return {"x": W, "p": ca.vertcat(P, tau), "f": J_stages + wt.gamma ** s.horizon * tail, "g": G}
+
+    def tail_parameters(self, t: int) -> np.ndarray:
+        """τ = (t + T) mod nt, the value slice at the end of the horizon (CEC's sub-step
+        ``lag`` shifts the planned reference only)."""
+        return np.array([float((t + self.settings.horizon) % self.scenario.period_steps)])
