@@ -1,0 +1,109 @@
+"""Hybrid benchmark (issue #10): CEC with GPI's value as its tail against CEC and GPI.
+
+    python benchmarks/bench_hybrid.py [--seeds 200] [--seed-start 1000] [--scenarios ...]
+        [--out benchmarks/results/hybrid.md]
+
+Per shipped scenario and variant (CEC at T = 10, GPI, the hybrid at its default T = 5
+and at T = 3; defaults otherwise), on the same held-out seeds: unsafe runs with the
+one-sided 95 % Clopper–Pearson bound, mean stage cost (scenario weights) and aligned
+error_trans with 95 % bootstrap intervals, step time (wall clock and process CPU, median
+and p99 over all steps), and the build time (cache off: GPI solve, spline fit, NLP; and
+with the GPI policy cached). Then the paired differences on the same seeds (hybrid −
+CEC, hybrid − GPI, hybrid T = 3 − CEC), mean with 95 % interval and Wilcoxon p. Runs are
+cached in chunks (safety_runs.cell), so an interrupted benchmark resumes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+
+from safety_runs import ROOT, cell, column, load_scenario
+from trajtrack.controllers import make_controller
+from trajtrack.fileio import atomic_write
+from trajtrack.statistics import mean_ci, paired, rate_upper
+
+SCENARIOS = ("default", "circle", "waypoints", "cluttered", "figure8_discs", "course2026")
+VARIANTS = {"cec": ("cec", {}), "gpi": ("gpi", {"progress": False}),
+            "hybrid": ("hybrid", {"progress": False}), "hybrid_T3": ("hybrid", {"progress": False, "horizon": 3})}
+PAIRS = (("hybrid", "cec"), ("hybrid", "gpi"), ("hybrid_T3", "cec"))
+
+
+def _mean(x: np.ndarray, d: int) -> str:
+    ci = mean_ci(x)
+    return f"{ci.estimate:.{d}f} [{ci.low:.{d}f}, {ci.high:.{d}f}]"
+
+
+def build_times(scenario: str) -> dict[str, float]:
+    """Build seconds: GPI and hybrid with the cache off, then the hybrid with GPI's policy cached."""
+    sc = load_scenario(scenario)
+    out = {}
+    for label, name, opts in (("gpi", "gpi", {"cache": False}), ("hybrid", "hybrid", {"cache": False}),
+                              ("hybrid cached", "hybrid", {})):
+        t0 = time.perf_counter()
+        make_controller(name, sc, progress=False, **opts)
+        out[label] = time.perf_counter() - t0
+    return out
+
+
+def variant_row(scenario: str, name: str, data: dict) -> str:
+    n, k = len(data["seeds"]), int(column(data, "unsafe").sum())
+    return (f"| {scenario} | {name} | {n} | {k} (≤ {100 * rate_upper(k, n):.2g} %) "
+            f"| {_mean(column(data, 'mean_stage_cost'), 4)} | {_mean(column(data, 'aligned.error_trans'), 2)} "
+            f"| {np.median(data['ms']):.2f} / {np.percentile(data['ms'], 99):.2f} "
+            f"| {np.median(data['cpu_ms']):.2f} / {np.percentile(data['cpu_ms'], 99):.2f} |")
+
+
+def paired_row(scenario: str, a: str, b: str, runs: dict) -> str:
+    cells = []
+    for metric, d in (("mean_stage_cost", 4), ("aligned.error_trans", 2)):
+        p = paired(column(runs[a], metric), column(runs[b], metric))
+        ci = p.difference
+        cells.append(f"{ci.estimate:+.{d}f} [{ci.low:+.{d}f}, {ci.high:+.{d}f}] (p = {p.p_value:.2g})")
+    return f"| {scenario} | {a} − {b} | " + " | ".join(cells) + " |"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seeds", type=int, default=200)
+    ap.add_argument("--seed-start", type=int, default=1000)
+    ap.add_argument("--scenarios", nargs="+", default=list(SCENARIOS))
+    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "hybrid.md"))
+    a = ap.parse_args()
+    rows, pairs, builds = [], [], []
+    for scenario in a.scenarios:
+        runs = {}
+        for name, (controller, options) in VARIANTS.items():
+            runs[name] = cell(controller, name, options, scenario, a.seed_start, a.seeds)
+            rows.append(variant_row(scenario, name, runs[name]))
+            print(rows[-1], flush=True)
+        pairs += [paired_row(scenario, x, y, runs) for x, y in PAIRS]
+        b = build_times(scenario)
+        builds.append(f"| {scenario} | {b['gpi']:.2f} | {b['hybrid']:.2f} | {b['hybrid cached']:.2f} |")
+        print(pairs[-3:], builds[-1], flush=True)
+    seeds = f"{a.seed_start}–{a.seed_start + a.seeds - 1}"
+    text = "\n".join([
+        "# Hybrid benchmark (CEC with GPI's value as its tail, issue #10)", "",
+        f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}, "
+        f"{time.strftime('%Y-%m-%d %H:%M')}  ",
+        f"command: `.venv/bin/python benchmarks/bench_hybrid.py {' '.join(sys.argv[1:])}`".rstrip() + "  ",
+        f"held-out seeds {seeds}, the same for every variant; mean stage cost in the scenario's weights.", "",
+        "| scenario | variant | runs | unsafe (95 % upper) | mean stage cost [95 %] | aligned error_trans [95 %] "
+        "| step ms median / p99 | CPU ms median / p99 |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |", *rows, "",
+        "## Paired differences on the same seeds (negative: the first is better)", "",
+        "| scenario | pair | mean stage cost [95 %] | aligned error_trans [95 %] |",
+        "| --- | --- | --- | --- |", *pairs, "",
+        "## Build time (s; one build each, this machine)", "",
+        "| scenario | GPI, cache off | hybrid, cache off | hybrid, GPI cached |", "| --- | --- | --- | --- |", *builds, ""])
+    atomic_write(a.out, text.encode())
+    print(f"wrote {a.out}")
+
+
+if __name__ == "__main__":
+    main()
