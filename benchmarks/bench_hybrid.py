@@ -4,12 +4,14 @@
         [--out benchmarks/results/hybrid.md]
 
 Per shipped scenario and variant (CEC at T = 10, GPI, the hybrid at its default T = 5
-and at T = 3; defaults otherwise), on the same held-out seeds: unsafe runs with the
+and at T = 3, and the ablation ``no_value``: the hybrid's NLP with CEC's terminal guess
+w_T = 5 in place of the value; defaults otherwise), on the same held-out seeds: unsafe runs with the
 one-sided 95 % Clopper–Pearson bound, mean stage cost (scenario weights) and aligned
 error_trans with 95 % bootstrap intervals, step time (wall clock and process CPU, median
 and p99 over all steps), and the build time (cache off: GPI solve, spline fit, NLP; and
 with the GPI policy cached). Then the paired differences on the same seeds (hybrid −
-CEC, hybrid − GPI, hybrid T = 3 − CEC), mean with 95 % interval and Wilcoxon p. Runs are
+CEC, hybrid − GPI, hybrid T = 3 − CEC, hybrid − no_value), mean with 95 % interval and
+Wilcoxon p. Runs are
 cached in chunks (safety_runs.cell), so an interrupted benchmark resumes.
 """
 
@@ -30,8 +32,10 @@ from trajtrack.statistics import mean_ci, paired, rate_upper
 
 SCENARIOS = ("default", "circle", "waypoints", "cluttered", "figure8_discs", "course2026")
 VARIANTS = {"cec": ("cec", {}), "gpi": ("gpi", {"progress": False}),
-            "hybrid": ("hybrid", {"progress": False}), "hybrid_T3": ("hybrid", {"progress": False, "horizon": 3})}
-PAIRS = (("hybrid", "cec"), ("hybrid", "gpi"), ("hybrid_T3", "cec"))
+            "hybrid": ("hybrid", {"progress": False}), "hybrid_T3": ("hybrid", {"progress": False, "horizon": 3}),
+            # the ablation: the hybrid's NLP (T = 5, scenario weights) with CEC's terminal guess, no value
+            "no_value": ("hybrid", {"progress": False, "value_weight": 0.0, "terminal_weight": 5.0})}
+PAIRS = (("hybrid", "cec"), ("hybrid", "gpi"), ("hybrid_T3", "cec"), ("hybrid", "no_value"))
 
 
 def _mean(x: np.ndarray, d: int) -> str:
@@ -59,6 +63,19 @@ def variant_row(scenario: str, name: str, data: dict) -> str:
             f"| {np.median(data['cpu_ms']):.2f} / {np.percentile(data['cpu_ms'], 99):.2f} |")
 
 
+def safety_row(scenario: str, start: int, n: int) -> str:
+    """The hybrid's unsafe runs on n seeds from ``start`` (cached chunks shared with the main table)."""
+    controller, options = VARIANTS["hybrid"]
+    data = cell(controller, "hybrid", options, scenario, start, n)
+    unsafe = column(data, "unsafe")
+    k = int(unsafe.sum())
+    seeds = ", ".join(str(int(s)) for s, u in zip(data["seeds"], unsafe) if u) or "–"
+    row = (f"| {scenario} | {n} | {k} (≤ {100 * rate_upper(k, n):.2g} %) | {seeds} "
+           f"| {int(column(data, 'path_collisions').sum())} | {_mean(column(data, 'mean_stage_cost'), 4)} |")
+    print(row, flush=True)
+    return row
+
+
 def paired_row(scenario: str, a: str, b: str, runs: dict) -> str:
     cells = []
     for metric, d in (("mean_stage_cost", 4), ("aligned.error_trans", 2)):
@@ -73,6 +90,9 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=200)
     ap.add_argument("--seed-start", type=int, default=1000)
     ap.add_argument("--scenarios", nargs="+", default=list(SCENARIOS))
+    ap.add_argument("--safety-seeds", type=int, default=1000,
+                    help="the hybrid alone on this many seeds from --seed-start, for its unsafe rate (0: skip)")
+    ap.add_argument("--safety-scenarios", nargs="*", default=["default", "cluttered"])
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "hybrid.md"))
     a = ap.parse_args()
     rows, pairs, builds = [], [], []
@@ -85,7 +105,9 @@ def main() -> None:
         pairs += [paired_row(scenario, x, y, runs) for x, y in PAIRS]
         b = build_times(scenario)
         builds.append(f"| {scenario} | {b['gpi']:.2f} | {b['hybrid']:.2f} | {b['hybrid cached']:.2f} |")
-        print(pairs[-3:], builds[-1], flush=True)
+        print(pairs[-len(PAIRS):], builds[-1], flush=True)
+    safety = [safety_row(scenario, a.seed_start, a.safety_seeds) for scenario in a.safety_scenarios] \
+        if a.safety_seeds else []
     seeds = f"{a.seed_start}–{a.seed_start + a.seeds - 1}"
     text = "\n".join([
         "# Hybrid benchmark (CEC with GPI's value as its tail, issue #10)", "",
@@ -99,6 +121,10 @@ def main() -> None:
         "## Paired differences on the same seeds (negative: the first is better)", "",
         "| scenario | pair | mean stage cost [95 %] | aligned error_trans [95 %] |",
         "| --- | --- | --- | --- |", *pairs, "",
+        *([f"## The hybrid's unsafe runs on {a.safety_seeds:,} seeds from {a.seed_start} "
+           "(CEC's and GPI's on the same seeds: benchmarks/results/safety.md and gpi_safety.md)", "",
+           "| scenario | runs | unsafe (95 % upper) | unsafe seeds | path collisions | mean stage cost [95 %] |",
+           "| --- | --- | --- | --- | --- | --- |", *safety, ""] if safety else []),
         "## Build time (s; one build each, this machine)", "",
         "| scenario | GPI, cache off | hybrid, cache off | hybrid, GPI cached |", "| --- | --- | --- | --- |", *builds, ""])
     atomic_write(a.out, text.encode())

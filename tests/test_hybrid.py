@@ -510,3 +510,16 @@ def test_driven_through_the_gymnasium_env_it_is_the_simulated_run(sc):
         if terminated or truncated:
             break
     np.testing.assert_array_equal(np.array(states), simulate(sc, ctrl, seed=5).states)
+
+
+def test_the_shipped_hybrid_sweep_reads_as_hybrids_and_a_cec():
+    from pathlib import Path
+
+    from trajtrack.config import load_sweep
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "sweeps" / "hybrid_tail.toml"
+    _, variants, extra = load_sweep(path)
+    assert [v.controller for v in variants] == ["hybrid"] * 4 + ["cec"]
+    assert variants[1].options == {"horizon": 3}
+    assert variants[3].options == {"value_weight": 0.0, "terminal_weight": 5.0}
+    assert extra["seeds"] == 10

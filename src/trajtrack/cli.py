@@ -264,8 +264,9 @@ def _add_tune(sub) -> None:
 
     p = sub.add_parser("tune", help="search a controller's cost weights with Ray Tune",
                        description="Search the cost weights (Q and R diagonals, q; for CEC also horizon and "
-                                   "margin, for the hybrid horizon and value weight) with Ray Tune, score each trial on K seeds, reject any trial with an "
-                                   "unsafe run, print the best and write it as a scenario TOML.")
+                                   "margin, for the hybrid horizon and value weight) with Ray Tune, score each "
+                                   "trial on K seeds, reject any trial with an unsafe run, print the best and "
+                                   "write it as a scenario TOML.")
     p.add_argument("--controller", default="cec", choices=TUNABLE, help="controller to tune (default: cec)")
     p.add_argument("--metric", default="aligned.error_trans", help="metric to minimise (default: aligned.error_trans)")
     p.add_argument("--samples", type=int, default=16, metavar="N", help="number of trials (default: 16)")

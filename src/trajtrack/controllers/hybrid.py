@@ -28,13 +28,16 @@ DEFAULT_GPI = SolverSettings(margin=0.0)   # the hybrid's GPI solve (see HybridS
 @dataclass(frozen=True)
 class HybridSettings(CECSettings):
     """The hybrid's options: every CEC option (:class:`CECSettings`; ``horizon`` defaults to
-    5 and ``terminal_weight`` w_T, now added to the value tail, to 0), plus ``gpi``, the
-    underlying GPI solve (:class:`SolverSettings` or a table of its fields; its weights are
-    always the hybrid's; a table goes over the default, GPI's but ``margin`` 0: the NLP keeps CEC's noise-aware
-    margins, and GPI's own margin on top made the value shun the discs' surroundings, on
-    figure8_discs mean stage cost 0.39 against 0.16, seeds 0–9), whose ``grid`` and
-    ``transitions`` are also flat options;
-    ``value_weight`` scales the value tail; ``cache`` and ``progress`` as for GPI.
+    5, and ``terminal_weight`` w_T, now added to the value tail, to 0), plus:
+
+    - ``gpi``: the solve of the value (:class:`SolverSettings`, or a table of its fields over
+      the default; its weights are always the hybrid's). Default: GPI's but ``margin`` 0,
+      since the NLP keeps CEC's noise-aware margins; GPI's own margin on top made the value
+      shun the discs' surroundings (figure8_discs, seeds 0–9: mean stage cost 0.39 against
+      0.16). Its ``grid`` and ``transitions`` are also flat options.
+    - ``value_weight``: scales the value tail.
+    - ``cache``, ``progress``: as for GPI.
+
     ``weights`` None means the scenario's (the value is in them), not CEC's tuned ones."""
 
     controller = "hybrid"
@@ -48,7 +51,9 @@ class HybridSettings(CECSettings):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        gpi = self.gpi if isinstance(self.gpi, SolverSettings) else DEFAULT_GPI.with_options(**check.table("gpi", self.gpi))
+        gpi = self.gpi
+        if not isinstance(gpi, SolverSettings):
+            gpi = DEFAULT_GPI.with_options(**check.table("gpi", gpi))
         check.set_fields(self, gpi=gpi, value_weight=check.non_negative("value_weight", self.value_weight),
                          cache=check.boolean("cache", self.cache), progress=check.boolean("progress", self.progress))
 
