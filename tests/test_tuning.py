@@ -64,3 +64,18 @@ def test_tune_cec_writes_a_config_that_run_accepts(local_ray, tmp_path, capsys):
     reported = float(printed.split("aligned.error_trans = ")[1].split()[0])
     assert value == pytest.approx(reported, abs=1e-3)
     assert main(["run", "--controller", "cec", "--config", str(out), "--out", str(tmp_path / "run")]) == 0
+
+
+def test_tune_hybrid_searches_its_horizon_and_value_weight(local_ray):
+    from trajtrack.controllers.gpi import Grid
+    from trajtrack.references import Lissajous
+
+    sc = Scenario(reference=Lissajous(period=5.0), steps=8)
+    small = {"grid": Grid(nx=7, ny=7, ntheta=8, nv=3, nomega=5, lookahead_nv=3, lookahead_nomega=5)}
+    result = tune_controller(sc, "hybrid", samples=2, seeds=1, options=small, progress=False)
+    best = result.best_options
+    assert 3 <= best["horizon"] <= 10 and 0.3 <= best["value_weight"] <= 3.0
+    assert isinstance(best["weights"], Weights) and len(result.trials) == 2
+    s, value, _ = evaluate(sc, "hybrid", {**small, "cache": False, "progress": False, **best},
+                           "aligned.error_trans", 1)
+    assert value == pytest.approx(result.best_value, abs=1e-6)
