@@ -153,3 +153,10 @@ def test_run_hybrid_from_a_controller_table_and_a_bad_value_weight(tmp_path, cap
     code, _, err = _run(capsys, "run", "--controller", "hybrid", "--config", str(cfg), "--no-cache",
                         "--opt", "value_weight=-1", "--out", str(tmp_path / "p"))
     assert code == 2 and len(err.strip().splitlines()) == 1 and "value_weight" in err
+
+
+def test_sweep_with_a_non_string_controller_names_the_field(tmp_path, capsys):
+    bad = tmp_path / "s.toml"
+    bad.write_text('controller = []\n[[variant]]\nname = "a"\n')      # found by test_config_fuzz
+    code, _, err = _run(capsys, "sweep", str(bad), "--out", str(tmp_path / "o"))
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "variant[0].controller" in err

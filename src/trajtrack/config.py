@@ -84,5 +84,6 @@ def _variant(i: int, item: Any, controller: str | None, common: dict[str, Any], 
     options = {**common, **check.table(f"{where}.options", item.get("options", {}))}
     if "weights" in item:
         options["weights"] = item["weights"]
-    options = {**defaults.get(ctrl, {}), **controller_options(ctrl, options, scenario, where, f"{where}.controller")}
+    options = controller_options(ctrl, options, scenario, where, f"{where}.controller")
+    options = {**defaults.get(ctrl, {}), **options}       # ctrl is a registered name by now
     return Variant(name, ctrl, options)
