@@ -12,7 +12,8 @@ from typing import Any, Iterable
 import numpy as np
 
 from .dynamics import step, to_error, wrap
-from .problem import in_collision, obstacle_arrays, outside_workspace, segment_clearance, stage_cost
+from .problem import (in_collision, obstacle_arrays, outside_workspace, segment_clearance, stage_cost,
+                      workspace_clearances)
 from .scenario import Scenario
 
 
@@ -85,8 +86,7 @@ def step_risk(scenario: Scenario, states: np.ndarray, controls: np.ndarray) -> n
     if len(radii):
         d = np.linalg.norm(mu[:, None] - centers, axis=-1)
         p_in = 1 - np.prod(1 - ncx2.cdf((radii / s) ** 2, 2, (d / s) ** 2), axis=1)
-    x0, x1, y0, y1 = scenario.workspace
-    walls = np.stack([mu[:, 0] - x0, x1 - mu[:, 0], mu[:, 1] - y0, y1 - mu[:, 1]], axis=1)
+    walls = np.stack(workspace_clearances(mu[:, 0], mu[:, 1], scenario.workspace), axis=1)
     p_out = 1 - np.prod(1 - norm.sf(walls / s), axis=1)
     return 1 - (1 - p_in) * (1 - p_out)
 

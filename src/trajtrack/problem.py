@@ -125,8 +125,7 @@ def box_clearance(p: np.ndarray, box: tuple[float, float, float, float]) -> np.n
     """Signed distance (m) of positions p (..., 2) to the boundary of ``box``: positive
     inside, negative outside (by the largest violated side)."""
     p = np.asarray(p, dtype=float)
-    x0, x1, y0, y1 = box
-    return np.minimum.reduce([p[..., 0] - x0, x1 - p[..., 0], p[..., 1] - y0, y1 - p[..., 1]])
+    return np.minimum.reduce(workspace_clearances(p[..., 0], p[..., 1], box))
 
 
 def segment_clearance(scenario: Scenario, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -145,12 +144,10 @@ def gaps(scenario: Scenario) -> np.ndarray:
     """Narrowest free gap (m) of each disc, then of each workspace side (x_lo, x_hi, y_lo,
     y_hi), to any other disc or side it faces (inf for a side no disc faces)."""
     centers, radii = obstacle_arrays(scenario)
-    x_lo, x_hi, y_lo, y_hi = scenario.workspace
     n = len(radii)
     out = np.full(n + 4, np.inf)
     for i in range(n):
-        cx, cy = centers[i]
-        to_walls = np.array([cx - x_lo, x_hi - cx, cy - y_lo, y_hi - cy]) - radii[i]
+        to_walls = np.array(workspace_clearances(*centers[i], scenario.workspace, radii[i]))
         to_discs = [float(np.linalg.norm(centers[i] - centers[j])) - radii[i] - radii[j] for j in range(n) if j != i]
         out[i] = max(0.0, min([*to_walls, *to_discs]))
         out[n:] = np.minimum(out[n:], np.maximum(to_walls, 0.0))
