@@ -97,11 +97,11 @@ def paired_differences(results: dict[str, Sequence[SimResult]],
     """Every pair of variants (a, b) run on the same seeds: for each metric the mean of
     a − b with its 95 % bootstrap interval and the Wilcoxon signed-rank p-value."""
     names = list(results)
+    flat = {name: [flatten(r.metrics) for r in runs] for name, runs in results.items()}
     out = []
     for i, a in enumerate(names):
         for b in names[i + 1:]:
-            fa = [flatten(r.metrics) for r in results[a]]
-            fb = [flatten(r.metrics) for r in results[b]]
+            fa, fb = flat[a], flat[b]
             if [r.seed for r in results[a]] != [r.seed for r in results[b]] or len(fa) < 2:
                 continue
             out.append({"a": a, "b": b, **{key: paired(np.array([f[key] for f in fa]),
