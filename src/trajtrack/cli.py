@@ -316,19 +316,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             return args.func(args)
         except KeyboardInterrupt:
             return _interrupted()
-        except (UsageError, ConfigError) as exc:
-            if interrupts.interrupted():
+        except Exception as exc:
+            if interrupts.interrupted():  # whatever an interrupt left half-way, e.g. a solver
                 return _interrupted()
-            print(f"trajtrack: error: {exc}", file=sys.stderr)
-            return 2
-        except OSError as exc:  # e.g. an output folder that cannot be written
-            if interrupts.interrupted():
-                return _interrupted()
-            print(f"trajtrack: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
-            return 2
-        except Exception:
-            if interrupts.interrupted():  # e.g. a solver left half-way by a second Ctrl-C
-                return _interrupted()
+            if isinstance(exc, (UsageError, ConfigError)):
+                print(f"trajtrack: error: {exc}", file=sys.stderr)
+                return 2
+            if isinstance(exc, OSError):  # e.g. an output folder that cannot be written
+                print(f"trajtrack: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+                return 2
             raise
 
 
