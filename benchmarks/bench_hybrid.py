@@ -25,10 +25,10 @@ import time
 
 import numpy as np
 
-from safety_runs import ROOT, cell, column, load_scenario
+from safety_runs import ROOT, cell, column, load_scenario, mean_cell
 from trajtrack.controllers import make_controller
 from trajtrack.fileio import atomic_write
-from trajtrack.statistics import mean_ci, paired, rate_upper
+from trajtrack.statistics import paired, rate_upper
 
 SCENARIOS = ("default", "circle", "waypoints", "cluttered", "figure8_discs", "course2026")
 VARIANTS = {"cec": ("cec", {}), "gpi": ("gpi", {"progress": False}),
@@ -36,11 +36,6 @@ VARIANTS = {"cec": ("cec", {}), "gpi": ("gpi", {"progress": False}),
             # the ablation: the hybrid's NLP (T = 5, scenario weights) with CEC's terminal guess, no value
             "no_value": ("hybrid", {"progress": False, "value_weight": 0.0, "terminal_weight": 5.0})}
 PAIRS = (("hybrid", "cec"), ("hybrid", "gpi"), ("hybrid_T3", "cec"), ("hybrid", "no_value"))
-
-
-def _mean(x: np.ndarray, d: int) -> str:
-    ci = mean_ci(x)
-    return f"{ci.estimate:.{d}f} [{ci.low:.{d}f}, {ci.high:.{d}f}]"
 
 
 def build_times(scenario: str) -> dict[str, float]:
@@ -58,7 +53,7 @@ def build_times(scenario: str) -> dict[str, float]:
 def variant_row(scenario: str, name: str, data: dict) -> str:
     n, k = len(data["seeds"]), int(column(data, "unsafe").sum())
     return (f"| {scenario} | {name} | {n} | {k} (≤ {100 * rate_upper(k, n):.2g} %) "
-            f"| {_mean(column(data, 'mean_stage_cost'), 4)} | {_mean(column(data, 'aligned.error_trans'), 2)} "
+            f"| {mean_cell(column(data, 'mean_stage_cost'), 4)} | {mean_cell(column(data, 'aligned.error_trans'), 2)} "
             f"| {np.median(data['ms']):.2f} / {np.percentile(data['ms'], 99):.2f} "
             f"| {np.median(data['cpu_ms']):.2f} / {np.percentile(data['cpu_ms'], 99):.2f} |")
 
@@ -71,7 +66,7 @@ def safety_row(scenario: str, start: int, n: int) -> str:
     k = int(unsafe.sum())
     seeds = ", ".join(str(int(s)) for s, u in zip(data["seeds"], unsafe) if u) or "–"
     row = (f"| {scenario} | {n} | {k} (≤ {100 * rate_upper(k, n):.2g} %) | {seeds} "
-           f"| {int(column(data, 'path_collisions').sum())} | {_mean(column(data, 'mean_stage_cost'), 4)} |")
+           f"| {int(column(data, 'path_collisions').sum())} | {mean_cell(column(data, 'mean_stage_cost'), 4)} |")
     print(row, flush=True)
     return row
 

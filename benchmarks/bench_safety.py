@@ -26,9 +26,9 @@ import time
 
 import numpy as np
 
-from safety_runs import ROOT, SCENARIOS, aggregate, cell, column
+from safety_runs import ROOT, SCENARIOS, aggregate, cell, column, mean_cell
 from trajtrack.fileio import atomic_write, write_json
-from trajtrack.statistics import mean_ci, paired, rate_ci, rate_upper
+from trajtrack.statistics import paired, rate_ci, rate_upper
 
 # controller -> options of the benchmarked default; CEC's frontier designs
 CONTROLLERS = {"simple": {}, "cec": {}, "gpi": {"progress": False}}
@@ -45,19 +45,14 @@ def _pct(x: float) -> str:
     return f"{100 * x:.3g} %"
 
 
-def _mean(x: np.ndarray, d: int = 2) -> str:
-    ci = mean_ci(x)
-    return f"{ci.estimate:.{d}f} [{ci.low:.{d}f}, {ci.high:.{d}f}]"
-
-
 def main_row(controller: str, scenario: str, data: dict) -> str:
     n, k = len(data["seeds"]), int(column(data, "unsafe").sum())
     ci, up = rate_ci(k, n), rate_upper(k, n)
     clear = np.quantile(column(data, "min_clearance"), [0.0, 0.01, 0.05, 0.5])
     return (f"| {controller} | {scenario} | {n} | {k} [{_pct(ci.low)}, {_pct(ci.high)}] | ≤ {_pct(up)} "
             f"| {int(column(data, 'path_collisions').sum())} | " + " / ".join(f"{c:.3f}" for c in clear)
-            + f" | {_mean(column(data, 'aligned.error_trans'))} | {_mean(column(data, 'official.error_trans'))} "
-            f"| {_mean(column(data, 'mean_stage_cost'), 3)} | {np.median(data['ms']):.2f} / {np.percentile(data['ms'], 99):.2f} "
+            + f" | {mean_cell(column(data, 'aligned.error_trans'))} | {mean_cell(column(data, 'official.error_trans'))} "
+            f"| {mean_cell(column(data, 'mean_stage_cost'), 3)} | {np.median(data['ms']):.2f} / {np.percentile(data['ms'], 99):.2f} "
             f"| {np.median(data['cpu_ms']):.2f} / {np.percentile(data['cpu_ms'], 99):.2f} |")
 
 

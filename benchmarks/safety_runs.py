@@ -28,6 +28,7 @@ from trajtrack.controllers.base import Controller
 from trajtrack.fileio import atomic_write
 from trajtrack.metrics import is_unsafe, step_risk
 from trajtrack.problem import unsafe
+from trajtrack.statistics import mean_ci
 
 ROOT = Path(__file__).resolve().parents[1]
 CACHE = ROOT / "benchmarks" / "cache"
@@ -157,3 +158,9 @@ def aggregate(data: dict[str, np.ndarray]) -> dict[str, float]:
             "retried": int(column(data, "retried").sum()), "fallback": int(column(data, "fallback_plan").sum()
                                                                            + column(data, "fallback_safe").sum()),
             "pred_per_run": float(data["risk"].sum() / n), "obs_per_run": float(data["hit"].sum() / n)}
+
+
+def mean_cell(x: np.ndarray, d: int = 2) -> str:
+    """A table cell: the mean of x with its 95 % bootstrap interval, ``d`` decimals."""
+    ci = mean_ci(x)
+    return f"{ci.estimate:.{d}f} [{ci.low:.{d}f}, {ci.high:.{d}f}]"
