@@ -9,7 +9,7 @@ cd "$(dirname "$0")"
 PY=${PY:-../.venv/bin/python}
 SEEDS=${SEEDS:-1000}
 FRONTIER=${FRONTIER:-50}
-for s in default circle waypoints cluttered figure8_discs; do
+for s in ${SCENARIO_LIST:-default circle waypoints cluttered figure8_discs course2026}; do
   $PY bench_safety.py --controllers cec gpi --scenarios $s --seeds $SEEDS --frontier-seeds 0 --out cache/partial-$s.md
 done
 $PY bench_safety.py --controllers cec --seeds $SEEDS --frontier-seeds $FRONTIER --out cache/partial-frontier.md

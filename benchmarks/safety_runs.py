@@ -33,7 +33,7 @@ from trajtrack.statistics import mean_ci
 ROOT = Path(__file__).resolve().parents[1]
 CACHE = ROOT / "benchmarks" / "cache"
 CHUNK = 50
-SCENARIOS = ("default", "circle", "waypoints", "cluttered", "figure8_discs")
+SCENARIOS = ("default", "circle", "waypoints", "cluttered", "figure8_discs", "course2026")
 SCALARS = ("unsafe", "collisions", "out_of_bounds", "path_collisions", "min_clearance", "aligned.error_trans",
            "official.error_trans", "mean_stage_cost", "retried", "fallback_plan", "fallback_safe")
 

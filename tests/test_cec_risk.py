@@ -12,7 +12,8 @@ from scipy.stats import norm
 
 from trajtrack import ConfigError, Scenario, simulate
 from trajtrack.controllers import CEC
-from trajtrack.controllers.risk import default_risk, position_spread, reaction_nose, reaction_steps
+from trajtrack.controllers.risk import position_spread, reaction_nose, reaction_steps
+from trajtrack.controllers.settings import default_risk
 from trajtrack.problem import gaps
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -17,7 +17,7 @@ from trajtrack.controllers.gpi import Grid, PRESETS, Solution, build_model, cost
 from trajtrack.controllers.gpi.kernels import NumbaKernel, NumpyKernel
 from trajtrack.controllers.gpi.model import auto_margin, auto_penalty, axis_weights
 from trajtrack.controllers.gpi.settings import SolverSettings
-from trajtrack.dynamics import error_step, wrap
+from trajtrack.dynamics import error_step, to_error, wrap
 from trajtrack.references import Circle, Lissajous
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -188,10 +188,11 @@ def test_policy_avoids_a_disc_on_the_reference():
     assert np.min(np.hypot(r[:, 0] - 0.0, r[:, 1] - 1.5)) < disc.radius / 2   # a perfect tracker collides
     grid = Grid(nx=11, ny=11, ntheta=16, nv=3, nomega=5, lookahead_nv=5, lookahead_nomega=9)
     collisions = {}
-    for penalty in (0.0, 1e3):
-        ctrl = GPI(sc, grid=grid, cache=False, progress=False, collision_penalty=penalty, margin=0.1)
-        collisions[penalty] = sum(simulate(sc, ctrl, seed=s).metrics["collisions"] for s in range(2))
-    assert collisions[0.0] > 0 and collisions[1e3] == 0
+    for penalty, risk in ((0.0, None), (1e3, None), (0.0, "auto")):
+        ctrl = GPI(sc, grid=grid, cache=False, progress=False, collision_penalty=penalty, margin=0.1, risk=risk)
+        collisions[penalty, risk] = sum(simulate(sc, ctrl, seed=s).metrics["collisions"] for s in range(2))
+    # the value's penalty alone keeps it out, and so does the lookahead's risk filter alone
+    assert collisions[0.0, None] > 0 and collisions[1e3, None] == 0 and collisions[0.0, "auto"] == 0
 
 
 # ---------------------------------------------------------------- cache
@@ -229,7 +230,7 @@ def test_save_load_round_trip(short, tmp_path):
 # ---------------------------------------------------------------- controller
 def test_controller_protocol_and_lookups(short):
     ctrl = GPI(short, grid=SMALL, lookup="nearest", progress=False)
-    assert REGISTRY["gpi"] is GPI and ctrl.name == "gpi" and ctrl.statuses == ("ok",)
+    assert REGISTRY["gpi"] is GPI and ctrl.name == "gpi" and ctrl.statuses == ("ok", "over_risk")
     assert ctrl.build_time_s > 0 and ctrl.weights == short.weights
     sol = ctrl.solution
     t, a, i, j = 3, 2, 1, 4
@@ -239,10 +240,11 @@ def test_controller_protocol_and_lookups(short):
     look = GPI(short, grid=SMALL, progress=False)                              # cache hit
     assert look.solution.stats["cache"] == "hit"
     u = look(t, state)
-    q = look.q_values(t, e)
+    q, risk = look.q_values(t, e), look.step_risks(t, e)
     assert u.shape == (2,) and short.v_min <= u[0] <= short.v_max and short.omega_min <= u[1] <= short.omega_max
-    assert q.shape == (SMALL.lookahead_nv, SMALL.lookahead_nomega)
-    k, l = np.unravel_index(np.argmin(q), q.shape)
+    assert q.shape == risk.shape == (SMALL.lookahead_nv, SMALL.lookahead_nomega)
+    assert look.status == "ok" and (risk <= look.risk).any()
+    k, l = np.unravel_index(np.argmin(np.where(risk <= look.risk, q, np.inf)), q.shape)
     assert u[0] == SMALL.lookahead_controls(short)[0][k] and u[1] == SMALL.lookahead_controls(short)[1][l]
 
 
@@ -260,10 +262,35 @@ def test_lookahead_expectation_is_the_interpolated_value(short):
     np.testing.assert_allclose(q, expected, atol=1e-12)
 
 
+def test_risk_filter_waits_rather_than_clip_a_disc():
+    """figure8_discs starts between two discs heading 45°: every step forward clips the upper
+    disc's edge with probability above ε, so the filtered lookahead stands and turns; each
+    control of a run keeps its step's risk bound within ε; where no control can, it takes
+    the least risky and says so."""
+    sc = Scenario.from_toml(ROOT / "examples/scenarios/figure8_discs.toml").replace(steps=40)
+    ctrl = GPI(sc, grid=SMALL, cache=False, progress=False)
+    v, om = SMALL.lookahead_controls(sc)
+    e0 = to_error(np.array(sc.x0), sc.ref(0))
+    risk = ctrl.step_risks(0, e0)
+    assert ctrl.risk == pytest.approx(1 / (1000 * sc.steps))
+    assert np.all(risk[v > 0] > 10 * ctrl.risk) and np.all(risk[v == 0] <= ctrl.risk)
+    assert ctrl(0, np.array(sc.x0))[0] == 0.0 and ctrl.status == "ok"
+    run = simulate(sc, ctrl, seed=0)
+    for t in range(sc.steps):
+        k, l = int(np.flatnonzero(v == run.controls[t, 0])[0]), int(np.flatnonzero(om == run.controls[t, 1])[0])
+        bound = ctrl.step_risks(t, to_error(run.states[t], sc.ref(t)))
+        assert bound[k, l] <= ctrl.risk if run.status[t] == "ok" else bound[k, l] == bound.min()
+    stuck = np.array([0.0, 0.19, math.pi / 2])          # 1 cm from the disc, facing it
+    u = ctrl(0, stuck)
+    bound = ctrl.step_risks(0, to_error(stuck, sc.ref(0)))
+    assert ctrl.status == "over_risk" and bound.min() > ctrl.risk and u[0] == 0.0
+    assert bound[0, int(np.flatnonzero(om == u[1])[0])] == bound.min()
+
+
 @pytest.mark.parametrize("option, value", [
     ("lookup", "greedy"), ("transitions", "exact"), ("backend", "cuda"), ("grid", "huge"),
     ("evaluations", -1), ("tol", 0.0), ("max_iterations", 0), ("cache", "yes"), ("progress", 1),
-    ("weights", {"q": 1}), ("margin", -0.1), ("collision_penalty", float("nan")),
+    ("weights", {"q": 1}), ("margin", -0.1), ("collision_penalty", float("nan")), ("risk", 0.7), ("risk", "low"),
 ])
 def test_bad_options_name_the_option(short, option, value):
     with pytest.raises(ConfigError) as err:

@@ -3,12 +3,13 @@
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from trajtrack import Obstacle, Scenario
 from trajtrack.metrics import is_unsafe, path_safety, unsafe_runs
-from trajtrack.problem import segment_distance
+from trajtrack.problem import segment_clearance, segment_distance, segment_risk
 
 coord = st.floats(-3.0, 3.0, allow_nan=False, allow_infinity=False)
 point = st.tuples(coord, coord)
@@ -37,9 +38,9 @@ def test_segment_distance_matches_dense_sampling(a, b, centers):
 class _Geometry:
     """What path_safety reads of a scenario (a Scenario refuses a start inside a disc)."""
 
-    def __init__(self, discs):
+    def __init__(self, discs, box=BOX):
         self.obstacles = tuple(Obstacle(c, r) for c, r in discs)
-        self.workspace = BOX
+        self.workspace = box
         self.robot_radius = 0.0
 
 
@@ -83,3 +84,48 @@ def test_unsafe_run_is_defined_once():
     for key in clean:                       # a sample in a disc, outside, or a path crossing
         assert is_unsafe({**clean, key: 1})
     assert unsafe_runs([clean, {**clean, "path_collisions": 2}, {**clean, "collisions": 1}]) == 2
+
+
+# ---------------------------------------------------------------- segment risk
+def _monte_carlo(geometry, p, q_mean, sigma, n=40000, seed=0):
+    """Fraction of n noisy ends q = q_mean + w whose segment p → q is unsafe, by segment_clearance."""
+    q = np.asarray(q_mean) + sigma * np.random.default_rng(seed).standard_normal((n, 2))
+    return float(np.mean(segment_clearance(geometry, np.broadcast_to(p, q.shape), q) < 0))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(0.1, 0.8), st.floats(0.005, 0.5), st.floats(0.0, 2 * math.pi), st.floats(0.0, 0.6),
+       st.floats(0.0, 2 * math.pi), st.sampled_from([0.02, 0.04, 0.08]))
+def test_segment_risk_bounds_the_sampled_rate(radius, gap, at, length, heading, sigma):
+    """The bound holds against brute force (up to the sampling error) and, where σ is small
+    beside the disc (σ ≤ R/4, as in every shipped scenario), is not loose by more than a
+    factor 2.5 where the risk is worth telling from zero."""
+    geometry = _Geometry([((0.0, 0.0), radius)])
+    p = (radius + gap) * np.array([math.cos(at), math.sin(at)])
+    q = p + length * np.array([math.cos(heading), math.sin(heading)])
+    bound = float(segment_risk(geometry, p, q, sigma))
+    rate = _monte_carlo(geometry, p, q, sigma)
+    error = 4 * math.sqrt(max(rate * (1 - rate), 1e-4) / 40000)
+    assert 0.0 <= bound <= 1.0
+    assert bound >= rate - error
+    if sigma <= radius / 4:
+        assert bound <= 2.5 * rate + error + 1e-3
+
+
+def test_segment_risk_known_cases():
+    from scipy.stats import norm
+
+    box = (-1.0, 1.0, -1.0, 1.0)
+    sc, walls = _Geometry([((0.0, 0.45), 0.25)], box), _Geometry([], box)
+    # no discs: the four walls' Φ(−clearance/σ), exact for each, summed
+    assert segment_risk(walls, np.zeros(2), np.array([0.9, 0.0]), 0.04) == pytest.approx(
+        norm.sf(1.9 / 0.04) + norm.sf(0.1 / 0.04) + 2 * norm.sf(1.0 / 0.04), rel=1e-12)
+    # the figure-eight start: heading 45° between two discs, a full step clips the upper one
+    # in about 0.75 % of runs, standing still almost never
+    step = np.array([0.354, 0.354])
+    rate = _monte_carlo(sc, np.zeros(2), step, 0.04, n=200000)
+    assert 0.006 < rate < 0.009 and rate <= segment_risk(sc, np.zeros(2), step, 0.04) < 1.3 * rate
+    assert segment_risk(sc, np.zeros(2), np.zeros(2), 0.04) < 1e-5
+    # from inside a disc: certain; shapes follow q_mean's
+    assert segment_risk(sc, np.array([0.0, 0.4]), np.zeros((3, 2)), 0.04).tolist() == [1.0, 1.0, 1.0]
+    assert segment_risk(sc, np.zeros(2), np.zeros((4, 5, 2)), 0.04).shape == (4, 5)

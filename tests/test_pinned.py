@@ -43,12 +43,12 @@ PINS = [
      {"official.error_trans": 75.3186086576192, "official.error_rot": 63.15246171516472,
       "aligned.error_trans": 33.951821284113265, "aligned.error_rot": 33.15594225076531,
       "cost": 7.850593748541891, "mean_stage_cost": 0.28972560045859314, "collisions": 0,
-      "out_of_bounds": 0, "clipped_controls": 0}, {"ok": 240}),
+      "out_of_bounds": 0, "clipped_controls": 0}, {"ok": 240, "over_risk": 0}),
     ("gpi", {"grid": SMALL_GRID, "transitions": "gaussian", "lookup": "nearest"}, "default", 4,
      {"official.error_trans": 118.34262070548992, "official.error_rot": 58.92026243647054,
       "aligned.error_trans": 142.13614813765423, "aligned.error_rot": 65.59817442995643,
       "cost": 27.905987290514254, "mean_stage_cost": 2.6265432802390705, "collisions": 1,
-      "out_of_bounds": 1, "clipped_controls": 0}, {"ok": 240}),
+      "out_of_bounds": 1, "clipped_controls": 0}, {"ok": 240, "over_risk": 0}),
 ]
 
 

@@ -80,7 +80,7 @@ def step_risk(scenario: Scenario, states: np.ndarray, controls: np.ndarray) -> n
     from scipy.stats import ncx2, norm
 
     s = max(scenario.sigma[0], scenario.sigma[1])
-    mu = step(np.asarray(states)[:-1], np.asarray(controls), scenario.dt)[:, :2]
+    mu = step(np.asarray(states)[:-1], np.asarray(controls), scenario.dt, model=scenario.model)[:, :2]
     centers, radii = obstacle_arrays(scenario)
     p_in = np.zeros(len(mu))
     if len(radii):

@@ -140,6 +140,33 @@ def segment_clearance(scenario: Scenario, a: np.ndarray, b: np.ndarray) -> np.nd
     return clear
 
 
+def segment_risk(scenario: Scenario, p: np.ndarray, q_mean: np.ndarray, sigma: float) -> np.ndarray:
+    """An upper bound on the probability that the segment p → q meets a disc or leaves the
+    workspace, q = q_mean + w, w ~ N(0, σ²I₂): p (2,) a position (m) outside every disc,
+    q_mean (..., 2) -> (...). A disc (c, R) is met iff q lies in it or in its shadow, the
+    cone of its tangents from p beyond the chord of their tangent points; each of the two
+    is bounded by one half-plane that holds it (exact Φ), the discs and the four walls
+    summed (a union bound), at most 1. p inside a disc: 1. ``sigma`` ≥ each axis's σ keeps
+    the bound where it is below ½ (docs/problem.md §4)."""
+    from scipy.special import ndtr
+
+    p = np.asarray(p, dtype=float)
+    q = np.asarray(q_mean, dtype=float)
+    total = sum(ndtr(-c / sigma) for c in workspace_clearances(q[..., 0], q[..., 1], scenario.workspace))
+    centers, radii = obstacle_arrays(scenario)
+    if len(radii):
+        d = centers - p                                   # (n, 2)
+        d0 = np.linalg.norm(d, axis=-1)
+        u = d / d0[:, None]
+        m = q[..., None, :] - p                           # (..., n, 2)
+        mu, mn = np.sum(m * u, axis=-1), m[..., 1] * u[:, 0] - m[..., 0] * u[:, 1]
+        sin_a, cos_a = radii / d0, np.sqrt(np.maximum(d0 ** 2 - radii ** 2, 0.0)) / d0
+        shadow = np.minimum.reduce([mu * sin_a - mn * cos_a, mu * sin_a + mn * cos_a, mu - d0 * cos_a ** 2])
+        disc = radii - np.linalg.norm(q[..., None, :] - centers, axis=-1)
+        total = total + np.sum(np.where(d0 > radii, ndtr(shadow / sigma) + ndtr(disc / sigma), 1.0), axis=-1)
+    return np.minimum(total, 1.0)
+
+
 def gaps(scenario: Scenario) -> np.ndarray:
     """Narrowest free gap (m) of each disc, then of each workspace side (x_lo, x_hi, y_lo,
     y_hi), to any other disc or side it faces (inf for a side no disc faces)."""

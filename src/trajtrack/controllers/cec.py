@@ -22,7 +22,8 @@ from ..scenario import Scenario
 from .base import Controller
 from .cec_nlp import safe_control, solver_options, stage_rows, variable_bounds
 from .cec_settings import SOLVERS, CECSettings, check_fits, tuned_weights
-from .risk import default_risk, margins, position_spread, reaction_nose, reaction_steps
+from .risk import margins, position_spread, reaction_nose, reaction_steps
+from .settings import default_risk
 
 class Plan(NamedTuple):
     """A predicted plan: states (T+1, 3) x_0..x_T and controls (T, 2) u_0..u_{T-1}."""

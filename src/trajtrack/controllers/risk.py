@@ -16,8 +16,6 @@ from scipy.stats import norm
 from ..problem import gaps
 from ..scenario import Scenario
 
-ACCEPTANCE_RUNS = 1000
-
 
 def position_spread(scenario: Scenario, steps: np.ndarray, lookahead: float = 0.0) -> np.ndarray:
     """Standard deviation (m) of a predicted point after n = ``steps`` noisy steps with no
@@ -28,14 +26,6 @@ def position_spread(scenario: Scenario, steps: np.ndarray, lookahead: float = 0.
     n = np.asarray(steps, dtype=float)
     drive = (scenario.v_max * scenario.dt * sth) ** 2 * (n - 1) * n * (2 * n - 1) / 6
     return np.sqrt(n * max(sx, sy) ** 2 + drive + n * (lookahead * sth) ** 2)
-
-
-def default_risk(scenario: Scenario) -> float:
-    """The default per-step risk ε = 1 / (1000 · N), N = scenario.steps: a run whose every
-    step sat on the chance constraint would expect one sample collision in 1,000 runs (the
-    acceptance benchmark's count). 240 steps: ε ≈ 4.2e-6, z ≈ 4.46, a 0.18 m first margin
-    at σ = 0.04 m."""
-    return 1.0 / (ACCEPTANCE_RUNS * scenario.steps)
 
 
 def reaction_steps(scenario: Scenario) -> int:

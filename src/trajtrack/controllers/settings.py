@@ -72,6 +72,17 @@ def check_weights(value: Any) -> Weights | None:
     return None if value is None else check.instance("weights", value, Weights, "a trajtrack.Weights")
 
 
+ACCEPTANCE_RUNS = 1000
+
+
+def default_risk(scenario: Scenario) -> float:
+    """The default per-step risk ε of the noise-aware controllers (CEC's tube, GPI's lookahead) = 1 / (1000 · N), N = scenario.steps: a run whose every
+    step sat on the chance constraint would expect one sample collision in 1,000 runs (the
+    acceptance benchmark's count). 240 steps: ε ≈ 4.2e-6, z ≈ 4.46, a 0.18 m first margin
+    at σ = 0.04 m."""
+    return 1.0 / (ACCEPTANCE_RUNS * scenario.steps)
+
+
 def check_risk(field: str, value: Any) -> float:
     """A per-step risk: a probability in (0, 0.5)."""
     return check.number(field, value, 0.0, 0.5, low_open=True, high_open=True, what="a probability in (0, 0.5)")

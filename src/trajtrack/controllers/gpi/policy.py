@@ -8,10 +8,11 @@ from typing import Any
 import numpy as np
 
 from ...dynamics import to_error
-from ...problem import control_cost
+from ...problem import control_cost, segment_risk
 from ...scenario import Scenario
 from ..base import Controller
 from .grid import nearest_index
+from ..settings import default_risk
 from .model import axis_weights, position_factors, separable_means
 from .settings import GPISettings
 from .solve import solve_policy
@@ -28,6 +29,7 @@ class GPI(Controller):
     """
 
     name = "gpi"
+    statuses = ("ok", "over_risk")
     settings_type = GPISettings
 
     def __init__(self, scenario: Scenario, settings: GPISettings | None = None, **options: Any) -> None:
@@ -43,13 +45,21 @@ class GPI(Controller):
         self._pos = position_factors(len(self._v), len(self._om), scenario.model)
         self.control_costs = control_cost(np.stack(np.meshgrid(self._v, self._om, indexing="ij"), axis=-1),
                                           self.weights)
+        self.risk = default_risk(scenario) if s.risk == "auto" else s.risk
 
     def __call__(self, t: int, state: np.ndarray) -> np.ndarray:
         sc = self.scenario
         e = to_error(np.asarray(state, dtype=float), sc.ref(t))
         if self.settings.lookup == "nearest":
             return self._table[(t % sc.period_steps,) + self.node(e)].copy()
-        k, l = np.unravel_index(int(np.argmin(self.q_values(t, e))), self.control_costs.shape)
+        means = self.successor_means(t, e)
+        q = self.q_values(t, e, means)
+        if self.risk is not None:
+            risk = self.step_risks(t, e, means)
+            safe = risk <= self.risk
+            self.status = "ok" if safe.any() else "over_risk"
+            q = np.where(safe, q, np.inf) if safe.any() else risk
+        k, l = np.unravel_index(int(np.argmin(q)), self.control_costs.shape)
         return np.array([self._v[k], self._om[l]])
 
     def node(self, e: np.ndarray) -> tuple[int, int, int]:
@@ -58,17 +68,22 @@ class GPI(Controller):
         a = int(round((e[2] + math.pi) / (2 * math.pi) * len(thn))) % len(thn)
         return a, int(nearest_index(xn, e[0])), int(nearest_index(yn, e[1]))
 
-    def q_values(self, t: int, e: np.ndarray) -> np.ndarray:
+    def successor_means(self, t: int, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Mean successors of error state e (3,) at t under the lookahead controls, as
+        :func:`~trajtrack.controllers.gpi.model.separable_means` splits them: positions
+        (P', 2), headings (lookahead_nomega,)."""
+        sc = self.scenario
+        return separable_means(e, self._v, self._om, sc.ref(t), sc.ref(t + 1), sc.dt, sc.model)
+
+    def q_values(self, t: int, e: np.ndarray, means: tuple | None = None) -> np.ndarray:
         """Lookahead Q(u) = uᵀRu + γ E V_{t+1}(e'(u) + w), shape (lookahead_nv, lookahead_nomega);
         V_{t+1} is interpolated multilinearly and the expectation over w is exact for the
         interpolant (the "interp" factors at the continuous mean)."""
         sc = self.scenario
-        nt = sc.period_steps
-        r, r_next = sc.ref(t), sc.ref(t + 1)
-        V = self.solution.V[(t + 1) % nt]
+        V = self.solution.V[(t + 1) % sc.period_steps]
         na, nx, ny = V.shape
         xn, yn, thn = self._nodes
-        mx, mth = separable_means(e, self._v, self._om, r, r_next, sc.dt, sc.model)   # (P', 2), (nω',)
+        mx, mth = means or self.successor_means(t, e)   # (P', 2), (nω',)
         sx, sy, st = sc.sigma
         X = axis_weights(mx[:, 0], xn, sx, "interp")
         Y = axis_weights(mx[:, 1], yn, sy, "interp")
@@ -79,3 +94,12 @@ class GPI(Controller):
         ia = (TH.lo[:, None] + np.arange(TH.w.shape[1])) % na
         EV = np.einsum("vlk,lk->vl", A[self._pos[:, :, None], ia[None, :, :]], TH.w)
         return self.control_costs + self.weights.gamma * EV
+
+    def step_risks(self, t: int, e: np.ndarray, means: tuple | None = None) -> np.ndarray:
+        """For each lookahead control, a bound on the chance that the step from error state
+        e (3,) at t is unsafe, its segment meeting a disc or leaving the workspace
+        (:func:`~trajtrack.problem.segment_risk`), shape (lookahead_nv, lookahead_nomega)."""
+        sc = self.scenario
+        mx, _ = means or self.successor_means(t, e)
+        risk = segment_risk(sc, e[:2] + sc.ref(t)[:2], mx + sc.ref(t + 1)[:2], max(sc.sigma[0], sc.sigma[1]))   # (P',)
+        return risk[self._pos]

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from ... import validation as check
-from ..settings import Settings, check_weights
+from ..settings import Settings, auto_or, check_risk, check_weights
 from ...errors import ConfigError
 from ...scenario import Weights
 from .grid import Grid, resolve_grid
@@ -82,18 +82,26 @@ class SolverSettings(Settings):
 class GPISettings(Settings):
     """The GPI controller: ``solver`` (:class:`SolverSettings`), ``lookup`` ("lookahead":
     a one-step Bellman lookahead at the continuous error state over the grid's finer
-    lookahead controls; "nearest": the control of the nearest grid node), ``cache``
-    (read and write solved policies) and ``progress`` (a bar during the solve)."""
+    lookahead controls; "nearest": the control of the nearest grid node), ``risk``
+    (ε per step, "auto": 1 / (1000·N) as CEC's, see
+    :func:`~trajtrack.controllers.settings.default_risk`, or None: off; the lookahead keeps only
+    controls whose step is unsafe with probability at most ε, by the bound of
+    :func:`~trajtrack.problem.segment_risk` on the segment p_t → p_{t+1}, and where none is
+    left takes the least risky, status "over_risk"; "nearest" has no lookahead and ignores
+    it), ``cache`` (read and write solved policies) and
+    ``progress`` (a bar during the solve)."""
 
     controller = "gpi"
     solver: SolverSettings = field(default_factory=SolverSettings)
     lookup: str = "lookahead"
+    risk: float | str | None = "auto"
     cache: bool = True
     progress: bool = True
 
     def __post_init__(self) -> None:
         check.set_fields(self, solver=check.instance("solver", self.solver, SolverSettings),
                          lookup=check.one_of("lookup", self.lookup, LOOKUPS),
+                         risk=auto_or(self.risk, "risk", check_risk, none=True),
                          cache=check.boolean("cache", self.cache), progress=check.boolean("progress", self.progress))
 
     @classmethod

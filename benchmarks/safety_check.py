@@ -1,9 +1,11 @@
-"""GPI's safety per scenario (issue 9): unsafe runs (metrics.is_unsafe: a sample or a path
-segment p_t → p_{t+1} in an inflated disc or outside the workspace), mean aligned error and
-mean stage cost, for GPI settings (defaults except the given options).
+"""A controller's safety per scenario (issue 9): unsafe runs (metrics.is_unsafe: a sample or
+a path segment p_t → p_{t+1} in an inflated disc or outside the workspace), mean aligned
+error, mean stage cost, the least clearances, and the steps its risk guard could not keep
+within ε (GPI's "over_risk"), for settings of the controller (defaults
+except the given options).
 
-    TRAJTRACK_CACHE_DIR=/tmp/gpisafe-cache .venv/bin/python benchmarks/gpi_safety.py \
-        --setting 'auto_m0={"collision_penalty": "auto"}' [--setting NAME=JSON ...] \
+    TRAJTRACK_CACHE_DIR=/tmp/gpisafe-cache .venv/bin/python benchmarks/safety_check.py \
+        [--controller gpi] --setting 'auto_m0={"collision_penalty": "auto"}' [--setting NAME=JSON ...] \
         [--scenarios default circle ...] [--seeds 100] [--seed-start 0] [--held-out]
 
 With ``--held-out`` each row also gives the one-sided 95 % Clopper–Pearson upper bound on
@@ -30,6 +32,7 @@ NAMES = ("default", "circle", "waypoints", "cluttered", "figure8_discs")
 
 def main() -> None:
     ap = argparse.ArgumentParser()
+    ap.add_argument("--controller", default="gpi", choices=("gpi", "cec", "hybrid"))
     ap.add_argument("--setting", action="append", default=[], help="NAME=JSON options")
     ap.add_argument("--scenarios", nargs="+", default=list(NAMES))
     ap.add_argument("--seeds", type=int, default=100)
@@ -37,35 +40,40 @@ def main() -> None:
     ap.add_argument("--held-out", action="store_true")
     a = ap.parse_args()
     from trajtrack import Scenario, simulate
-    from trajtrack.controllers.gpi import GPI
+    from trajtrack.controllers import make_controller
     from trajtrack.metrics import is_unsafe
     from trajtrack.statistics import mean_ci, rate_upper
 
     settings = [s.split("=", 1) for s in a.setting] or [["defaults", "{}"]]
-    head = "| scenario | setting | unsafe | error (m) | mean stage cost | time s |"
+    tail = " mean stage cost | min clearance m: min / 1 % | over-risk steps | time s |"
+    head = "| scenario | setting | unsafe | error (m) |" + tail
     if a.held_out:
-        head = "| scenario | setting | unsafe | 95 % upper bound | error (m) [95 % CI] | mean stage cost | time s |"
+        head = "| scenario | setting | unsafe | 95 % upper bound | error (m) [95 % CI] |" + tail
     print(head)
     print("|" + " --- |" * (head.count("|") - 1))
     for name in a.scenarios:
         sc = Scenario.from_toml(SCENARIOS / f"{name}.toml")
         for label, js in settings:
             t0 = time.perf_counter()
-            ctrl = GPI(sc, progress=False, **json.loads(js))
-            unsafe, err, cost = 0, [], []
+            quiet = {} if a.controller == "cec" else {"progress": False}
+            ctrl = make_controller(a.controller, sc, **quiet, **json.loads(js))
+            unsafe, err, cost, clear, over = 0, [], [], [], 0
             for s in range(a.seed_start, a.seed_start + a.seeds):
                 m = simulate(sc, ctrl, seed=s).metrics
                 unsafe += is_unsafe(m)
                 err.append(m["aligned"]["error_trans"] / m["steps"])
                 cost.append(m["mean_stage_cost"])
+                clear.append(m["min_clearance"])
+                over += m["solver"].get("over_risk", 0)
             dt = time.perf_counter() - t0
             n = a.seeds
+            rest = f"{np.mean(cost):.4f} | {np.min(clear):.3f} / {np.quantile(clear, 0.01):.3f} | {over} | {dt:.0f} |"
             if a.held_out:
                 ci = mean_ci(np.array(err))
                 row = (f"| {name} | {label} | {unsafe}/{n} | ≤ {100 * rate_upper(unsafe, n):.2f} % | "
-                       f"{ci.estimate:.4f} [{ci.low:.4f}, {ci.high:.4f}] | {np.mean(cost):.4f} | {dt:.0f} |")
+                       f"{ci.estimate:.4f} [{ci.low:.4f}, {ci.high:.4f}] | {rest}")
             else:
-                row = f"| {name} | {label} | {unsafe}/{n} | {np.mean(err):.4f} | {np.mean(cost):.4f} | {dt:.0f} |"
+                row = f"| {name} | {label} | {unsafe}/{n} | {np.mean(err):.4f} | {rest}"
             print(row, flush=True)
 
 
