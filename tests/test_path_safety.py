@@ -126,6 +126,8 @@ def test_segment_risk_known_cases():
     rate = _monte_carlo(sc, np.zeros(2), step, 0.04, n=200000)
     assert 0.006 < rate < 0.009 and rate <= segment_risk(sc, np.zeros(2), step, 0.04) < 1.3 * rate
     assert segment_risk(sc, np.zeros(2), np.zeros(2), 0.04) < 1e-5
-    # from inside a disc: certain; shapes follow q_mean's
+    # from inside a disc, its centre too: certain; shapes follow q_mean's
     assert segment_risk(sc, np.array([0.0, 0.4]), np.zeros((3, 2)), 0.04).tolist() == [1.0, 1.0, 1.0]
+    with np.errstate(all="raise"):
+        assert segment_risk(sc, np.array([0.0, 0.45]), np.zeros(2), 0.04) == 1.0
     assert segment_risk(sc, np.zeros(2), np.zeros((4, 5, 2)), 0.04).shape == (4, 5)

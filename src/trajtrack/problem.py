@@ -156,7 +156,7 @@ def segment_risk(scenario: Scenario, p: np.ndarray, q_mean: np.ndarray, sigma: f
     centers, radii = obstacle_arrays(scenario)
     if len(radii):
         d = centers - p                                   # (n, 2)
-        d0 = np.linalg.norm(d, axis=-1)
+        d0 = np.maximum(np.linalg.norm(d, axis=-1), 1e-12)   # p at a centre: inside, 1 below
         u = d / d0[:, None]
         m = q[..., None, :] - p                           # (..., n, 2)
         mu, mn = np.sum(m * u, axis=-1), m[..., 1] * u[:, 0] - m[..., 0] * u[:, 1]

@@ -11,8 +11,8 @@ from ...dynamics import to_error
 from ...problem import control_cost, segment_risk
 from ...scenario import Scenario
 from ..base import Controller
-from .grid import nearest_index
 from ..settings import default_risk
+from .grid import nearest_index
 from .model import axis_weights, position_factors, separable_means
 from .settings import GPISettings
 from .solve import solve_policy
