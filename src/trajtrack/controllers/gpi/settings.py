@@ -82,14 +82,13 @@ class SolverSettings(Settings):
 class GPISettings(Settings):
     """The GPI controller: ``solver`` (:class:`SolverSettings`), ``lookup`` ("lookahead":
     a one-step Bellman lookahead at the continuous error state over the grid's finer
-    lookahead controls; "nearest": the control of the nearest grid node), ``risk``
-    (ε per step, "auto": 1 / (1000·N) as CEC's, see
-    :func:`~trajtrack.controllers.settings.default_risk`, or None: off; the lookahead keeps only
-    controls whose step is unsafe with probability at most ε, by the bound of
-    :func:`~trajtrack.problem.segment_risk` on the segment p_t → p_{t+1}, and where none is
-    left takes the least risky, status "over_risk"; "nearest" has no lookahead and ignores
-    it), ``cache`` (read and write solved policies) and
-    ``progress`` (a bar during the solve)."""
+    lookahead controls; "nearest": the control of the nearest grid node), ``risk`` (ε per
+    step: "auto", 1/(1000·N) as CEC's, :func:`~trajtrack.controllers.settings.default_risk`;
+    a probability; None: off; the lookahead keeps only controls whose step is unsafe with
+    probability at most ε, by the bound of :func:`~trajtrack.problem.segment_risk` on the
+    segment p_t → p_{t+1}, and where none is left takes the least risky, status
+    "over_risk"; "nearest" has no lookahead and ignores it), ``cache`` (read and write
+    solved policies) and ``progress`` (a bar during the solve)."""
 
     controller = "gpi"
     solver: SolverSettings = field(default_factory=SolverSettings)
