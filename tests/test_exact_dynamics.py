@@ -4,7 +4,7 @@ import math
 
 import casadi as ca
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
@@ -24,19 +24,23 @@ dts = st.one_of(st.just(0.5), st.floats(0.01, 1.0))
 
 
 def integrate(x0, u, dt):
-    """The noise-free unicycle ẋ = (v cos θ, v sin θ, ω) integrated finely (DOP853, rtol 1e-13)."""
+    """The noise-free unicycle ẋ = (v cos θ, v sin θ, ω) integrated finely: θ(t) = θ_0 + ωt,
+    and the unit-speed path ∫ (cos θ, sin θ) dt by DOP853 (rtol 1e-13), scaled by v (so a
+    tiny v or ω cannot underflow the integrator's error estimate)."""
     v, om = u
 
-    def f(_t, s):
-        return [v * math.cos(s[2]), v * math.sin(s[2]), om]
+    def f(t, _s):
+        return [math.cos(x0[2] + om * t), math.sin(x0[2] + om * t)]
 
-    sol = solve_ivp(f, (0.0, dt), list(x0), method="DOP853", rtol=1e-13, atol=1e-13)
+    sol = solve_ivp(f, (0.0, dt), [0.0, 0.0], method="DOP853", rtol=1e-13, atol=1e-13)
     assert sol.success
-    return sol.y[:, -1]
+    path = sol.y[:, -1]
+    return np.array([x0[0] + v * path[0], x0[1] + v * path[1], x0[2] + om * dt])
 
 
 @settings(max_examples=300, deadline=None)
 @given(states, controls, dts)
+@example(x=(0.0, 0.0, 0.0), u=(0.0, 7.422045867291805e-160), dt=0.5)   # once broke the reference's error estimate
 def test_exact_step_agrees_with_fine_integration(x, u, dt):
     ref = integrate(x, u, dt)
     out = exact_step(np.array(x), np.array(u), dt)
