@@ -76,10 +76,11 @@ ACCEPTANCE_RUNS = 1000
 
 
 def default_risk(scenario: Scenario) -> float:
-    """The default per-step risk ε of the noise-aware controllers (CEC's tube, GPI's lookahead) = 1 / (1000 · N), N = scenario.steps: a run whose every
-    step sat on the chance constraint would expect one sample collision in 1,000 runs (the
-    acceptance benchmark's count). 240 steps: ε ≈ 4.2e-6, z ≈ 4.46, a 0.18 m first margin
-    at σ = 0.04 m."""
+    """The default per-step risk ε of the noise-aware controllers (CEC's tube, GPI's
+    lookahead), 1 / (1000 · N), N = scenario.steps: a run whose every step sat on the
+    chance constraint would expect one sample collision in 1,000 runs (the acceptance
+    benchmark's count). 240 steps: ε ≈ 4.2e-6, z ≈ 4.46, a 0.18 m first margin at
+    σ = 0.04 m."""
     return 1.0 / (ACCEPTANCE_RUNS * scenario.steps)
 
 
