@@ -23,7 +23,8 @@ from .base import Controller
 from .cec_nlp import safe_control, solver_options, stage_rows, variable_bounds
 from .cec_settings import SOLVERS, CECSettings, check_fits, tuned_weights
 from .risk import margins, position_spread, reaction_nose, reaction_steps
-from .settings import default_risk
+from .settings import risk_level
+
 
 class Plan(NamedTuple):
     """A predicted plan: states (T+1, 3) x_0..x_T and controls (T, 2) u_0..u_{T-1}."""
@@ -93,7 +94,7 @@ class CEC(Controller):
         margin tables ``margins`` (discs + 4 walls, T) and ``mid_margins`` (discs, T), NLP
         parameters, so they are reported and change without a rebuild."""
         s, sc = self.settings, self.scenario
-        self.risk = default_risk(sc) if s.risk == "auto" else s.risk
+        self.risk = risk_level(sc, s.risk)
         self.cap_steps = reaction_steps(sc) if s.cap_steps is None else s.cap_steps
         lookahead = 0.0 if s.nose == "auto" else s.nose
         table = margins(sc, s.horizon, self.risk, s.margin, s.margin_base, self.cap_steps, s.gap_cap, lookahead)

@@ -84,6 +84,12 @@ def default_risk(scenario: Scenario) -> float:
     return 1.0 / (ACCEPTANCE_RUNS * scenario.steps)
 
 
+def risk_level(scenario: Scenario, risk: float | str | None) -> float | None:
+    """The per-step risk ε a ``risk`` option means: :func:`default_risk` for "auto", else
+    the value (None: off)."""
+    return default_risk(scenario) if risk == "auto" else risk
+
+
 def check_risk(field: str, value: Any) -> float:
     """A per-step risk: a probability in (0, 0.5)."""
     return check.number(field, value, 0.0, 0.5, low_open=True, high_open=True, what="a probability in (0, 0.5)")

@@ -67,7 +67,7 @@ def smooth_spline(name: str, knots: list[np.ndarray], coeffs: np.ndarray) -> ca.
     degrees = [DEGREE] * 3
     first, second = [], {}
     for d in range(3):
-        kd, cd = list(knots), None
+        kd = list(knots)
         kd[d], cd = _derivative(knots[d], coeffs, d, DEGREE)
         deg_d = [DEGREE - (i == d) for i in range(3)]
         first.append(_bspline(f"{name}_d{d}", kd, cd, deg_d))

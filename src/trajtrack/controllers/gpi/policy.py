@@ -11,7 +11,7 @@ from ...dynamics import to_error
 from ...problem import control_cost, segment_risk
 from ...scenario import Scenario
 from ..base import Controller
-from ..settings import default_risk
+from ..settings import risk_level
 from .grid import nearest_index
 from .model import axis_weights, position_factors, separable_means
 from .settings import GPISettings
@@ -45,7 +45,7 @@ class GPI(Controller):
         self._pos = position_factors(len(self._v), len(self._om), scenario.model)
         self.control_costs = control_cost(np.stack(np.meshgrid(self._v, self._om, indexing="ij"), axis=-1),
                                           self.weights)
-        self.risk = default_risk(scenario) if s.risk == "auto" else s.risk
+        self.risk = risk_level(scenario, s.risk)
 
     def __call__(self, t: int, state: np.ndarray) -> np.ndarray:
         sc = self.scenario
