@@ -26,7 +26,7 @@ import time
 
 import numpy as np
 
-from safety_runs import ROOT, SCENARIOS, aggregate, cell, column, mean_cell
+from safety_runs import CHOICES, ROOT, SCENARIOS, aggregate, cell, column, mean_cell
 from trajtrack.fileio import atomic_write, write_json
 from trajtrack.statistics import paired, rate_ci, rate_upper
 
@@ -72,7 +72,7 @@ def frontier_figure(points: list[dict], path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    scenarios = sorted({p["scenario"] for p in points}, key=SCENARIOS.index)
+    scenarios = sorted({p["scenario"] for p in points}, key=CHOICES.index)
     fig, axes = plt.subplots(1, len(scenarios), figsize=(4 * len(scenarios), 3.6), squeeze=False)
     for ax, sc in zip(axes[0], scenarios):
         for p in (q for q in points if q["scenario"] == sc):
@@ -169,7 +169,7 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=1000)
     ap.add_argument("--seed-start", type=int, default=1000)
     ap.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=list(CONTROLLERS))
-    ap.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=list(SCENARIOS))
+    ap.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=list(CHOICES))
     ap.add_argument("--simple-seeds", type=int, default=0, help="seeds for the simple baseline (0: --seeds)")
     ap.add_argument("--frontier-seeds", type=int, default=200, help="held-out seeds per frontier design (0: none)")
     ap.add_argument("--estimate", action="store_true", help="print the estimated time of new runs and exit")

@@ -9,13 +9,12 @@ cd "$(dirname "$0")"
 PY=${PY:-../.venv/bin/python}
 SEEDS=${SEEDS:-1000}
 FRONTIER=${FRONTIER:-50}
-FIVE="default circle waypoints cluttered figure8_discs"
-for s in $FIVE; do
+for s in default circle waypoints cluttered figure8_discs; do
   $PY bench_safety.py --controllers cec gpi --scenarios $s --seeds $SEEDS --frontier-seeds 0 --out cache/partial-$s.md
 done
-$PY bench_safety.py --controllers cec --scenarios $FIVE --seeds $SEEDS --frontier-seeds $FRONTIER --out cache/partial-frontier.md
-$PY safety_designs.py --designs reaction --scenarios $FIVE --seeds 100 > cache/partial-designs.md
-$PY bench_safety.py --controllers simple --scenarios $FIVE --seeds $SEEDS --simple-seeds ${SIMPLE_SEEDS:-200} --frontier-seeds 0 --out cache/partial-simple.md
-$PY bench_safety.py --scenarios $FIVE --seeds $SEEDS --simple-seeds ${SIMPLE_SEEDS:-200} --frontier-seeds $FRONTIER
+$PY bench_safety.py --controllers cec --seeds $SEEDS --frontier-seeds $FRONTIER --out cache/partial-frontier.md
+$PY safety_designs.py --designs reaction --seeds 100 > cache/partial-designs.md
+$PY bench_safety.py --controllers simple --seeds $SEEDS --simple-seeds ${SIMPLE_SEEDS:-200} --frontier-seeds 0 --out cache/partial-simple.md
+$PY bench_safety.py --seeds $SEEDS --simple-seeds ${SIMPLE_SEEDS:-200} --frontier-seeds $FRONTIER
 # course2026: GPI alone (CEC takes about 10 s a run there: its 50-seed rows are in hybrid_course2026.md)
 $PY bench_safety.py --controllers gpi --scenarios course2026 --seeds $SEEDS --frontier-seeds 0 --out results/safety_course2026_gpi.md

@@ -20,26 +20,24 @@ import json
 import os
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
 os.environ.setdefault("TRAJTRACK_CACHE_DIR", "/tmp/gpisafe-cache")
 
-SCENARIOS = Path(__file__).resolve().parent.parent / "examples" / "scenarios"
-NAMES = ("default", "circle", "waypoints", "cluttered", "figure8_discs")
+from safety_runs import CHOICES, SCENARIOS, load_scenario  # noqa: E402 (after the cache directory)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--controller", default="gpi", choices=("gpi", "cec", "hybrid"))
     ap.add_argument("--setting", action="append", default=[], help="NAME=JSON options")
-    ap.add_argument("--scenarios", nargs="+", default=list(NAMES))
+    ap.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=list(CHOICES))
     ap.add_argument("--seeds", type=int, default=100)
     ap.add_argument("--seed-start", type=int, default=0)
     ap.add_argument("--held-out", action="store_true")
     a = ap.parse_args()
-    from trajtrack import Scenario, simulate
+    from trajtrack import simulate
     from trajtrack.controllers import make_controller
     from trajtrack.metrics import is_unsafe
     from trajtrack.statistics import mean_ci, rate_upper
@@ -52,7 +50,7 @@ def main() -> None:
     print(head)
     print("|" + " --- |" * (head.count("|") - 1))
     for name in a.scenarios:
-        sc = Scenario.from_toml(SCENARIOS / f"{name}.toml")
+        sc = load_scenario(name)
         for label, js in settings:
             t0 = time.perf_counter()
             quiet = {} if a.controller == "cec" else {"progress": False}

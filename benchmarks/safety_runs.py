@@ -33,7 +33,8 @@ from trajtrack.statistics import mean_ci
 ROOT = Path(__file__).resolve().parents[1]
 CACHE = ROOT / "benchmarks" / "cache"
 CHUNK = 50
-SCENARIOS = ("default", "circle", "waypoints", "cluttered", "figure8_discs", "course2026")
+SCENARIOS = ("default", "circle", "waypoints", "cluttered", "figure8_discs")   # the default set
+CHOICES = SCENARIOS + ("course2026",)   # also by name (CEC takes about 10 s a run there)
 SCALARS = ("unsafe", "collisions", "out_of_bounds", "path_collisions", "min_clearance", "aligned.error_trans",
            "official.error_trans", "mean_stage_cost", "retried", "fallback_plan", "fallback_safe")
 
