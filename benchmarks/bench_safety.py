@@ -32,9 +32,10 @@ from trajtrack.statistics import paired, rate_ci, rate_upper
 
 # controller -> options of the benchmarked default; CEC's frontier designs
 CONTROLLERS = {"simple": {}, "cec": {}, "gpi": {"progress": False}}
-FRONTIER = {"fixed": {"risk": None, "nose": 0.03, "midpoint": False},          # the CEC before issue #9
-            "tube2": {"nose": 0.03},                                          # risk tube, no reaction nose
-            "default": {}}
+FRONTIER = {"fixed": {"risk": None, "nose": 0.03, "midpoint": False, "guard": 0.0},   # the CEC before issue #9
+            "tube2": {"nose": 0.03, "guard": 0.0},                                     # risk tube, no reaction nose
+            "noguard": {"guard": 0.0},                                                 # + the reaction nose
+            "default": {}}                                                             # + the first step's guard
 RISKS = (1e-3, 1e-4)                                                          # besides "auto" for default
 SECONDS_PER_RUN = {"simple": 0.05, "cec": 0.35, "gpi": 0.15}
 BUILD_S = {"simple": 0.0, "cec": 1.0, "gpi": 60.0}
@@ -78,7 +79,7 @@ def frontier_figure(points: list[dict], path) -> None:
         for p in (q for q in points if q["scenario"] == sc):
             x = max(p["pred_per_run"], 1e-7)
             ax.scatter(x, p["aligned"], marker="o" if p["unsafe"] == 0 else "x", s=40,
-                       color={"fixed": "C3", "tube2": "C0", "default": "C2"}[p["design"]])
+                       color={"fixed": "C3", "tube2": "C0", "noguard": "C1", "default": "C2"}[p["design"]])
             ax.annotate(f"{p['design']} {p['risk']}\n{p['unsafe']}/{p['n']}", (x, p["aligned"]), fontsize=6)
         ax.set_xscale("log")
         ax.set_title(sc)
@@ -147,7 +148,8 @@ def report(args, main: dict, points: list[dict], wall_s: float) -> str:
     if points:
         lines += ["", f"## CEC frontier (held-out seeds {args.seed_start}–{args.seed_start + args.frontier_seeds - 1})",
                   "", "fixed: the 0.12 m margin before issue #9; tube2: risk tube capped at two steps, midpoint "
-                  "rows, gap cap, 3 cm nose; default: tube2 with the reaction nose. Predicted: Σ_t p_t per run.", "",
+                  "rows, gap cap, 3 cm nose; noguard: tube2 with the reaction nose; default: noguard with the "
+                  "first step's guard. Predicted: Σ_t p_t per run.", "",
                   "| design | risk ε | scenario | unsafe [95 % upper] | aligned | official | predicted / run "
                   "| observed sample hits / run | CPU p99 ms |", "|" + " --- |" * 9]
         for p in points:

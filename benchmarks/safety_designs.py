@@ -16,11 +16,12 @@ import argparse
 from safety_runs import SCENARIOS, aggregate, cell
 
 # design -> CEC options (the rest are CEC's defaults)
-FIXED = {"risk": None, "cap_steps": 2, "midpoint": False, "nose": 0.03}
+FIXED = {"risk": None, "cap_steps": 2, "midpoint": False, "nose": 0.03, "guard": 0.0}
 DESIGNS: dict[str, dict] = {
     "fixed": FIXED,                                                 # the fixed 0.12 m margin before issue #9
-    "tube2": {"nose": 0.03},                                        # risk tube capped at 2 steps, midpoints
-    "reaction": {},                                                 # + the reaction nose (the default)
+    "tube2": {"nose": 0.03, "guard": 0.0},                          # risk tube capped at 2 steps, midpoints
+    "noguard": {"guard": 0.0},                                      # + the reaction nose
+    "reaction": {},                                                 # + the first step's guard (the default)
 }
 
 

@@ -106,7 +106,7 @@ def test_solver_is_built_once(sc):
 
 def test_iteration_cap_is_retried_with_other_solver(sc):
     r = simulate(sc, CEC(sc, max_iter=1), seed=0, steps=20)
-    assert r.metrics["solver"] == {"ok": 0, "retried": 20, "capped": 0, "fallback_plan": 0, "fallback_safe": 0}
+    assert r.metrics["solver"] == {"ok": 0, "retried": 20, "capped": 0, "guarded": 0, "fallback_plan": 0, "fallback_safe": 0}
     assert r.metrics["collisions"] == 0
 
 
@@ -117,8 +117,9 @@ def test_no_plan_means_safe_stop(sc):
     assert np.all(np.abs(r.controls[:, 1]) > 0)  # turning toward the reference
 
 
-def test_infeasible_start_falls_back_to_plan_then_safe(sc):
-    c = CEC(sc, soft=False, max_iter=50)           # a cold start: converged, not capped
+@pytest.mark.parametrize("guard", [0.0, 3.0])
+def test_infeasible_start_falls_back_to_plan_then_safe(sc, guard):
+    c = CEC(sc, soft=False, max_iter=50, guard=guard)   # a cold start: converged, not capped
     u0 = c(0, np.array(sc.x0))
     assert c.status == "ok"
     plan = c.plan
@@ -128,7 +129,10 @@ def test_infeasible_start_falls_back_to_plan_then_safe(sc):
     for k in range(1, c.settings.horizon):
         u = c(k, trapped)
         assert c.status == "fallback_plan"
-        np.testing.assert_allclose(u, plan.controls[k])
+        if guard == 0.0 or plan.controls[k, 0] * sc.dt <= 0.05:
+            np.testing.assert_allclose(u, plan.controls[k])
+        else:                                  # the guard keeps the step's chord out of the disc 5 cm ahead
+            assert u[1] == plan.controls[k, 1] and u[0] * sc.dt < 0.05
     u = c(c.settings.horizon, trapped)
     assert c.status == "fallback_safe" and u[0] == 0.0
     assert c.plan is plan

@@ -17,7 +17,7 @@ from trajtrack.controllers.settings import default_risk
 from trajtrack.problem import gaps
 
 ROOT = Path(__file__).resolve().parents[1]
-FIXED = dict(risk=None, nose=0.03, midpoint=False)       # the CEC of before issue #9
+FIXED = dict(risk=None, nose=0.03, midpoint=False, guard=0.0)   # the CEC of before issue #9
 
 
 @pytest.fixture(scope="module")
@@ -81,7 +81,7 @@ def test_figure8_scenario_is_trackable():
 @pytest.mark.parametrize("option, value", [
     ("risk", 0.0), ("risk", 0.7), ("risk", True), ("risk", "high"), ("cap_steps", -1), ("nose", "long"),
     ("nose_speed", -1.0), ("margin_base", -0.1), ("risk_weight", -1.0), ("midpoint", 1), ("gap_cap", "no"),
-    ("slack_quad", -2.0),
+    ("slack_quad", -2.0), ("guard", 0.5), ("guard", -1.0), ("guard", "on"),
 ])
 def test_bad_risk_options(sc, option, value):
     with pytest.raises(ConfigError) as exc:
@@ -102,3 +102,25 @@ def test_default_keeps_clear_where_the_fixed_margin_stood_into_a_disc(sc, seed):
     assert simulate(sc, CEC(sc, **FIXED), seed=seed).metrics["collisions"] > 0
     m = simulate(sc, CEC(sc), seed=seed).metrics
     assert m["collisions"] == m["path_collisions"] == 0 and m["min_clearance"] > 0.02
+
+
+def test_guard_window_keeps_a_chord_out_of_a_disc(sc):
+    # seed 1700's step 211: 0.099 m from the (1, 2) disc after standing by it, heading down-left;
+    # a full step's chord cuts 2 cm into the disc, standing still is far safer
+    c = CEC(sc, horizon=4)
+    state = np.array([1.597, 1.95, -2.294])
+    window = c._window(state, np.array([1.0, 1.0]))
+    assert window is not None and window[0] == 0.0 and window[1] < 0.2
+    assert c._window(state, np.array([0.0, 1.0])) is None            # standing is allowed
+    assert c._window(np.array(sc.x0), np.array([1.0, 0.0])) is None   # nothing within reach
+    assert CEC(sc, horizon=4, guard=0.0)._window(state, np.array([1.0, 1.0])) is None
+
+
+def test_guard_keeps_clear_where_the_plan_cut_its_chord_through_a_disc(sc):
+    # held-out seed 1700 (found by benchmarks/bench_safety.py): without the guard, CEC stood by
+    # the (1, 2) disc, was pushed 1 cm deeper, then drove a chord through the disc's edge
+    off = simulate(sc, CEC(sc, guard=0.0), seed=1700).metrics
+    assert off["path_collisions"] > 0
+    on = simulate(sc, CEC(sc), seed=1700).metrics
+    assert on["path_collisions"] == on["collisions"] == 0 and on["min_clearance"] > 0.05
+    assert on["solver"]["guarded"] >= 1

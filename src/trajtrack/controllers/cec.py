@@ -17,13 +17,16 @@ import casadi as ca
 import numpy as np
 
 from ..dynamics import advance, branch_offset
-from ..problem import control_cost, state_cost
+from ..problem import control_cost, segment_clearance, segment_risk, state_cost
 from ..scenario import Scenario
 from .base import Controller
 from .cec_nlp import safe_control, solver_options, stage_rows, variable_bounds
 from .cec_settings import SOLVERS, CECSettings, check_fits, tuned_weights
 from .risk import margins, position_spread, reaction_nose, reaction_steps
-from .settings import risk_level
+from .settings import default_risk, risk_level
+
+
+GUARD_SPEEDS = 21   # speeds the guard checks, v_min to v_max
 
 
 class Plan(NamedTuple):
@@ -64,7 +67,7 @@ class CEC(Controller):
     """
 
     name = "cec"
-    statuses = ("ok", "retried", "capped", "fallback_plan", "fallback_safe")
+    statuses = ("ok", "retried", "capped", "guarded", "fallback_plan", "fallback_safe")
     settings_type = CECSettings
 
     def __init__(self, scenario: Scenario, settings: CECSettings | None = None, **options: Any) -> None:
@@ -105,6 +108,7 @@ class CEC(Controller):
         else:                                      # only the reaction nose is gated by speed
             self.nose_speed = self.z * float(table.spreads[0]) / sc.dt if s.nose == "auto" else 0.0
         self.margins, self.mid_margins, self.spreads = table.stage, table.mid, table.spreads
+        self._guard_speeds = np.linspace(sc.v_min, sc.v_max, GUARD_SPEEDS)
         self.risk_spreads = position_spread(sc, np.arange(1, s.horizon + 1))
 
     def parameters(self, state: np.ndarray, ref: np.ndarray) -> np.ndarray:
@@ -227,18 +231,68 @@ class CEC(Controller):
                 if alt is not None and alt[1] < sol[1] and self._max_slack(alt[0]) <= 1e-6:
                     sol = alt
             if sol is not None:
-                self._accept(sol[0])
                 self.status = "capped" if self._capped else ("ok" if i == 0 else "retried")
+                self._accept(self._guarded(solver, state, p, sol))
                 return self.plan.controls[0].copy()
         return self._fallback(state, ref[0], guess)
 
+    def _window(self, state: np.ndarray, u: np.ndarray) -> tuple[float, float] | None:
+        """The guard (option ``guard`` κ): None unless the noise-free first step under
+        u = (v, ω) meets a disc or leaves the workspace, else the window of speeds
+        [v_lo, v_hi] (m/s) it must keep to. A speed's risk is the bound of
+        :func:`~trajtrack.problem.segment_risk` on its segment to the noise-free successor
+        (ω kept, σ the position noise); allowed are those within max(ε, κ·least) (None if
+        that takes in u's own); the window is the run of allowed grid speeds nearest v,
+        widened by half a grid step."""
+        sc, v = self.scenario, self._guard_speeds
+        if not self.settings.guard or segment_clearance(sc, state[:2], advance(state, u, sc.dt, sc.model)[:2]) >= 0.0:
+            return None
+        speeds = np.append(v, u[0])
+        q = advance(np.broadcast_to(state, (len(speeds), 3)), np.stack([speeds, np.full_like(speeds, u[1])], axis=1),
+                    sc.dt, sc.model)[:, :2]
+        r = segment_risk(sc, state[:2], q, float(max(sc.sigma[:2])))
+        limit = max(self.risk or default_risk(sc), self.settings.guard * r[:-1].min())
+        if r[-1] <= limit:
+            return None
+        ok = np.flatnonzero(r[:-1] <= limit)
+        runs = np.split(ok, np.flatnonzero(np.diff(ok) > 1) + 1)
+        run = min(runs, key=lambda run: np.abs(v[run] - u[0]).min())
+        h = 0.5 * (v[1] - v[0])     # never lb = ub: fatrop falls back to its default options after a fixed variable
+        return float(max(v[run[0]] - h, sc.v_min)), float(min(v[run[-1]] + h, sc.v_max))
+
+    def _guarded(self, solver: ca.Function, state: np.ndarray, p: ca.DM, sol: tuple[np.ndarray, float]) -> np.ndarray:
+        """The solution, or, where its first step is riskier than the guard allows, the solve
+        again with v_0 bounded to the guard's window (status "guarded"); should that fail, the
+        solution with v_0 clipped into the window. A bound of its own, not a row the stage's
+        shared slack could buy through: a plan that stood by a disc may not cut its chord
+        through it."""
+        w = sol[0]
+        window = self._window(state, w[3:5])
+        if window is None:
+            return w
+        self.status = "guarded"
+        w = w.copy()
+        w[3] = min(max(w[3], window[0]), window[1])
+        lbx, ubx = self._bounds[0], self._bounds[1]
+        lbx[3], ubx[3] = window
+        try:
+            again = self._solve(solver, w, p)
+        finally:
+            lbx[3], ubx[3] = self.scenario.v_min, self.scenario.v_max
+        return w if again is None else again[0]
+
     def _fallback(self, state: np.ndarray, ref: np.ndarray, guess: np.ndarray) -> np.ndarray:
-        """No solver succeeded: the previous plan shifted one more step, else a safe control."""
+        """No solver succeeded: the previous plan shifted one more step (its speed within the
+        guard's window), else a safe control."""
         if self.plan is not None and self._age + 1 < self.settings.horizon:
             self._age += 1
             self._guess = guess
             self.status = "fallback_plan"
-            return self.plan.controls[self._age].copy()
+            u = self.plan.controls[self._age].copy()
+            window = self._window(state, u)
+            if window is not None:
+                u[0] = min(max(u[0], window[0]), window[1])
+            return u
         self.status = "fallback_safe"
         return safe_control(self.scenario, state, ref)
 

@@ -49,7 +49,9 @@ class CECSettings(Settings):
     ``midpoint`` adds disc rows on the midpoint of each step; ``risk_weight`` λ adds
     λ·Σ_k γ^k Σ_i Φ(−c_ik/σ_k); ``slack_quad`` weighs the slack's square. A primary solve
     stopped at ``max_iter`` is used when its first step is clear (``accept_clear``, status
-    "capped"), else, with ``resume``, continued once from where it stopped.
+    "capped"), else, with ``resume``, continued once from where it stopped. ``guard`` κ (0:
+    off, else ≥ 1) re-solves a plan whose first step's risk bound exceeds max(ε, κ × the
+    least over a grid of speeds) with v_0 bounded to the safe speeds (status "guarded").
     """
 
     controller = "cec"
@@ -78,6 +80,7 @@ class CECSettings(Settings):
     nose_speed: float | str = "auto"
     accept_clear: bool = True
     resume: bool = True
+    guard: float = 3.0
 
     def __post_init__(self) -> None:
         if check.integer("horizon", self.horizon) > MAX_HORIZON:
@@ -90,12 +93,22 @@ class CECSettings(Settings):
             cap_steps=None if self.cap_steps is None else check.integer("cap_steps", self.cap_steps, least=0),
             **{k: check.non_negative(k, getattr(self, k))
                for k in ("margin", "lag", "terminal_weight", "margin_base", "risk_weight", "slack_quad")},
+            guard=_guard_factor(self.guard),
             max_iter=check.integer("max_iter", self.max_iter),
             retry_max_iter=check.integer("retry_max_iter", self.retry_max_iter),
             obstacle_form=check.one_of("obstacle_form", self.obstacle_form, OBSTACLE_FORMS),
             slack_weight=check.positive("slack_weight", self.slack_weight),
             **{k: check.boolean(k, getattr(self, k)) for k in ("retry", "restart", "soft", "rebuild_every_step",
                                                                "gap_cap", "midpoint", "accept_clear", "resume")})
+
+
+def _guard_factor(value: float) -> float:
+    """The guard's κ: 0 (off) or a number ≥ 1 (below 1 no speed could pass where the least
+    risky is above ε)."""
+    kappa = check.non_negative("guard", value)
+    if 0.0 < kappa < 1.0:
+        raise ConfigError("guard", f"must be 0 (off) or at least 1, got {value!r}")
+    return kappa
 
 
 def check_fits(scenario: Scenario, s: CECSettings) -> None:
