@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from trajtrack import Scenario
+from trajtrack import ConfigError, Scenario
 from trajtrack.dynamics import wrap
 from trajtrack.references import REFERENCES, Circle, FigureEight, Line, Lissajous, Waypoints
 
@@ -59,3 +59,12 @@ def test_line_reverses_at_the_ends():
     ref = Line(start=(-1.0, 0.0), end=(1.0, 0.0), period=20.0)
     h = ref.states(np.array([2.0, 8.0]))[:, 2]  # going +x, then coming back
     np.testing.assert_allclose(h, [0.0, -math.pi], atol=1e-12)
+
+
+def test_waypoints_refuse_a_segment_lost_to_rounding():
+    # found by the config fuzz: one point 9e15 m out leaves the short segments' share of the
+    # chord length at zero, and the spline's parameter would not increase
+    pts = ((2.0, 0.0), (1.0, 2.0), (9007199254740988.0, 1.5), (-2.0, -0.5), (-0.5, -2.0), (1.5, -1.5))
+    with pytest.raises(ConfigError) as exc:
+        Waypoints(period=80.0, points=pts)
+    assert exc.value.field == "reference.points"

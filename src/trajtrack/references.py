@@ -186,6 +186,9 @@ class Waypoints(Reference):
         from scipy.interpolate import CubicSpline
 
         s = np.concatenate([[0.0], np.cumsum(chord)]) / chord.sum()
+        if not np.all(np.diff(s) > 0):              # a segment lost to rounding beside the whole
+            raise ConfigError("reference.points", "every segment must be a non-negligible part of the curve's "
+                                                  f"length (the points span {np.ptp(pts):.3g} m)")
         object.__setattr__(self, "_spline", CubicSpline(s, closed, bc_type="periodic"))
 
     def position(self, t: np.ndarray) -> np.ndarray:
