@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from trajtrack import Obstacle, Scenario
 from trajtrack.metrics import is_unsafe, path_safety, unsafe_runs
-from trajtrack.problem import segment_clearance, segment_distance, segment_risk
+from trajtrack.problem import segment_clearance, segment_distance, segment_is_clear, segment_risk
 
 coord = st.floats(-3.0, 3.0, allow_nan=False, allow_infinity=False)
 point = st.tuples(coord, coord)
@@ -64,6 +64,18 @@ def test_path_safety_matches_dense_sampling(pts, discs):
     assert out["min_clearance"] <= clear + 1e-9
     assert clear - out["min_clearance"] <= spacing + 1e-9
     assert inside <= out["path_collisions"] <= not_outside
+
+
+@settings(max_examples=300, deadline=None)
+@given(point, point, st.lists(st.tuples(point, st.floats(0.05, 1.0)), max_size=4), st.floats(0.0, 0.3))
+def test_segment_is_clear_matches_the_vectorised_clearance(a, b, discs, robot):
+    geometry = _Geometry(discs)
+    geometry.robot_radius = robot
+    clear = float(segment_clearance(geometry, np.array(a), np.array(b)))
+    if abs(clear) > 1e-12:          # the two may round a touching segment either way
+        assert segment_is_clear(geometry, a, b) == (clear >= 0.0)
+    assert segment_is_clear(geometry, a, a) == (float(segment_clearance(geometry, np.array(a), np.array(a))) >= 0.0) \
+        or abs(float(segment_clearance(geometry, np.array(a), np.array(a)))) <= 1e-12
 
 
 def test_path_collision_between_safe_samples():

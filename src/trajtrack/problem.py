@@ -9,6 +9,7 @@ solver builds exactly the same cost.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -138,6 +139,23 @@ def segment_clearance(scenario: Scenario, a: np.ndarray, b: np.ndarray) -> np.nd
     if len(radii):
         clear = np.minimum(clear, np.min(segment_distance(a, b, centers) - radii, axis=-1))
     return clear
+
+
+def segment_is_clear(scenario: Scenario, a: tuple[float, float], b: tuple[float, float]) -> bool:
+    """Whether one segment a → b (m) keeps out of every disc and inside the workspace:
+    :func:`segment_clearance` ≥ 0 for a single segment, in plain Python (a few µs, for a
+    check made every control step)."""
+    x0, x1, y0, y1 = scenario.workspace
+    if not (x0 <= a[0] <= x1 and x0 <= b[0] <= x1 and y0 <= a[1] <= y1 and y0 <= b[1] <= y1):
+        return False
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    dd = dx * dx + dy * dy
+    for o in scenario.obstacles:
+        cx, cy = o.center[0] - a[0], o.center[1] - a[1]
+        tau = min(max((cx * dx + cy * dy) / dd, 0.0), 1.0) if dd > 0 else 0.0
+        if math.hypot(cx - tau * dx, cy - tau * dy) < o.radius + scenario.robot_radius:
+            return False
+    return True
 
 
 def segment_risk(scenario: Scenario, p: np.ndarray, q_mean: np.ndarray, sigma: float) -> np.ndarray:

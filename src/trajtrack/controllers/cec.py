@@ -16,8 +16,8 @@ from typing import Any, NamedTuple
 import casadi as ca
 import numpy as np
 
-from ..dynamics import advance, branch_offset
-from ..problem import control_cost, segment_clearance, segment_risk, state_cost
+from ..dynamics import MODELS, advance, branch_offset
+from ..problem import control_cost, segment_is_clear, segment_risk, state_cost
 from ..scenario import Scenario
 from .base import Controller
 from .cec_nlp import safe_control, solver_options, stage_rows, variable_bounds
@@ -245,7 +245,10 @@ class CEC(Controller):
         that takes in u's own); the window is the run of allowed grid speeds nearest v,
         widened by half a grid step."""
         sc, v = self.scenario, self._guard_speeds
-        if not self.settings.guard or segment_clearance(sc, state[:2], advance(state, u, sc.dt, sc.model)[:2]) >= 0.0:
+        if not self.settings.guard:
+            return None
+        dx, dy, _ = MODELS[sc.model](float(state[2]), float(u[0]), float(u[1]), sc.dt, math.cos, math.sin)
+        if segment_is_clear(sc, (state[0], state[1]), (state[0] + dx, state[1] + dy)):
             return None
         speeds = np.append(v, u[0])
         q = advance(np.broadcast_to(state, (len(speeds), 3)), np.stack([speeds, np.full_like(speeds, u[1])], axis=1),
