@@ -85,6 +85,7 @@ class CEC(Controller):
         table = np.tile(base, (reps, 1))[:P + T + 1].copy()
         table[:, 2] = np.unwrap(table[:, 2])       # continuous headings along any window
         self._table = table
+        self._guard_speeds = np.linspace(scenario.v_min, scenario.v_max, GUARD_SPEEDS)
         self._resolve_margins()
         self.n_builds = 0
         t0 = time.perf_counter()
@@ -108,7 +109,6 @@ class CEC(Controller):
         else:                                      # only the reaction nose is gated by speed
             self.nose_speed = self.z * float(table.spreads[0]) / sc.dt if s.nose == "auto" else 0.0
         self.margins, self.mid_margins, self.spreads = table.stage, table.mid, table.spreads
-        self._guard_speeds = np.linspace(sc.v_min, sc.v_max, GUARD_SPEEDS)
         self.risk_spreads = position_spread(sc, np.arange(1, s.horizon + 1))
 
     def parameters(self, state: np.ndarray, ref: np.ndarray) -> np.ndarray:

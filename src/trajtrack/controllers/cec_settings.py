@@ -50,8 +50,10 @@ class CECSettings(Settings):
     λ·Σ_k γ^k Σ_i Φ(−c_ik/σ_k); ``slack_quad`` weighs the slack's square. A primary solve
     stopped at ``max_iter`` is used when its first step is clear (``accept_clear``, status
     "capped"), else, with ``resume``, continued once from where it stopped. ``guard`` κ (0:
-    off, else ≥ 1) re-solves a plan whose first step's risk bound exceeds max(ε, κ × the
-    least over a grid of speeds) with v_0 bounded to the safe speeds (status "guarded").
+    off, else ≥ 1): where the noise-free chord of the plan's first step meets a disc or
+    leaves the workspace and its risk bound exceeds max(ε, κ × the least over a grid of
+    speeds), the plan is solved again with v_0 bounded to the speeds within it (status
+    "guarded").
     """
 
     controller = "cec"
