@@ -160,3 +160,11 @@ def test_sweep_with_a_non_string_controller_names_the_field(tmp_path, capsys):
     bad.write_text('controller = []\n[[variant]]\nname = "a"\n')      # found by test_config_fuzz
     code, _, err = _run(capsys, "sweep", str(bad), "--out", str(tmp_path / "o"))
     assert code == 2 and len(err.strip().splitlines()) == 1 and "variant[0].controller" in err
+
+
+@pytest.mark.parametrize("n, text", [(0, "0.0 B"), (999, "999.0 B"), (1000, "1.0 KB"), (2.5e6, "2.5 MB"),
+                                     (7e9, "7.0 GB"), (1e12, "1.0 TB"), (3e15, "3000.0 TB")])
+def test_byte_counts_read_in_powers_of_1000(n, text):
+    from trajtrack.report import _bytes
+
+    assert _bytes(n) == text

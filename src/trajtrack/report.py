@@ -86,8 +86,9 @@ def summary_lines(m: dict[str, Any]) -> list[str]:
 
 
 def _bytes(n: float) -> str:
-    for unit in ("B", "KB", "MB", "GB", "TB"):
-        if n < 1000 or unit == "TB":
+    """A byte count in B, KB, MB, GB or TB (powers of 1000), one decimal."""
+    for unit in ("B", "KB", "MB", "GB"):
+        if n < 1000:
             return f"{n:.1f} {unit}"
         n /= 1000
     return f"{n:.1f} TB"
