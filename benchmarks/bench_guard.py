@@ -25,10 +25,10 @@ from trajtrack.fileio import atomic_write
 
 
 def measure(scenario: str, seeds: range) -> dict[str, dict]:
-    """Per variant: per-seed CPU median and p99 (ms), aligned errors, guarded steps."""
+    """Per variant: per-seed CPU median and p99 (ms), aligned errors, guarded and all steps."""
     sc = load_scenario(scenario)
     variants = {"guard": CPUTimed(CEC(sc)), "no guard": CPUTimed(CEC(sc, guard=0.0))}
-    out = {name: {"median": [], "p99": [], "aligned": [], "guarded": 0} for name in variants}
+    out = {name: {"median": [], "p99": [], "aligned": [], "guarded": 0, "steps": 0} for name in variants}
     for seed in seeds:
         order = list(variants) if seed % 2 else list(variants)[::-1]
         for name in order:                           # interleaved, alternating: both see the same load
@@ -39,6 +39,7 @@ def measure(scenario: str, seeds: range) -> dict[str, dict]:
             out[name]["p99"].append(np.percentile(cpu, 99))
             out[name]["aligned"].append(m["aligned"]["error_trans"])
             out[name]["guarded"] += m["solver"].get("guarded", 0)
+            out[name]["steps"] += m["steps"]
     return out
 
 
@@ -63,8 +64,7 @@ def main() -> None:
         med = [float(np.median(v["median"])) for v in (g, n)]
         p99 = [float(np.median(v["p99"])) for v in (g, n)]
         lines.append(f"| {scenario} | {med[0]:.3f} / {med[1]:.3f} ({med[0] / med[1]:.2f}) "
-                     f"| {p99[0]:.2f} / {p99[1]:.2f} ({p99[0] / p99[1]:.2f}) | {g['guarded']} of "
-                     f"{len(seeds) * load_scenario(scenario).steps} "
+                     f"| {p99[0]:.2f} / {p99[1]:.2f} ({p99[0] / p99[1]:.2f}) | {g['guarded']} of {g['steps']} "
                      f"| {np.mean(g['aligned']):.2f} / {np.mean(n['aligned']):.2f} |")
         print(lines[-1], flush=True)
     text = "\n".join(lines) + "\n"

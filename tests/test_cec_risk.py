@@ -112,7 +112,7 @@ def test_guard_window_keeps_a_chord_out_of_a_disc(sc):
     window = c._window(state, np.array([1.0, 1.0]))
     assert window is not None and window[0] == 0.0 and window[1] < 0.2
     assert c._window(state, np.array([0.0, 1.0])) is None            # standing is allowed
-    assert c._window(np.array(sc.x0), np.array([1.0, 0.0])) is None   # nothing within reach
+    assert c._window(np.array(sc.x0), np.array([1.0, 0.0])) is None   # its chord is clear
     assert CEC(sc, horizon=4, guard=0.0)._window(state, np.array([1.0, 1.0])) is None
 
 

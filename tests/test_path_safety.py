@@ -71,11 +71,10 @@ def test_path_safety_matches_dense_sampling(pts, discs):
 def test_segment_is_clear_matches_the_vectorised_clearance(a, b, discs, robot):
     geometry = _Geometry(discs)
     geometry.robot_radius = robot
-    clear = float(segment_clearance(geometry, np.array(a), np.array(b)))
-    if abs(clear) > 1e-12:          # the two may round a touching segment either way
-        assert segment_is_clear(geometry, a, b) == (clear >= 0.0)
-    assert segment_is_clear(geometry, a, a) == (float(segment_clearance(geometry, np.array(a), np.array(a))) >= 0.0) \
-        or abs(float(segment_clearance(geometry, np.array(a), np.array(a)))) <= 1e-12
+    for end in (b, a):              # the segment, and the point a alone
+        clear = float(segment_clearance(geometry, np.array(a), np.array(end)))
+        if abs(clear) > 1e-12:      # the two may round a touching segment either way
+            assert segment_is_clear(geometry, a, end) == (clear >= 0.0)
 
 
 def test_path_collision_between_safe_samples():

@@ -150,10 +150,11 @@ def segment_is_clear(scenario: Scenario, a: tuple[float, float], b: tuple[float,
         return False
     dx, dy = b[0] - a[0], b[1] - a[1]
     dd = dx * dx + dy * dy
-    for o in scenario.obstacles:
-        cx, cy = o.center[0] - a[0], o.center[1] - a[1]
+    centers, radii = obstacle_arrays(scenario)
+    for (cx, cy), radius in zip(centers.tolist(), radii.tolist()):
+        cx, cy = cx - a[0], cy - a[1]
         tau = min(max((cx * dx + cy * dy) / dd, 0.0), 1.0) if dd > 0 else 0.0
-        if math.hypot(cx - tau * dx, cy - tau * dy) < o.radius + scenario.robot_radius:
+        if math.hypot(cx - tau * dx, cy - tau * dy) < radius:
             return False
     return True
 
