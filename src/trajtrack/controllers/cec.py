@@ -167,9 +167,12 @@ class CEC(Controller):
         and the terminal error e_T = x_T − r_T (3,): here J plus the terminal guess
         γ^T·w_T·(p̃_Tᵀ Q p̃_T + q h(θ̃_T)). A subclass may replace the tail (and add parameters,
         see :meth:`tail_parameters`)."""
-        wt = self.weights
-        J = J + wt.gamma ** self.settings.horizon * self.settings.terminal_weight * state_cost(e_T, wt, ca.cos)
+        J = J + self.weights.gamma ** self.settings.horizon * self._terminal_guess(e_T)
         return {"x": w, "p": p, "f": J, "g": g}
+
+    def _terminal_guess(self, e_T: Any) -> Any:
+        """w_T·(p̃_Tᵀ Q p̃_T + q h(θ̃_T)) of the terminal error e_T (3,), SX or MX."""
+        return self.settings.terminal_weight * state_cost(e_T, self.weights, ca.cos)
 
     def tail_parameters(self, t: int) -> np.ndarray:
         """Parameters of the terminal cost at step t, after :meth:`parameters` (none here)."""

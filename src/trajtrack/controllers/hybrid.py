@@ -13,7 +13,6 @@ import casadi as ca
 import numpy as np
 
 from .. import validation as check
-from ..problem import state_cost
 from ..scenario import Scenario
 from .cec import CEC
 from .cec_settings import CECSettings
@@ -109,7 +108,7 @@ class Hybrid(CEC):
         tail = s.value_weight * value_tail(self.value, self.pitch, tau, e, self.solution.grid.extent,
                                                self.kappa)
         if s.terminal_weight:
-            tail = tail + s.terminal_weight * state_cost(e, wt, ca.cos)
+            tail = tail + self._terminal_guess(e)
         return {"x": W, "p": ca.vertcat(P, tau), "f": J_stages + wt.gamma ** s.horizon * tail, "g": G}
 
     def tail_parameters(self, t: int) -> np.ndarray:
