@@ -5,7 +5,9 @@
 
 Per shipped scenario and variant (CEC at T = 10, GPI, the hybrid at its default T = 5
 and at T = 3, and the ablation ``no_value``: the hybrid's NLP with CEC's terminal guess
-w_T = 5 in place of the value; defaults otherwise), on the same held-out seeds: unsafe runs with the
+w_T = 5 in place of the value; defaults otherwise, over the scenario file's
+``[controller.NAME]`` options where it has them, as ``trajtrack compare --config`` runs
+them: course2026.toml), on the same held-out seeds: unsafe runs with the
 one-sided 95 % Clopper–Pearson bound, mean stage cost (scenario weights) and aligned
 error_trans with 95 % bootstrap intervals, step time (wall clock and process CPU, median
 and p99 over all steps), and the build time (cache off: GPI solve, spline fit, NLP; and
@@ -25,7 +27,7 @@ import time
 
 import numpy as np
 
-from safety_runs import ROOT, cell, column, load_scenario, mean_cell
+from safety_runs import ROOT, cell, column, file_options, load_scenario, mean_cell
 from trajtrack.controllers import make_controller
 from trajtrack.fileio import atomic_write
 from trajtrack.statistics import paired, rate_upper
@@ -45,7 +47,7 @@ def build_times(scenario: str) -> dict[str, float]:
     for label, name, opts in (("gpi", "gpi", {"cache": False}), ("hybrid", "hybrid", {"cache": False}),
                               ("hybrid cached", "hybrid", {})):
         t0 = time.perf_counter()
-        make_controller(name, sc, progress=False, **opts)
+        make_controller(name, sc, **file_options(scenario, name, progress=False, **opts))
         out[label] = time.perf_counter() - t0
     return out
 

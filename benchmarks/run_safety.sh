@@ -16,5 +16,6 @@ $PY bench_safety.py --controllers cec --seeds $SEEDS --frontier-seeds $FRONTIER 
 $PY safety_designs.py --designs reaction --seeds 100 > cache/partial-designs.md
 $PY bench_safety.py --controllers simple --seeds $SEEDS --simple-seeds ${SIMPLE_SEEDS:-200} --frontier-seeds 0 --out cache/partial-simple.md
 $PY bench_safety.py --seeds $SEEDS --simple-seeds ${SIMPLE_SEEDS:-200} --frontier-seeds $FRONTIER
-# course2026: GPI alone (CEC takes about 10 s a run there: its 50-seed rows are in hybrid_course2026.md)
+# course2026: GPI alone, with the file's [controller.gpi] settings (safety_runs.file_options; CEC takes
+# about 10 s a run there: its 50-seed rows are in hybrid_course2026.md)
 $PY bench_safety.py --controllers gpi --scenarios course2026 --seeds $SEEDS --frontier-seeds 0 --out results/safety_course2026_gpi.md

@@ -1,8 +1,8 @@
 """A controller's safety per scenario (issue 9): unsafe runs (metrics.is_unsafe: a sample or
 a path segment p_t → p_{t+1} in an inflated disc or outside the workspace), mean aligned
 error, mean stage cost, the least clearances, and the steps its risk guard could not keep
-within ε (GPI's "over_risk"), for settings of the controller (defaults
-except the given options).
+within ε (GPI's "over_risk"), for settings of the controller (the given options over the
+scenario file's ``[controller.NAME]`` table, where it has one, over the defaults).
 
     TRAJTRACK_CACHE_DIR=/tmp/gpisafe-cache .venv/bin/python benchmarks/safety_check.py \
         [--controller gpi] --setting 'auto_m0={"collision_penalty": "auto"}' [--setting NAME=JSON ...] \
@@ -25,7 +25,7 @@ import numpy as np
 
 os.environ.setdefault("TRAJTRACK_CACHE_DIR", "/tmp/gpisafe-cache")
 
-from safety_runs import CHOICES, SCENARIOS, load_scenario  # noqa: E402 (after the cache directory)
+from safety_runs import CHOICES, SCENARIOS, file_options, load_scenario  # noqa: E402 (after the cache directory)
 
 
 def main() -> None:
@@ -39,6 +39,7 @@ def main() -> None:
     a = ap.parse_args()
     from trajtrack import simulate
     from trajtrack.controllers import make_controller
+    from trajtrack.controllers.settings import Settings
     from trajtrack.metrics import is_unsafe
     from trajtrack.statistics import mean_ci, rate_upper
 
@@ -54,7 +55,8 @@ def main() -> None:
         for label, js in settings:
             t0 = time.perf_counter()
             quiet = {} if a.controller == "cec" else {"progress": False}
-            ctrl = make_controller(a.controller, sc, **quiet, **json.loads(js))
+            opts = Settings.options_from_table(json.loads(js), sc, label)   # a "weights" table over the scenario's
+            ctrl = make_controller(a.controller, sc, **file_options(name, a.controller, **quiet, **opts))
             unsafe, err, cost, clear, over = 0, [], [], [], 0
             for s in range(a.seed_start, a.seed_start + a.seeds):
                 m = simulate(sc, ctrl, seed=s).metrics

@@ -25,6 +25,7 @@ import numpy as np
 from trajtrack import Scenario, simulate
 from trajtrack.controllers import make_controller
 from trajtrack.controllers.base import Controller
+from trajtrack.experiments import load_config
 from trajtrack.fileio import atomic_write
 from trajtrack.metrics import is_unsafe, step_risk
 from trajtrack.problem import unsafe
@@ -39,9 +40,19 @@ SCALARS = ("unsafe", "collisions", "out_of_bounds", "path_collisions", "min_clea
            "official.error_trans", "mean_stage_cost", "retried", "fallback_plan", "fallback_safe")
 
 
+def _config(name: str) -> tuple[Scenario, dict[str, dict]]:
+    """The scenario ``name`` and its file's ``[controller.NAME]`` tables (load_config)."""
+    return load_config(None if name == "default" else ROOT / "examples" / "scenarios" / f"{name}.toml")
+
+
 def load_scenario(name: str) -> Scenario:
-    return Scenario.default() if name == "default" else \
-        Scenario.from_toml(ROOT / "examples" / "scenarios" / f"{name}.toml")
+    return _config(name)[0]
+
+
+def file_options(name: str, controller: str, **options) -> dict:
+    """``options`` over the scenario file's ``[controller.NAME]`` table: what ``trajtrack
+    compare --config`` runs (only course2026.toml has such tables)."""
+    return {**_config(name)[1].get(controller, {}), **options}
 
 
 RUN_SOURCES = ("controllers/**/*.py", "problem.py", "dynamics.py", "metrics.py", "simulate.py", "scenario.py",
@@ -114,8 +125,10 @@ def run_chunk(controller: str, options: dict, sc: Scenario, seeds: range, ctrl=N
 
 def cell(controller: str, design: str, options: dict, scenario: str, start: int, n: int,
          bar=None) -> dict[str, np.ndarray]:
-    """All runs of a cell, from the cache where present; ``bar`` (tqdm) advances per chunk."""
+    """All runs of a cell (``options`` over the scenario file's, :func:`file_options`), from
+    the cache where present; ``bar`` (tqdm) advances per chunk."""
     sc = load_scenario(scenario)
+    options = file_options(scenario, controller, **options)
     folder = CACHE / f"{controller}-{design}-{scenario}-{_key(controller, options, sc)}"
     parts, ctrl = [], None
     for lo in range(start, start + n, CHUNK):

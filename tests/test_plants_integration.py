@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 from pathlib import Path
@@ -13,7 +14,10 @@ import pytest
 from trajtrack import ConfigError, Obstacle, Scenario, simulate
 from trajtrack.cli import main
 from trajtrack.controllers import CEC, SimpleController
+from trajtrack.controllers.gpi.settings import GPISettings
+from trajtrack.controllers.hybrid import HybridSettings
 from trajtrack.dynamics import exact_step, step
+from trajtrack.experiments import load_config
 from trajtrack.metrics import compute_metrics
 from trajtrack.plants import MujocoParams
 from trajtrack.problem import in_collision, outside_workspace
@@ -129,6 +133,23 @@ def test_course2026_is_the_issue_s_scenario():
     assert 0.04 < gap < 0.06
     mj = Scenario.from_toml(COURSE_MUJOCO)
     assert mj.plant == "mujoco" and mj.replace(plant="exact") == sc
+
+
+def test_course2026_carries_the_settings_the_readme_reports():
+    # `trajtrack compare --config course2026.toml` runs GPI and the hybrid with the file's
+    # [controller.*] tables: GPI's value on a uniform 0.1 m grid (4 nodes across the 0.4 m
+    # corridor at the origin), the hybrid's solved with q ×¼
+    sc, options = load_config(COURSE)
+    assert sc == Scenario.from_toml(COURSE) and set(options) == {"gpi", "hybrid"}
+    gpi = GPISettings.make(None, **options["gpi"]).solver
+    hybrid = HybridSettings.make(None, **options["hybrid"])
+    for grid in (gpi.grid, hybrid.gpi.grid):
+        assert grid.spacing == "uniform" and (grid.nx, grid.ny, grid.extent) == (61, 61, 3.0)
+        assert 2 * grid.extent / (grid.nx - 1) == pytest.approx(0.1)
+    corridor = 2 * 1.0 - 2 * (0.5 + sc.robot_radius)
+    assert corridor == pytest.approx(0.4)
+    assert gpi.margin == hybrid.gpi.margin == 0.02
+    assert hybrid.weights == dataclasses.replace(sc.weights, q=sc.weights.q / 4) and hybrid.value_weight == 2.0
 
 
 # ---------------------------------------------------------------- closed loops

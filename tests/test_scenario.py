@@ -34,6 +34,23 @@ def test_toml_overrides_only_what_it_names(tmp_path):
     assert sc.obstacles == Scenario.default().obstacles
 
 
+def test_controller_tables_are_not_the_scenario(tmp_path):
+    # a file with [controller.NAME] tables (what `trajtrack tune` writes, what course2026.toml
+    # carries) reads as its scenario alone; load_config returns the tables, checked
+    from trajtrack.experiments import load_config
+
+    body = 'dt = 0.25\n[reference]\nkind = "circle"\nradius = 1.0\nperiod = 20.0\n'
+    plain, tuned = tmp_path / "plain.toml", tmp_path / "tuned.toml"
+    plain.write_text(body)
+    tuned.write_text(body + "[controller.cec]\nhorizon = 7\n")
+    assert Scenario.from_toml(tuned) == Scenario.from_toml(plain)
+    sc, options = load_config(tuned)
+    assert sc == Scenario.from_toml(plain) and options == {"cec": {"horizon": 7}}
+    tuned.write_text(body + "[controller.cec]\nhorizn = 7\n")
+    with pytest.raises(ConfigError, match="controller.cec.horizn"):
+        load_config(tuned)
+
+
 def test_toml_round_trip():
     sc = Scenario.default().replace(reference=Circle(radius=1.0, period=20.0), obstacles=())
     assert Scenario.from_dict(tomllib.loads(sc.to_toml())) == sc

@@ -266,8 +266,12 @@ class Scenario:
 
     @classmethod
     def from_toml(cls, path: str | Path) -> "Scenario":
-        """Read a scenario file; every key overrides the default scenario."""
-        return cls.from_dict(read_toml(path))
+        """Read a scenario file; every key overrides the default scenario. Its
+        ``[controller.NAME]`` option tables are the controllers', not the scenario's: they
+        are read (and checked) by :func:`trajtrack.experiments.load_config`."""
+        data = read_toml(path)
+        data.pop("controller", None)
+        return cls.from_dict(data)
 
     def to_dict(self) -> dict[str, Any]:
         """The TOML-shaped form of this scenario (``from_dict`` reads it back)."""
