@@ -150,6 +150,7 @@ def test_course2026_carries_the_settings_the_readme_reports():
     assert corridor == pytest.approx(0.4)
     assert gpi.margin == hybrid.gpi.margin == 0.02
     assert hybrid.weights == dataclasses.replace(sc.weights, q=sc.weights.q / 4) and hybrid.value_weight == 2.0
+    assert hybrid.risk_weight == 1000.0
 
 
 # ---------------------------------------------------------------- closed loops
