@@ -14,6 +14,7 @@ x_{t+1} was unsafe (for the calibration).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import io
 import json
@@ -40,8 +41,10 @@ SCALARS = ("unsafe", "collisions", "out_of_bounds", "path_collisions", "min_clea
            "official.error_trans", "mean_stage_cost", "retried", "fallback_plan", "fallback_safe")
 
 
+@functools.lru_cache(maxsize=None)
 def _config(name: str) -> tuple[Scenario, dict[str, dict]]:
-    """The scenario ``name`` and its file's ``[controller.NAME]`` tables (load_config)."""
+    """The scenario ``name`` and its file's ``[controller.NAME]`` tables (load_config), read
+    once per process (callers copy the tables, never change them)."""
     return load_config(None if name == "default" else ROOT / "examples" / "scenarios" / f"{name}.toml")
 
 
