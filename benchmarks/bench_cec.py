@@ -1,9 +1,12 @@
 """Benchmark CEC on the default scenario with noise: per solver and horizon T, the step
-times, build time, tracking errors, cost, safety and fallback counts over seeds 0..N−1;
-and, on a few seeds, the same controller rebuilt every step (the original report's CEC) as baseline.
+times, build time, tracking errors, cost, safety and fallback counts over held-out seeds;
+and, on a few seeds, the same controller rebuilt every step (the original report's CEC) as
+baseline. Then, on every shipped scenario, CEC with its defaults on compiled code against
+the same controller on CasADi's virtual machine, seed by seed in the same process.
 
     python benchmarks/bench_cec.py [--seeds 20] [--rebuild-seeds 2] [--horizons 5 10 20]
-                                   [--solvers fatrop ipopt] [--out benchmarks/results/cec.md]
+                                   [--solvers fatrop ipopt] [--scenario-seeds 20]
+                                   [--out benchmarks/results/cec.md]
 """
 
 from __future__ import annotations
@@ -12,12 +15,16 @@ import argparse
 import os
 import platform
 import sys
+import tempfile
 import time
 
 import numpy as np
 
+from safety_runs import CHOICES, CPUTimed, load_scenario
 from trajtrack import Scenario, simulate
 from trajtrack.controllers import CEC
+from trajtrack.fileio import atomic_write
+from trajtrack.metrics import is_unsafe
 from trajtrack.study import summarize_metrics
 
 
@@ -42,6 +49,42 @@ def row(solver: str, horizon: int, runs: list[dict], rebuilt: list[dict]) -> str
             f"| {base:.1f} | {base / st['median']:.0f}× |")
 
 
+def compiled_rows(name: str, seeds: range) -> str:
+    """CEC's defaults on scenario ``name``, compiled against the virtual machine (VM): the
+    two alternate seed by seed, so a change in the machine's load falls on both."""
+    sc = load_scenario(name)
+    with tempfile.TemporaryDirectory() as folder:   # an empty cache: the first build compiles
+        os.environ["TRAJTRACK_CACHE_DIR"], saved = folder, os.environ.get("TRAJTRACK_CACHE_DIR")
+        try:
+            t0 = time.perf_counter()
+            fast = CEC(sc, compiled=True)
+            first = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            fast = CEC(sc, compiled=True)
+            cached = time.perf_counter() - t0
+        finally:
+            os.environ.pop("TRAJTRACK_CACHE_DIR")
+            if saved is not None:
+                os.environ["TRAJTRACK_CACHE_DIR"] = saved
+    vm = CEC(sc, compiled=False)
+    stats = {"vm": [], "compiled": []}
+    diff, unsafe = 0.0, {"vm": 0, "compiled": 0}
+    for seed in seeds:
+        results = {}
+        for key, ctrl in (("vm", vm), ("compiled", fast)):
+            timed = CPUTimed(ctrl)
+            r = results[key] = simulate(sc, timed, seed=seed)
+            stats[key].append([1e3 * np.median(r.step_time_s), 1e3 * np.percentile(r.step_time_s, 99),
+                               np.median(timed.cpu_ms), np.percentile(timed.cpu_ms, 99)])
+            unsafe[key] += is_unsafe(r.metrics)
+        diff = max(diff, float(np.abs(results["vm"].states - results["compiled"].states).max()))
+    med = {k: np.median(np.array(v), axis=0) for k, v in stats.items()}
+    cells = " | ".join(f"{m[0]:.2f} / {m[1]:.2f} | {m[2]:.2f} / {m[3]:.2f}" for m in (med["vm"], med["compiled"]))
+    return (f"| {name} | {len(seeds)} | {cells} | {med['vm'][0] / med['compiled'][0]:.2f}× "
+            f"| {med['vm'][3] / med['compiled'][3]:.2f}× | {diff:.1e} | {unsafe['vm']} / {unsafe['compiled']} "
+            f"| {vm.build_time_s:.2f} / {first:.1f} / {cached:.2f} |")
+
+
 def main(argv: list[str] | None = None) -> str:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=20, help="seeds K..K+N-1 per configuration")
@@ -49,6 +92,10 @@ def main(argv: list[str] | None = None) -> str:
     ap.add_argument("--rebuild-seeds", type=int, default=2, help="seeds for the rebuilt-every-step baseline (0: none)")
     ap.add_argument("--horizons", type=int, nargs="+", default=[5, 10, 20])
     ap.add_argument("--solvers", nargs="+", default=["fatrop", "ipopt"])
+    ap.add_argument("--scenarios", nargs="+", default=list(CHOICES), choices=list(CHOICES),
+                    help="scenarios of the compiled-against-VM table")
+    ap.add_argument("--scenario-seeds", type=int, default=20, help="seeds per scenario in that table (0: none)")
+    ap.add_argument("--course-seeds", type=int, default=5, help="seeds for course2026 there (about 10 s a run)")
     ap.add_argument("--out", help="also write the report (markdown) to this file")
     args = ap.parse_args(argv)
     sc = Scenario.default()
@@ -81,12 +128,30 @@ def main(argv: list[str] | None = None) -> str:
                             seeds[:args.rebuild_seeds])
             lines.append(row(solver, horizon, runs, rebuilt))
             print(lines[-1], flush=True)
+    if args.scenario_seeds:
+        lines += [
+            "", "## Compiled code against CasADi's virtual machine, every shipped scenario", "",
+            "CEC with its defaults (T = 10, fatrop, ipopt as retry). `compiled`: solvers loaded from the C CasADi "
+            "generates, built once with the system compiler and cached (trajtrack.controllers.compiled); `vm`: "
+            f"the same NLP on CasADi's virtual machine. Seeds {args.seed_start}.. ({args.course_seeds} on course2026), "
+            "the two run alternately seed by seed. Step ms: medians over seeds of each run's median / p99 "
+            "(wall clock, then this process's CPU time). Max |Δ state|: the largest difference between the two "
+            "runs of a seed over all seeds and steps (0: the same run). Build s: VM / first compiled build "
+            "(compiling, with an empty cache) / compiled build from the cache.",
+            "", "| scenario | seeds | vm wall ms median / p99 | vm CPU ms median / p99 | compiled wall ms median / p99 "
+            "| compiled CPU ms median / p99 | median ratio | CPU p99 ratio | max abs Δ state m | unsafe vm / compiled "
+            "| build s vm / first / cached |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+        print("\n".join(lines[-5:]), flush=True)
+        for name in args.scenarios:
+            n = args.course_seeds if name == "course2026" else args.scenario_seeds
+            lines.append(compiled_rows(name, range(args.seed_start, args.seed_start + n)))
+            print(lines[-1], flush=True)
     lines += ["", f"Total wall time {time.perf_counter() - t0:.0f} s."]
     print(lines[-1])
     report = "\n".join(lines) + "\n"
     if args.out:
-        with open(args.out, "w", encoding="utf-8") as f:
-            f.write(report)
+        atomic_write(args.out, report)
     return report
 
 

@@ -8,8 +8,11 @@ from trajtrack.references import Lissajous
 
 @pytest.fixture(autouse=True)
 def _cache_dir(tmp_path, monkeypatch):
-    """Every test gets its own GPI cache folder, never ~/.cache/trajtrack."""
+    """Every test gets its own cache folder, never ~/.cache/trajtrack, and CEC solves on
+    CasADi's virtual machine unless a test asks for compiled code (a compile per NLP would
+    take seconds; tests/test_compiled.py checks that both give the same runs)."""
     monkeypatch.setenv("TRAJTRACK_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setenv("TRAJTRACK_COMPILE", "0")
 
 
 @pytest.fixture(scope="module")

@@ -19,7 +19,7 @@ from trajtrack import ConfigError, Scenario, Weights, simulate
 from trajtrack.controllers import CEC, GPI, REGISTRY, Hybrid, check_options, make_controller
 from trajtrack.controllers.cec_settings import CECSettings
 from trajtrack.controllers.gpi import Grid, Solution
-from trajtrack.controllers.gpi.cache import cache_dir
+from trajtrack.fileio import cache_dir
 from trajtrack.controllers.gpi.settings import SolverSettings
 from trajtrack.controllers.gpi.solve import problem_key
 from trajtrack.controllers.hybrid import HybridSettings

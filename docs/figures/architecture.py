@@ -34,7 +34,8 @@ ROWS: list[tuple[int, list[str | None]]] = [
          "controllers.gpi.settings", "controllers.gpi.distributed", "controllers.gpi.kernels",
          "controllers.gpi.model", "controllers.gpi.grid"]),
     (2, ["controllers", "controllers.registry", "controllers.simple", "controllers.hybrid", "controllers.value_tail",
-         "controllers.cec", "controllers.cec_nlp", "controllers.cec_settings", "controllers.risk"]),
+         "controllers.cec", "controllers.cec_nlp", "controllers.cec_settings", "controllers.compiled",
+         "controllers.risk"]),
     (3, [None, "distributed", "simulate", None, None, None]),
     (4, ["cli", "tuning", "envs", "experiments", "config", "report", "plots", "study", "trajtrack"]),
 ]

@@ -70,6 +70,13 @@ def dumps_toml(data: dict[str, Any]) -> str:
     return tomli_w.dumps(data)
 
 
+def cache_dir() -> Path:
+    """The cache directory of solved policies and compiled NLPs: $TRAJTRACK_CACHE_DIR, else
+    ~/.cache/trajtrack (not created here)."""
+    env = os.environ.get("TRAJTRACK_CACHE_DIR")
+    return Path(env) if env else Path.home() / ".cache" / "trajtrack"
+
+
 STALE_AFTER_S = 3600.0  # a temporary older than this is left by a killed writer
 
 

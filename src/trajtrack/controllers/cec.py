@@ -22,6 +22,7 @@ from ..scenario import Scenario
 from .base import Controller
 from .cec_nlp import safe_control, solver_options, stage_rows, variable_bounds
 from .cec_settings import SOLVERS, CECSettings, check_fits, tuned_weights
+from .compiled import compile_wanted, compiled_solvers
 from .risk import margins, position_spread, reaction_nose, reaction_steps
 from .settings import default_risk, risk_level
 
@@ -62,7 +63,8 @@ class CEC(Controller):
 
     After each call, ``status`` is one of ``statuses``; ``plan`` is the last solved
     :class:`Plan` (None before the first); ``n_builds`` counts NLP constructions;
-    ``build_time_s`` is the first construction's time (s); ``objective(w, p)`` is the
+    ``build_time_s`` is the first construction's time (s, with the first compile);
+    ``compiled`` whether the primary solver runs on compiled code; ``objective(w, p)`` is the
     NLP's objective as a CasADi function of the variables and parameters.
     """
 
@@ -160,6 +162,12 @@ class CEC(Controller):
         expand = isinstance(nlp["x"], ca.SX)
         self._solvers = [ca.nlpsol(f"cec_{n}", n, nlp, solver_options(n, cap, eq, expand))
                          for n, cap in zip(names, caps)]
+        self.compiled = False
+        if expand and compile_wanted(s.compiled) and not (s.rebuild_every_step and s.compiled == "auto"):
+            built = compiled_solvers(self._solvers, names, [solver_options(n, cap, eq) for n, cap in zip(names, caps)],
+                                     strict=s.compiled is True)
+            self.compiled = built[0] is not self._solvers[0]
+            self._solvers = built
         self.n_builds += 1
 
     def _nlp(self, w: ca.SX, p: ca.SX, J: ca.SX, g: ca.SX, e_T: ca.SX) -> dict[str, Any]:

@@ -53,7 +53,8 @@ class CECSettings(Settings):
     off, else ≥ 1): where the noise-free chord of the plan's first step meets a disc or
     leaves the workspace and its risk bound exceeds max(ε, κ × the least over a grid of
     speeds), the plan is solved again with v_0 bounded to the speeds within it (status
-    "guarded").
+    "guarded"). ``compiled``: solve on compiled code (:mod:`trajtrack.controllers.compiled`;
+    "auto": when a C compiler is found, not with ``rebuild_every_step``).
     """
 
     controller = "cec"
@@ -83,6 +84,7 @@ class CECSettings(Settings):
     accept_clear: bool = True
     resume: bool = True
     guard: float = 3.0
+    compiled: bool | str = "auto"
 
     def __post_init__(self) -> None:
         if check.integer("horizon", self.horizon) > MAX_HORIZON:
@@ -95,7 +97,7 @@ class CECSettings(Settings):
             cap_steps=None if self.cap_steps is None else check.integer("cap_steps", self.cap_steps, least=0),
             **{k: check.non_negative(k, getattr(self, k))
                for k in ("margin", "lag", "terminal_weight", "margin_base", "risk_weight", "slack_quad")},
-            guard=_guard_factor(self.guard),
+            guard=_guard_factor(self.guard), compiled=auto_or(self.compiled, "compiled", check.boolean),
             max_iter=check.integer("max_iter", self.max_iter),
             retry_max_iter=check.integer("retry_max_iter", self.retry_max_iter),
             obstacle_form=check.one_of("obstacle_form", self.obstacle_form, OBSTACLE_FORMS),

@@ -13,6 +13,7 @@ import casadi as ca
 import numpy as np
 
 from .. import validation as check
+from ..errors import ConfigError
 from ..scenario import Scenario
 from .cec import CEC
 from .cec_settings import CECSettings
@@ -36,6 +37,9 @@ class HybridSettings(CECSettings):
       0.16). Its ``grid`` and ``transitions`` are also flat options.
     - ``value_weight``: scales the value tail.
     - ``cache``, ``progress``: as for GPI.
+    - ``compiled``: "auto" or False only; the hybrid runs on CasADi's virtual machine, since
+      compiled code would hold the value's B-spline table once per derivative (about 500 MB
+      of C for cluttered's default grid).
 
     ``weights`` None means the scenario's (the value is in them), not CEC's tuned ones."""
 
@@ -50,6 +54,9 @@ class HybridSettings(CECSettings):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if self.compiled is True:
+            raise ConfigError("compiled", "the hybrid is not compiled: its value's B-spline table would make "
+                                          "hundreds of MB of C (use \"auto\" or false)")
         gpi = self.gpi
         if not isinstance(gpi, SolverSettings):
             gpi = DEFAULT_GPI.with_options(**check.table("gpi", gpi))

@@ -10,21 +10,14 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from pathlib import Path
 from typing import Any
 
-from ...fileio import remove_stale
+from ...fileio import cache_dir, remove_stale
 
 # Bump whenever the file layout, the key or the numbers a solve gives change: every older
 # file then counts as a miss.
 FORMAT_VERSION = 2
-
-
-def cache_dir() -> Path:
-    """The cache directory (not created here)."""
-    env = os.environ.get("TRAJTRACK_CACHE_DIR")
-    return Path(env) if env else Path.home() / ".cache" / "trajtrack"
 
 
 def cache_key(parts: dict[str, Any]) -> str:

@@ -1,0 +1,87 @@
+"""CEC on compiled code (trajtrack.controllers.compiled): the same runs as CasADi's virtual
+machine, built once into the cache, and a safe retreat when no compiler works."""
+
+import os
+import subprocess
+
+import numpy as np
+import pytest
+
+from trajtrack import ConfigError, Scenario, simulate
+from trajtrack.cli import main
+from trajtrack.controllers import CEC, Hybrid
+from trajtrack.controllers.compiled import c_compiler, compile_wanted
+from trajtrack.fileio import cache_dir
+from trajtrack.references import Lissajous
+
+needs_cc = pytest.mark.skipif(c_compiler() is None, reason="no C compiler on this machine")
+
+
+@pytest.fixture
+def scenario():
+    """A 20-step lap of the default scenario (two discs near the path)."""
+    return Scenario(reference=Lissajous(period=10.0))
+
+
+@needs_cc
+def test_compiled_cec_gives_the_virtual_machine_run_and_is_cached(scenario, monkeypatch):
+    vm = CEC(scenario, horizon=4, compiled=False)
+    assert not vm.compiled
+    fast = CEC(scenario, horizon=4, compiled=True)
+    assert fast.compiled
+    libs = sorted(cache_dir().glob("nlp-*.so"))
+    assert len(libs) == 2                                  # fatrop's and the retry's (ipopt)
+    assert not list(cache_dir().glob(".nlp-*"))            # no temporaries left
+    for seed in (0, 7):
+        a, b = simulate(scenario, vm, seed=seed), simulate(scenario, fast, seed=seed)
+        np.testing.assert_allclose(b.states, a.states, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(b.controls, a.controls, rtol=0, atol=1e-9)
+
+    def no_compiler(*args, **kwargs):
+        raise AssertionError("compiled again although the library is cached")
+
+    monkeypatch.setattr(subprocess, "Popen", no_compiler)
+    again = CEC(scenario, horizon=4, compiled=True)
+    assert again.compiled and sorted(cache_dir().glob("nlp-*.so")) == libs
+    np.testing.assert_array_equal(simulate(scenario, again, seed=0).states, simulate(scenario, fast, seed=0).states)
+
+
+@needs_cc
+def test_a_different_nlp_gets_its_own_library(scenario):
+    CEC(scenario, horizon=3, compiled=True, retry=False)
+    CEC(scenario, horizon=3, compiled=True, retry=False, terminal_weight=2.0)
+    assert len(list(cache_dir().glob("nlp-*.so"))) == 2
+
+
+def test_a_broken_compiler_warns_and_keeps_the_virtual_machine(scenario, monkeypatch):
+    monkeypatch.setenv("CC", "false")                      # exits 1 without a word
+    monkeypatch.setenv("TRAJTRACK_COMPILE", "1")
+    with pytest.warns(RuntimeWarning, match="could not compile the NLP"):
+        ctrl = CEC(scenario, horizon=3, retry=False)
+    assert not ctrl.compiled
+    assert not list(cache_dir().glob("*nlp-*"))            # neither a library nor a temporary
+    ref = CEC(scenario, horizon=3, retry=False, compiled=False)
+    np.testing.assert_array_equal(simulate(scenario, ctrl, seed=1).states, simulate(scenario, ref, seed=1).states)
+    with pytest.raises(ConfigError, match="compiled.*could not compile"):
+        CEC(scenario, horizon=3, retry=False, compiled=True)
+
+
+def test_when_auto_compiles(monkeypatch):
+    monkeypatch.setenv("TRAJTRACK_COMPILE", "0")
+    assert not compile_wanted("auto")
+    monkeypatch.setenv("TRAJTRACK_COMPILE", "1")
+    assert compile_wanted("auto") == (c_compiler() is not None)
+    monkeypatch.setenv("CC", os.path.join(os.sep, "no", "such", "cc"))
+    assert c_compiler() is None and not compile_wanted("auto") and not compile_wanted(False)
+    with pytest.raises(ConfigError, match="compiled.*no C compiler"):
+        compile_wanted(True)
+
+
+def test_bad_compiled_values_name_the_field(scenario, capsys, tmp_path):
+    with pytest.raises(ConfigError, match="compiled"):
+        CEC(scenario, compiled="yes")
+    with pytest.raises(ConfigError, match="compiled.*hybrid"):
+        Hybrid(scenario, compiled=True)
+    assert main(["run", "--controller", "cec", "--opt", "compiled=sometimes", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "compiled" in err[0]
