@@ -20,10 +20,10 @@ import time
 
 import numpy as np
 
-from safety_runs import CHOICES, CPUTimed, load_scenario
+from safety_runs import CHOICES, CPUTimed, file_options, load_scenario
 from trajtrack import Scenario, simulate
-from trajtrack.controllers import CEC
-from trajtrack.fileio import atomic_write
+from trajtrack.controllers import CEC, make_controller
+from trajtrack.fileio import atomic_write, cache_dir
 from trajtrack.metrics import is_unsafe
 from trajtrack.study import summarize_metrics
 
@@ -49,24 +49,30 @@ def row(solver: str, horizon: int, runs: list[dict], rebuilt: list[dict]) -> str
             f"| {base:.1f} | {base / st['median']:.0f}× |")
 
 
-def compiled_rows(name: str, seeds: range) -> str:
-    """CEC's defaults on scenario ``name``, compiled against the virtual machine (VM): the
-    two alternate seed by seed, so a change in the machine's load falls on both."""
+def compiled_rows(name: str, seeds: range, controller: str = "cec") -> str:
+    """``controller``'s defaults (over the scenario file's table) on scenario ``name``,
+    compiled against the virtual machine (VM), the two alternating seed by seed so a change
+    in the machine's load falls on both. The first compiled build runs with an empty cache
+    for compiled code (solved GPI policies linked in from the real cache)."""
     sc = load_scenario(name)
-    with tempfile.TemporaryDirectory() as folder:   # an empty cache: the first build compiles
-        os.environ["TRAJTRACK_CACHE_DIR"], saved = folder, os.environ.get("TRAJTRACK_CACHE_DIR")
+    opts = file_options(name, controller, **({"progress": False} if controller == "hybrid" else {}))
+    vm = make_controller(controller, sc, **opts, compiled=False)
+    saved = os.environ.get("TRAJTRACK_CACHE_DIR")
+    with tempfile.TemporaryDirectory() as folder:
+        for policy in cache_dir().glob("gpi-*.npz"):
+            os.symlink(policy, os.path.join(folder, policy.name))
+        os.environ["TRAJTRACK_CACHE_DIR"] = folder
         try:
             t0 = time.perf_counter()
-            fast = CEC(sc, compiled=True)
+            fast = make_controller(controller, sc, **opts, compiled=True)
             first = time.perf_counter() - t0
             t0 = time.perf_counter()
-            fast = CEC(sc, compiled=True)
+            fast = make_controller(controller, sc, **opts, compiled=True)
             cached = time.perf_counter() - t0
         finally:
             os.environ.pop("TRAJTRACK_CACHE_DIR")
             if saved is not None:
                 os.environ["TRAJTRACK_CACHE_DIR"] = saved
-    vm = CEC(sc, compiled=False)
     stats = {"vm": [], "compiled": []}
     diff, unsafe = 0.0, {"vm": 0, "compiled": 0}
     for seed in seeds:
@@ -83,6 +89,13 @@ def compiled_rows(name: str, seeds: range) -> str:
     return (f"| {name} | {len(seeds)} | {cells} | {med['vm'][0] / med['compiled'][0]:.2f}× "
             f"| {med['vm'][3] / med['compiled'][3]:.2f}× | {diff:.1e} | {unsafe['vm']} / {unsafe['compiled']} "
             f"| {vm.build_time_s:.2f} / {first:.1f} / {cached:.2f} |")
+
+
+COMPILED_HEADER = [
+    "| scenario | seeds | vm wall ms median / p99 | vm CPU ms median / p99 | compiled wall ms median / p99 "
+    "| compiled CPU ms median / p99 | median ratio | CPU p99 ratio | max abs Δ state m | unsafe vm / compiled "
+    "| build s vm / first / cached |",
+    "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
 
 
 def main(argv: list[str] | None = None) -> str:
@@ -106,7 +119,8 @@ def main(argv: list[str] | None = None) -> str:
         f"Command: `python benchmarks/bench_cec.py {' '.join(argv if argv is not None else sys.argv[1:])}`  ",
         f"Default scenario with noise, held-out seeds {args.seed_start}..{args.seed_start + args.seeds - 1}; "
         f"controller defaults "
-        f"(weights {CEC(sc, horizon=1).weights}) apart from solver and T. "
+        f"(weights {CEC(sc, horizon=1, compiled=False).weights}; compiled code where a C compiler is found, "
+        "see the last table) apart from solver and T. "
         "Step times in ms: medians over seeds of each run's median and p99; max over all runs. "
         "Errors: mean over seeds [95 % bootstrap interval]. Unsafe runs (metrics.is_unsafe), sample and path "
         "collisions and fallbacks: totals over seeds. "
@@ -138,10 +152,7 @@ def main(argv: list[str] | None = None) -> str:
             "(wall clock, then this process's CPU time). Max |Δ state|: the largest difference between the two "
             "runs of a seed over all seeds and steps (0: the same run). Build s: VM / first compiled build "
             "(compiling, with an empty cache) / compiled build from the cache.",
-            "", "| scenario | seeds | vm wall ms median / p99 | vm CPU ms median / p99 | compiled wall ms median / p99 "
-            "| compiled CPU ms median / p99 | median ratio | CPU p99 ratio | max abs Δ state m | unsafe vm / compiled "
-            "| build s vm / first / cached |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+            "", *COMPILED_HEADER]
         print("\n".join(lines[-5:]), flush=True)
         for name in args.scenarios:
             n = args.course_seeds if name == "course2026" else args.scenario_seeds
