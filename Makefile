@@ -24,6 +24,7 @@ bench: $(STAMP)  # writes the results files the README cites
 	$(PY) benchmarks/bench_ray.py --out benchmarks/results/ray.md
 	$(PY) benchmarks/bench_hybrid.py --scenarios default circle waypoints cluttered figure8_discs  # resumable
 	$(PY) benchmarks/bench_hybrid.py --scenarios course2026 --seeds 50 --safety-seeds 0 --out benchmarks/results/hybrid_course2026.md
+	$(PY) benchmarks/hybrid_risk.py --out benchmarks/results/hybrid_risk.md  # tuning seeds 0-99
 	sh benchmarks/run_safety.sh  # long (about an hour on 2 cores); resumable, writes benchmarks/results/safety.md
 
 clean:

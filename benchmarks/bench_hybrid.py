@@ -13,8 +13,9 @@ error_trans with 95 % bootstrap intervals, step time (wall clock and process CPU
 and p99 over all steps), and the build time (cache off: GPI solve, spline fit, NLP; and
 with the GPI policy cached). Then the paired differences on the same seeds (hybrid −
 CEC, hybrid − GPI, hybrid T = 3 − CEC, hybrid − no_value), mean with 95 % interval and
-Wilcoxon p. Runs are
-cached in chunks (safety_runs.cell), so an interrupted benchmark resumes.
+Wilcoxon p. Then the hybrid compiled against the same on CasADi's virtual machine
+(bench_cec.compiled_rows). Runs are cached in chunks (safety_runs.cell), so an
+interrupted benchmark resumes.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ import time
 
 import numpy as np
 
+from bench_cec import COMPILED_HEADER, compiled_rows
 from safety_runs import ROOT, cell, column, file_options, load_scenario, mean_cell
 from trajtrack.controllers import make_controller
 from trajtrack.fileio import atomic_write
@@ -90,9 +92,11 @@ def main() -> None:
     ap.add_argument("--safety-seeds", type=int, default=1000,
                     help="the hybrid alone on this many seeds from --seed-start, for its unsafe rate (0: skip)")
     ap.add_argument("--safety-scenarios", nargs="*", default=["default", "cluttered"])
+    ap.add_argument("--compiled-seeds", type=int, default=10,
+                    help="seeds from --seed-start of the compiled-against-VM table per scenario (0: none)")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "hybrid.md"))
     a = ap.parse_args()
-    rows, pairs, builds = [], [], []
+    rows, pairs, builds, compiled = [], [], [], []
     for scenario in a.scenarios:
         runs = {}
         for name, (controller, options) in VARIANTS.items():
@@ -103,6 +107,9 @@ def main() -> None:
         b = build_times(scenario)
         builds.append(f"| {scenario} | {b['gpi']:.2f} | {b['hybrid']:.2f} | {b['hybrid cached']:.2f} |")
         print(pairs[-len(PAIRS):], builds[-1], flush=True)
+        if a.compiled_seeds:
+            compiled.append(compiled_rows(scenario, range(a.seed_start, a.seed_start + a.compiled_seeds), "hybrid"))
+            print(compiled[-1], flush=True)
     safety = [safety_row(scenario, a.seed_start, a.safety_seeds) for scenario in a.safety_scenarios] \
         if a.safety_seeds else []
     seeds = f"{a.seed_start}–{a.seed_start + a.seeds - 1}"
@@ -122,6 +129,12 @@ def main() -> None:
            "(CEC's and GPI's on the same seeds: benchmarks/results/safety.md and gpi_safety.md)", "",
            "| scenario | runs | unsafe (95 % upper) | unsafe seeds | path collisions | mean stage cost [95 %] |",
            "| --- | --- | --- | --- | --- | --- |", *safety, ""] if safety else []),
+        *(["## The hybrid compiled against CasADi's virtual machine (VM)", "",
+            f"Seeds {a.seed_start}–{a.seed_start + a.compiled_seeds - 1}, the two alternating seed by seed; "
+            "compiled: the CEC stages and their derivatives by CasADi's jit (the default where a C compiler is "
+            "found, as in the tables above), the value spline on the VM. Columns as in cec.md; build s: VM / first "
+            "compiled build with an empty cache for compiled code / compiled from that cache (GPI's policy cached "
+            "in all three).", "", *COMPILED_HEADER, *compiled, ""] if compiled else []),
         "## Build time (s; one build each, this machine)", "",
         "| scenario | GPI, cache off | hybrid, cache off | hybrid, GPI cached |", "| --- | --- | --- | --- |", *builds, ""])
     atomic_write(a.out, text.encode())

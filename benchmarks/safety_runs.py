@@ -86,7 +86,7 @@ class CPUTimed(Controller):
     def __init__(self, inner: Controller) -> None:
         super().__init__(inner.scenario, inner.weights)
         self.inner, self.name, self.statuses = inner, inner.name, inner.statuses
-        self.build_time_s = inner.build_time_s
+        self.build_time_s, self.compiled = inner.build_time_s, inner.compiled
         self.cpu_ms: list[float] = []
 
     def reset(self) -> None:

@@ -1,5 +1,7 @@
 """Fixtures shared by the test modules."""
 
+import os
+
 import pytest
 
 from trajtrack import Scenario
@@ -27,6 +29,14 @@ def local_ray():
     ray = pytest.importorskip("ray")
     from trajtrack.distributed import connect
 
-    connect(num_cpus=2)
-    yield ray
-    ray.shutdown()
+    saved = os.environ.get("TRAJTRACK_COMPILE")
+    os.environ["TRAJTRACK_COMPILE"] = "0"        # the workers inherit it: no compiles there either
+    try:
+        connect(num_cpus=2)
+        yield ray
+        ray.shutdown()
+    finally:
+        if saved is None:
+            os.environ.pop("TRAJTRACK_COMPILE", None)
+        else:
+            os.environ["TRAJTRACK_COMPILE"] = saved

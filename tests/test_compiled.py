@@ -1,5 +1,6 @@
-"""CEC on compiled code (trajtrack.controllers.compiled): the same runs as CasADi's virtual
-machine, built once into the cache, and a safe retreat when no compiler works."""
+"""CEC and the hybrid on compiled code (trajtrack.controllers.compiled): the same runs as
+CasADi's virtual machine, built once into the cache, and a safe retreat when no compiler
+works."""
 
 import os
 import subprocess
@@ -77,11 +78,38 @@ def test_when_auto_compiles(monkeypatch):
         compile_wanted(True)
 
 
+@needs_cc
+def test_compiled_hybrid_gives_the_virtual_machine_run_and_is_cached(scenario):
+    vm = Hybrid(scenario, horizon=2, retry=False, compiled=False, progress=False)
+    fast = Hybrid(scenario, horizon=2, retry=False, compiled=True, progress=False)
+    assert fast.compiled and not vm.compiled
+    objects = sorted(cache_dir().glob("jit-*.o"))
+    assert len(objects) == 5          # the stages, their reverse, two forward and one second derivative
+    assert not list(cache_dir().glob(".jit-*"))
+    again = Hybrid(scenario, horizon=2, retry=False, compiled=True, progress=False)
+    assert again.compiled and sorted(cache_dir().glob("jit-*.o")) == objects
+    for ctrl in (fast, again):
+        a, b = simulate(scenario, vm, seed=3), simulate(scenario, ctrl, seed=3)
+        np.testing.assert_allclose(b.states, a.states, rtol=0, atol=1e-9)
+
+
+def test_a_hybrid_without_a_working_compiler_warns_and_runs(scenario, monkeypatch):
+    monkeypatch.setenv("CC", "false")
+    monkeypatch.setenv("TRAJTRACK_COMPILE", "1")
+    with pytest.warns(RuntimeWarning, match="could not compile the hybrid's stages"):
+        ctrl = Hybrid(scenario, horizon=2, retry=False, progress=False)
+    assert not ctrl.compiled and not list(cache_dir().glob("*jit-*"))
+    ref = Hybrid(scenario, horizon=2, retry=False, progress=False, compiled=False)
+    np.testing.assert_array_equal(simulate(scenario, ctrl, seed=2).states, simulate(scenario, ref, seed=2).states)
+    with pytest.raises(ConfigError, match="compiled.*could not compile"):
+        Hybrid(scenario, horizon=2, retry=False, progress=False, compiled=True)
+
+
 def test_bad_compiled_values_name_the_field(scenario, capsys, tmp_path):
     with pytest.raises(ConfigError, match="compiled"):
         CEC(scenario, compiled="yes")
-    with pytest.raises(ConfigError, match="compiled.*hybrid"):
-        Hybrid(scenario, compiled=True)
+    with pytest.raises(ConfigError, match="compiled"):
+        Hybrid(scenario, compiled=1)
     assert main(["run", "--controller", "cec", "--opt", "compiled=sometimes", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "compiled" in err[0]

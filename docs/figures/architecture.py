@@ -35,7 +35,7 @@ ROWS: list[tuple[int, list[str | None]]] = [
          "controllers.gpi.model", "controllers.gpi.grid"]),
     (2, ["controllers", "controllers.registry", "controllers.simple", "controllers.hybrid", "controllers.value_tail",
          "controllers.cec", "controllers.cec_nlp", "controllers.cec_settings", "controllers.compiled",
-         "controllers.risk"]),
+         "controllers.jit_cache", "controllers.risk"]),
     (3, [None, "distributed", "simulate", None, None, None]),
     (4, ["cli", "tuning", "envs", "experiments", "config", "report", "plots", "study", "trajtrack"]),
 ]

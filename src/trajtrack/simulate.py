@@ -70,6 +70,7 @@ def simulate(scenario: Scenario, controller: Controller | Callable[[int, np.ndar
         "controller": ctrl.name, "seed": int(seed), "noise": bool(noise),
         **compute_metrics(scenario, states, refs, controls, step_time, iter_time),
         "build_time_s": float(ctrl.build_time_s),
+        "compiled": bool(ctrl.compiled),
         "clipped_controls": int(clipped.sum()),
         # every declared status (zeros kept) first, then any other it reported
         "solver": {s: int(counts.get(s, 0)) for s in dict.fromkeys(ctrl.statuses + tuple(counts))},

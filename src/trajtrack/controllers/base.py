@@ -4,8 +4,8 @@ read from a controller, written down once.
 A controller is built for one scenario and called as ``ctrl(t, state) -> (v, ω)``. It
 declares ``name`` and ``statuses`` (every status it can report, the first being the
 normal one), and holds ``scenario``, ``weights`` (the cost weights it optimises; the
-scenario's unless tuned), ``build_time_s`` (one-off set-up time in s) and, after each
-call, ``status``. ``reset()`` is called before every run.
+scenario's unless tuned), ``build_time_s`` (one-off set-up time in s), ``compiled``
+(whether its NLP runs on compiled C: CEC and the hybrid) and, after each call, ``status``. ``reset()`` is called before every run.
 
 A plain function ``f(t, state)`` is accepted where a controller is expected through
 :func:`as_controller`.
@@ -32,6 +32,7 @@ class Controller(ABC):
         self.scenario = scenario
         self.weights: Weights = weights or scenario.weights
         self.build_time_s = 0.0
+        self.compiled = False
         self.status = self.statuses[0]
 
     def reset(self) -> None:

@@ -1,4 +1,4 @@
-"""NLP solvers on compiled code (issue #9).
+"""NLP solvers on compiled code (issues #9, #10).
 
 CasADi writes C for the functions a solver calls (objective, rows, their derivatives, the
 Lagrangian's Hessian); the system C compiler builds it once into a shared library, cached
@@ -8,18 +8,26 @@ iterates as CasADi's virtual machine in about two thirds of the time a solve
 (benchmarks/results/cec.md). ``"auto"`` compiles when a C compiler is found ($CC, else gcc,
 cc or clang on the PATH) and $TRAJTRACK_COMPILE is not "0"; a failed compile then warns
 once and keeps the virtual machine.
+
+The hybrid's NLP holds its value's B-spline table, which C would repeat in every
+derivative (about 500 MB on cluttered); there only the CEC stages, one SX function, and
+its derivatives are compiled, by CasADi's just-in-time compiler (:func:`jit_options`)
+through the caching compiler command :mod:`trajtrack.controllers.jit_cache`.
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import shlex
 import shutil
 import subprocess
+import sys
 import tempfile
 import warnings
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Sequence
+from typing import Iterator, Sequence
 
 import casadi as ca
 
@@ -121,3 +129,31 @@ def compiled_solvers(solvers: Sequence[ca.Function], plugins: Sequence[str], opt
         else:
             out.append(ca.nlpsol(solver.name(), plugin, str(path), {**opts, "expand": False}))
     return out
+
+
+def jit_options(compiler: str) -> dict:
+    """Options of an SX Function compiled by CasADi's jit when created, and so are its
+    derivatives two levels down (the gradient and Hessian an NLP takes of it), each object
+    through :mod:`~trajtrack.controllers.jit_cache` into the cache folder. Create it inside
+    :func:`jit_folder`."""
+    folder = cache_dir()
+    remove_stale(folder, ".jit-*.tmp*")
+    command = " ".join(map(shlex.quote, [sys.executable, str(Path(__file__).with_name("jit_cache.py")),
+                                         str(folder), compiler]))
+    opts = {"jit": True, "compiler": "shell", "jit_cleanup": False,     # jit_folder removes the files
+            "jit_options": {"compiler": command, "flags": list(FLAGS[:1]), "verbose": False, "cleanup": False}}
+    return {**opts, "der_options": {**opts, "der_options": opts}}
+
+
+@contextmanager
+def jit_folder() -> Iterator[None]:
+    """Run the block in a fresh temporary working folder, removed after with everything in it:
+    CasADi's jit writes its sources, objects and libraries to the working folder (a library
+    stays loaded once its file is gone)."""
+    here = os.getcwd()
+    with tempfile.TemporaryDirectory(prefix="trajtrack-jit-") as folder:
+        os.chdir(folder)
+        try:
+            yield
+        finally:
+            os.chdir(here)

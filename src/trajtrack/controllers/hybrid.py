@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+import warnings
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -17,6 +18,7 @@ from ..errors import ConfigError
 from ..scenario import Scenario
 from .cec import CEC
 from .cec_settings import CECSettings
+from .compiled import c_compiler, compile_wanted, jit_folder, jit_options
 from .gpi.settings import SolverSettings
 from .gpi.solve import solve_policy
 from .value_tail import value_spline, value_tail
@@ -37,9 +39,9 @@ class HybridSettings(CECSettings):
       0.16). Its ``grid`` and ``transitions`` are also flat options.
     - ``value_weight``: scales the value tail.
     - ``cache``, ``progress``: as for GPI.
-    - ``compiled``: "auto" or False only; the hybrid runs on CasADi's virtual machine, since
-      compiled code would hold the value's B-spline table once per derivative (about 500 MB
-      of C for cluttered's default grid).
+    - ``compiled``: as CEC's, but only the CEC stages and their derivatives are compiled
+      (CasADi's jit, cached; :mod:`trajtrack.controllers.compiled`): the value's B-spline
+      table would be repeated in every derivative's C (about 500 MB on cluttered).
 
     ``weights`` None means the scenario's (the value is in them), not CEC's tuned ones."""
 
@@ -54,9 +56,6 @@ class HybridSettings(CECSettings):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if self.compiled is True:
-            raise ConfigError("compiled", "the hybrid is not compiled: its value's B-spline table would make "
-                                          "hundreds of MB of C (use \"auto\" or false)")
         gpi = self.gpi
         if not isinstance(gpi, SolverSettings):
             gpi = DEFAULT_GPI.with_options(**check.table("gpi", gpi))
@@ -105,11 +104,35 @@ class Hybrid(CEC):
         super().__init__(scenario, s)
         self.build_time_s += prepared
 
+    def _build(self) -> None:
+        """CEC's build; with ``compiled``, the stages and their derivatives compiled by
+        CasADi's jit (:func:`~trajtrack.controllers.compiled.jit_options`, in a temporary
+        working folder). A compile that fails warns and builds on the virtual machine
+        ("auto"), or raises ConfigError naming ``compiled`` (True)."""
+        s = self.settings
+        self._jit: dict | None = None
+        if compile_wanted(s.compiled) and not (s.rebuild_every_step and s.compiled == "auto"):
+            self._jit = jit_options(c_compiler())
+            try:
+                with jit_folder():
+                    super()._build()
+                self.compiled = True
+                return
+            except RuntimeError as exc:
+                reason = next((line for line in reversed(str(exc).splitlines()) if line.strip()), "failed")
+                if s.compiled is True:
+                    raise ConfigError("compiled", f"could not compile the hybrid's stages: {reason}") from None
+                warnings.warn(f"trajtrack: could not compile the hybrid's stages ({reason}); solving without "
+                              "compiled code", RuntimeWarning, stacklevel=2)
+                self._jit = None
+        super()._build()
+
     def _nlp(self, w: ca.SX, p: ca.SX, J: ca.SX, g: ca.SX, e_T: ca.SX) -> dict[str, Any]:
-        """The CEC stages as one SX function inside an MX problem whose tail is the value
-        spline (a B-spline has no SX form, so this problem is not expanded)."""
+        """The CEC stages as one SX function (compiled with ``compiled``) inside an MX problem
+        whose tail is the value spline (a B-spline has no SX form, so this problem is not
+        expanded)."""
         s, wt = self.settings, self.weights
-        stages = ca.Function("stages", [w, p], [J, g, e_T])
+        stages = ca.Function("stages", [w, p], [J, g, e_T], self._jit or {})
         W, P, tau = ca.MX.sym("w", w.numel()), ca.MX.sym("p", p.numel()), ca.MX.sym("tau")
         J_stages, G, e = stages(W, P)
         tail = s.value_weight * value_tail(self.value, self.pitch, tau, e, self.solution.grid.extent,
