@@ -163,12 +163,18 @@ class CEC(Controller):
         self._solvers = [ca.nlpsol(f"cec_{n}", n, nlp, solver_options(n, cap, eq, expand))
                          for n, cap in zip(names, caps)]
         self.compiled = False
-        if expand and compile_wanted(s.compiled) and not (s.rebuild_every_step and s.compiled == "auto"):
+        if expand and self._compiling():
             built = compiled_solvers(self._solvers, names, [solver_options(n, cap, eq) for n, cap in zip(names, caps)],
                                      strict=s.compiled is True)
             self.compiled = built[0] is not self._solvers[0]
             self._solvers = built
         self.n_builds += 1
+
+    def _compiling(self) -> bool:
+        """Whether to solve on compiled code: ``compiled`` True, or "auto" with a C compiler
+        (not with ``rebuild_every_step``, the original report's CEC)."""
+        s = self.settings
+        return compile_wanted(s.compiled) and not (s.rebuild_every_step and s.compiled == "auto")
 
     def _nlp(self, w: ca.SX, p: ca.SX, J: ca.SX, g: ca.SX, e_T: ca.SX) -> dict[str, Any]:
         """The nlpsol problem from the variables w, parameters p, the stages' cost J, the rows g

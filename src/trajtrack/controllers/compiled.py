@@ -4,7 +4,7 @@ CasADi writes C for the functions a solver calls (objective, rows, their derivat
 Lagrangian's Hessian); the system C compiler builds it once into a shared library, cached
 as ``nlp-<hash>.so`` in :func:`~trajtrack.fileio.cache_dir` by a hash of the source, the
 compiler and its flags; the solver is then loaded from that library. It gives the same
-iterates as CasADi's virtual machine in about two thirds of the time a solve
+iterates as CasADi's virtual machine, 1.2–1.5 times faster a step
 (benchmarks/results/cec.md). ``"auto"`` compiles when a C compiler is found ($CC, else gcc,
 cc or clang on the PATH) and $TRAJTRACK_COMPILE is not "0"; a failed compile then warns
 once and keeps the virtual machine.
@@ -33,6 +33,7 @@ import casadi as ca
 
 from ..errors import ConfigError
 from ..fileio import cache_dir, remove_stale
+from ..progress import bar
 
 ENV = "TRAJTRACK_COMPILE"
 FLAGS = ("-O1", "-shared", "-fPIC")   # -O1: about 5 s for cluttered's NLP; -O2 took 17 s and was no faster
@@ -92,14 +93,16 @@ def libraries(solvers: Sequence[ca.Function]) -> list[Path | Exception]:
             so_file = c_file.with_suffix(".so")
             jobs[path] = (subprocess.Popen([cc, *FLAGS, str(c_file), "-o", str(so_file)], stdout=subprocess.PIPE,
                                            stderr=subprocess.STDOUT, text=True), c_file, so_file)
-        for path, (proc, _, so_file) in jobs.items():
-            text, _ = proc.communicate()
-            if proc.returncode == 0:
-                os.chmod(so_file, 0o644)
-                os.replace(so_file, path)
-            else:
-                lines = text.strip().splitlines() or [f"exit status {proc.returncode}"]
-                out = [RuntimeError(lines[-1]) if p == path else p for p in out]
+        with bar(len(jobs), "compiling the NLP (once; cached)", "library", enabled=bool(jobs)) as done:
+            for path, (proc, _, so_file) in jobs.items():
+                text, _ = proc.communicate()
+                done.update()
+                if proc.returncode == 0:
+                    os.chmod(so_file, 0o644)
+                    os.replace(so_file, path)
+                else:
+                    lines = text.strip().splitlines() or [f"exit status {proc.returncode}"]
+                    out = [RuntimeError(lines[-1]) if p == path else p for p in out]
     except OSError as exc:
         out = [exc if not (isinstance(p, Path) and p.is_file()) else p for p in out] + \
               [exc] * (len(solvers) - len(out))

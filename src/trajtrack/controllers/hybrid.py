@@ -18,7 +18,7 @@ from ..errors import ConfigError
 from ..scenario import Scenario
 from .cec import CEC
 from .cec_settings import CECSettings
-from .compiled import c_compiler, compile_wanted, jit_folder, jit_options
+from .compiled import c_compiler, jit_folder, jit_options
 from .gpi.settings import SolverSettings
 from .gpi.solve import solve_policy
 from .value_tail import value_spline, value_tail
@@ -111,7 +111,7 @@ class Hybrid(CEC):
         ("auto"), or raises ConfigError naming ``compiled`` (True)."""
         s = self.settings
         self._jit: dict | None = None
-        if compile_wanted(s.compiled) and not (s.rebuild_every_step and s.compiled == "auto"):
+        if self._compiling():
             self._jit = jit_options(c_compiler())
             try:
                 with jit_folder():
