@@ -93,7 +93,7 @@ def libraries(solvers: Sequence[ca.Function]) -> list[Path | Exception]:
             so_file = c_file.with_suffix(".so")
             jobs[path] = (subprocess.Popen([cc, *FLAGS, str(c_file), "-o", str(so_file)], stdout=subprocess.PIPE,
                                            stderr=subprocess.STDOUT, text=True), c_file, so_file)
-        with bar(len(jobs), "compiling the NLP (once; cached)", "library", enabled=bool(jobs)) as done:
+        with bar(len(jobs), "compiling the NLP (once; cached)", "library", enabled=bool(jobs), delay=0.5) as done:
             for path, (proc, _, so_file) in jobs.items():
                 text, _ = proc.communicate()
                 done.update()

@@ -15,6 +15,7 @@ import numpy as np
 
 from .. import validation as check
 from ..errors import ConfigError
+from ..progress import bar
 from ..scenario import Scenario
 from .cec import CEC
 from .cec_settings import CECSettings
@@ -114,8 +115,11 @@ class Hybrid(CEC):
         if self._compiling():
             self._jit = jit_options(c_compiler())
             try:
-                with jit_folder():
+                # drawn only when it takes long: the first build compiles (seconds), later ones load
+                with jit_folder(), bar(1, "compiling the hybrid's stages (once; cached)", "build",
+                                       enabled=s.progress, delay=1.0) as done:
                     super()._build()
+                    done.update()
                 self.compiled = True
                 return
             except RuntimeError as exc:
