@@ -23,9 +23,10 @@ import numpy as np
 
 def ray_startup(repeats: int) -> float:
     """Median seconds to start a local Ray instance (2 CPUs); leaves one running."""
-    import ray
-
+    from trajtrack.cluster import import_ray
     from trajtrack.distributed import connect
+
+    ray = import_ray()          # sets RAY_AUTH_MODE before ray is imported
 
     times = []
     for i in range(repeats):

@@ -4,6 +4,9 @@ import os
 
 import pytest
 
+# before any test module imports ray (Ray 2.61 reads it on import; see cluster.import_ray)
+os.environ.setdefault("RAY_AUTH_MODE", "disabled")
+
 from trajtrack import Scenario
 from trajtrack.references import Lissajous
 

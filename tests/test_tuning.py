@@ -1,6 +1,7 @@
 """Ray Tune: a local Ray instance started once for this module."""
 
 import math
+import signal
 
 import pytest
 
@@ -72,7 +73,9 @@ def test_tune_hybrid_searches_its_horizon_and_value_weight(local_ray):
 
     sc = Scenario(reference=Lissajous(period=5.0), steps=8)
     small = {"grid": Grid(nx=7, ny=7, ntheta=8, nv=3, nomega=5, lookahead_nv=3, lookahead_nomega=5)}
+    before = signal.getsignal(signal.SIGINT)
     result = tune_controller(sc, "hybrid", samples=2, seeds=1, options=small, progress=False)
+    assert signal.getsignal(signal.SIGINT) is before    # Tune's handler is not left behind
     best = result.best_options
     assert 3 <= best["horizon"] <= 10 and 0.3 <= best["value_weight"] <= 3.0
     assert isinstance(best["weights"], Weights) and len(result.trials) == 2

@@ -17,7 +17,13 @@ TASK_RETRIES = 3  # a task whose worker dies is run again, up to this many times
 
 
 def import_ray():
-    """The ``ray`` module, or ConfigError telling how to install it."""
+    """The ``ray`` module, or ConfigError telling how to install it.
+
+    A local instance needs no token file: RAY_AUTH_MODE defaults to "disabled" here, before
+    the import, since Ray 2.61 reads it when imported (set after, the driver expects a token
+    the instance it starts does not use, and ray.init fails). Importing ray before trajtrack
+    does so skips that default."""
+    os.environ.setdefault("RAY_AUTH_MODE", "disabled")
     try:
         import ray
     except ImportError:
@@ -80,7 +86,6 @@ def connect(address: str | None = None, num_cpus: int | None = None) -> Any:
         kwargs["address"] = address
     else:
         kwargs["num_cpus"] = num_cpus or os.cpu_count()
-    os.environ.setdefault("RAY_AUTH_MODE", "disabled")  # a local instance needs no token file
     try:
         ray.init(**kwargs)
     except (ConnectionError, RuntimeError, ValueError) as exc:

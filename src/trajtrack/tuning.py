@@ -14,7 +14,9 @@ from __future__ import annotations
 import math
 import os
 import shutil
+import signal
 import tempfile
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
@@ -132,6 +134,7 @@ def tune_controller(scenario: Scenario, controller: str = "cec", metric: str = "
     os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")  # quiet at verbose=0: our bar reports progress
     storage = tempfile.mkdtemp(prefix="trajtrack-tune-")
     callbacks = [_progress_callback(samples)] if progress else []
+    sigint = signal.getsignal(signal.SIGINT)   # Tune leaves its own handler behind after fit()
     try:
         tuner = tune.Tuner(
             tune.with_resources(tune.with_parameters(_trial, scenario=scenario, controller=controller,
@@ -145,6 +148,8 @@ def tune_controller(scenario: Scenario, controller: str = "cec", metric: str = "
         grid = tuner.fit()
     finally:
         shutil.rmtree(storage, ignore_errors=True)
+        if threading.current_thread() is threading.main_thread() and sigint is not None:
+            signal.signal(signal.SIGINT, sigint)  # else a later run's Ctrl-C would be swallowed
     trials = []
     for r in grid:
         if r.error is not None or not r.metrics:
