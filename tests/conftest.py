@@ -32,14 +32,8 @@ def local_ray():
     ray = pytest.importorskip("ray")
     from trajtrack.distributed import connect
 
-    saved = os.environ.get("TRAJTRACK_COMPILE")
-    os.environ["TRAJTRACK_COMPILE"] = "0"        # the workers inherit it: no compiles there either
-    try:
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("TRAJTRACK_COMPILE", "0")      # the workers inherit it: no compiles there either
         connect(num_cpus=2)
         yield ray
         ray.shutdown()
-    finally:
-        if saved is None:
-            os.environ.pop("TRAJTRACK_COMPILE", None)
-        else:
-            os.environ["TRAJTRACK_COMPILE"] = saved

@@ -5,7 +5,8 @@ A controller is built for one scenario and called as ``ctrl(t, state) -> (v, ω)
 declares ``name`` and ``statuses`` (every status it can report, the first being the
 normal one), and holds ``scenario``, ``weights`` (the cost weights it optimises; the
 scenario's unless tuned), ``build_time_s`` (one-off set-up time in s), ``compiled``
-(whether its NLP runs on compiled C: CEC and the hybrid) and, after each call, ``status``. ``reset()`` is called before every run.
+(whether its NLP runs on compiled C: CEC and the hybrid) and, after each call,
+``status``. ``reset()`` is called before every run.
 
 A plain function ``f(t, state)`` is accepted where a controller is expected through
 :func:`as_controller`.

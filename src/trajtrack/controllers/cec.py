@@ -160,12 +160,11 @@ class CEC(Controller):
         names = [s.solver] + ([n for n in SOLVERS if n != s.solver] if s.retry else [])
         caps = [s.max_iter, s.retry_max_iter]
         expand = isinstance(nlp["x"], ca.SX)
-        self._solvers = [ca.nlpsol(f"cec_{n}", n, nlp, solver_options(n, cap, eq, expand))
-                         for n, cap in zip(names, caps)]
+        options = [solver_options(n, cap, eq, expand) for n, cap in zip(names, caps)]
+        self._solvers = [ca.nlpsol(f"cec_{n}", n, nlp, opts) for n, opts in zip(names, options)]
         self.compiled = False
         if expand and self._compiling():
-            built = compiled_solvers(self._solvers, names, [solver_options(n, cap, eq) for n, cap in zip(names, caps)],
-                                     strict=s.compiled is True)
+            built = compiled_solvers(self._solvers, names, options, strict=s.compiled is True)
             self.compiled = built[0] is not self._solvers[0]
             self._solvers = built
         self.n_builds += 1

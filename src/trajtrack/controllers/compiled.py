@@ -103,9 +103,8 @@ def libraries(solvers: Sequence[ca.Function]) -> list[Path | Exception]:
                 else:
                     lines = text.strip().splitlines() or [f"exit status {proc.returncode}"]
                     out = [RuntimeError(lines[-1]) if p == path else p for p in out]
-    except OSError as exc:
-        out = [exc if not (isinstance(p, Path) and p.is_file()) else p for p in out] + \
-              [exc] * (len(solvers) - len(out))
+    except OSError as exc:                     # the libraries already built stay usable
+        out = [p if isinstance(p, Path) and p.is_file() else exc for p in out] + [exc] * (len(solvers) - len(out))
     finally:
         for proc, c_file, so_file in jobs.values():
             if proc.poll() is None:            # interrupted: stop the compiler
@@ -119,7 +118,7 @@ def libraries(solvers: Sequence[ca.Function]) -> list[Path | Exception]:
 def compiled_solvers(solvers: Sequence[ca.Function], plugins: Sequence[str], options: Sequence[dict],
                      strict: bool) -> list[ca.Function]:
     """Each nlpsol of ``solvers`` (of ``plugins``) loaded from its compiled library with its
-    ``options`` (``expand`` dropped: nothing is left to expand). One that cannot be built:
+    ``options`` (``expand`` set False: nothing is left to expand). One that cannot be built:
     with ``strict`` a ConfigError naming ``compiled``, else a warning and the solver itself."""
     out = []
     for solver, plugin, opts, path in zip(solvers, plugins, options, libraries(solvers)):
