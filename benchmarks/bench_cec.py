@@ -2,11 +2,12 @@
 times, build time, tracking errors, cost, safety and fallback counts over held-out seeds;
 and, on a few seeds, the same controller rebuilt every step (the original report's CEC) as
 baseline. Then, on every shipped scenario, CEC with its defaults on compiled code against
-the same controller on CasADi's virtual machine, seed by seed in the same process.
+the same controller on CasADi's virtual machine, seed by seed in the same process, and
+the ipopt retry's iteration cap, 300 against today's 50.
 
     python benchmarks/bench_cec.py [--seeds 20] [--rebuild-seeds 2] [--horizons 5 10 20]
                                    [--solvers fatrop ipopt] [--scenario-seeds 20]
-                                   [--out benchmarks/results/cec.md]
+                                   [--retry-seeds 10] [--out benchmarks/results/cec.md]
 """
 
 from __future__ import annotations
@@ -91,11 +92,57 @@ def compiled_rows(name: str, seeds: range, controller: str = "cec") -> str:
             f"| {vm.build_time_s:.2f} / {first:.1f} / {cached:.2f} |")
 
 
+def retry_rows(name: str, seeds: range, caps: tuple[int, ...] = (300, 50)) -> list[str]:
+    """CEC's defaults on scenario ``name`` with each ipopt retry cap (``retry_max_iter``),
+    alternating seed by seed in one process: step times, tracking, safety and the statuses
+    (the first cap is the reference of max |Δ state|)."""
+    sc = load_scenario(name)
+    ctrls = {cap: CEC(sc, **file_options(name, "cec", retry_max_iter=cap)) for cap in caps}
+    per = {cap: {"runs": [], "cpu": [], "pooled": []} for cap in caps}
+    diff = {cap: 0.0 for cap in caps}
+    for seed in seeds:
+        states = {}
+        for cap, ctrl in ctrls.items():
+            timed = CPUTimed(ctrl)
+            r = simulate(sc, timed, seed=seed)
+            states[cap] = r.states
+            per[cap]["runs"].append(r.metrics)
+            per[cap]["cpu"].append([np.median(timed.cpu_ms), np.percentile(timed.cpu_ms, 99)])
+            per[cap]["pooled"] += timed.cpu_ms
+            diff[cap] = max(diff[cap], float(np.abs(r.states - states[caps[0]]).max()))
+    out = []
+    for cap in caps:
+        runs, s = per[cap]["runs"], summarize_metrics(per[cap]["runs"])
+        m, n = s["metrics"], s["runs"]
+        med = np.median(np.array(per[cap]["cpu"]), axis=0)
+        err = m["aligned.error_trans"]
+        steps = runs[0]["steps"]
+        out.append(f"| {name} | {cap} | {n} | {med[0]:.2f} / {med[1]:.2f} | {np.percentile(per[cap]['pooled'], 99):.2f} "
+                   f"| {err['mean'] / steps:.3f} [{err['low'] / steps:.3f}, {err['high'] / steps:.3f}] "
+                   f"| {m['mean_stage_cost']['mean']:.3f} | {s['unsafe_runs']}/{n} "
+                   f"| {s['solver']['ok']} / {s['solver']['capped']} / {s['solver']['retried']} / "
+                   f"{s['solver']['fallback_plan']} / {s['solver']['fallback_safe']} | {diff[cap]:.1e} |")
+    return out
+
+
+RETRY_HEADER = [
+    "| scenario | retry_max_iter | seeds | CPU ms median / p99 | pooled CPU p99 ms | aligned err m a step [95 %] "
+    "| mean stage cost | unsafe runs | ok / capped / retried / fb_plan / fb_safe | max abs Δ state m |",
+    "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+
+
 COMPILED_HEADER = [
     "| scenario | seeds | vm wall ms median / p99 | vm CPU ms median / p99 | compiled wall ms median / p99 "
     "| compiled CPU ms median / p99 | median ratio | CPU p99 ratio | max abs Δ state m | unsafe vm / compiled "
     "| build s vm / first / cached |",
     "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+
+
+def _section(lines: list[str], title: str, text: str, header: list[str]) -> None:
+    """Append a report section (its title, text and a table's header) and print it."""
+    block = ["", title, "", text, "", *header]
+    lines += block
+    print("\n".join(block), flush=True)
 
 
 def main(argv: list[str] | None = None) -> str:
@@ -109,6 +156,7 @@ def main(argv: list[str] | None = None) -> str:
                     help="scenarios of the compiled-against-VM table")
     ap.add_argument("--scenario-seeds", type=int, default=20, help="seeds per scenario in that table (0: none)")
     ap.add_argument("--course-seeds", type=int, default=5, help="seeds for course2026 there (about 10 s a run)")
+    ap.add_argument("--retry-seeds", type=int, default=10, help="seeds per scenario of the retry-cap table (0: none)")
     ap.add_argument("--out", help="also write the report (markdown) to this file")
     args = ap.parse_args(argv)
     sc = Scenario.default()
@@ -143,21 +191,30 @@ def main(argv: list[str] | None = None) -> str:
             lines.append(row(solver, horizon, runs, rebuilt))
             print(lines[-1], flush=True)
     if args.scenario_seeds:
-        lines += [
-            "", "## Compiled code against CasADi's virtual machine, every shipped scenario", "",
+        _section(
+            lines, "## Compiled code against CasADi's virtual machine, every shipped scenario",
             "CEC with its defaults (T = 10, fatrop, ipopt as retry). `compiled`: solvers loaded from the C CasADi "
             "generates, built once with the system compiler and cached (trajtrack.controllers.compiled); `vm`: "
             f"the same NLP on CasADi's virtual machine. Seeds {args.seed_start}.. ({args.course_seeds} on course2026), "
             "the two run alternately seed by seed. Step ms: medians over seeds of each run's median / p99 "
             "(wall clock, then this process's CPU time). Max |Δ state|: the largest difference between the two "
             "runs of a seed over all seeds and steps (0: the same run). Build s: VM / first compiled build "
-            "(compiling, with an empty cache) / compiled build from the cache.",
-            "", *COMPILED_HEADER]
-        print("\n".join(lines[-5:]), flush=True)
+            "(compiling, with an empty cache) / compiled build from the cache.", COMPILED_HEADER)
         for name in args.scenarios:
             n = args.course_seeds if name == "course2026" else args.scenario_seeds
             lines.append(compiled_rows(name, range(args.seed_start, args.seed_start + n)))
             print(lines[-1], flush=True)
+    if args.retry_seeds:
+        _section(
+            lines, "## The ipopt retry's iteration cap",
+            "CEC with its defaults but `retry_max_iter` (the cap of the ipopt retry after a failed fatrop solve) "
+            f"300, the cap before, against 50, today's default; seeds {args.seed_start}.. , the two alternating "
+            "seed by seed. CPU ms: medians over seeds of each run's median / p99, and the p99 of all steps pooled. "
+            "Aligned error: mean per step over seeds. Statuses: steps over all seeds. Max |Δ state|: against the "
+            "run with cap 300 (0: the same run).", RETRY_HEADER)
+        for name in args.scenarios:
+            lines += retry_rows(name, range(args.seed_start, args.seed_start + args.retry_seeds))
+            print("\n".join(lines[-2:]), flush=True)
     lines += ["", f"Total wall time {time.perf_counter() - t0:.0f} s."]
     print(lines[-1])
     report = "\n".join(lines) + "\n"

@@ -136,6 +136,9 @@ def test_infeasible_start_falls_back_to_plan_then_safe(sc, guard):
     u = c(c.settings.horizon, trapped)
     assert c.status == "fallback_safe" and u[0] == 0.0
     assert c.plan is plan
+    # the plan is used up: the next solve starts cold, not from that plan shifted on
+    cold = CEC(sc, soft=False, max_iter=50, guard=guard)
+    np.testing.assert_array_equal(c._shifted_guess(trapped), cold._shifted_guess(trapped))
     c.reset()
     assert c.plan is None
 

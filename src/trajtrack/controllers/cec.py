@@ -3,7 +3,8 @@
 The noise-free T-step problem is a multiple-shooting NLP built once (SX, exact Hessian)
 and solved every step with fatrop or ipopt, warm-started from the previous solution
 shifted one step. A failed solve is retried with the other solver, then replaced by the
-previous plan shifted one step, then by a safe control (stop and turn to the reference).
+previous plan shifted one step, then by a safe control (stop and turn to the reference),
+after which the next solve starts cold.
 The numbers behind the defaults are in benchmarks/results/cec.md.
 """
 
@@ -302,7 +303,8 @@ class CEC(Controller):
 
     def _fallback(self, state: np.ndarray, ref: np.ndarray, guess: np.ndarray) -> np.ndarray:
         """No solver succeeded: the previous plan shifted one more step (its speed within the
-        guard's window), else a safe control."""
+        guard's window), else a safe control, after which the next solve starts cold (a plan
+        the robot has left, shifted on, kept every later solve failing)."""
         if self.plan is not None and self._age + 1 < self.settings.horizon:
             self._age += 1
             self._guess = guess
@@ -313,6 +315,7 @@ class CEC(Controller):
                 u[0] = min(max(u[0], window[0]), window[1])
             return u
         self.status = "fallback_safe"
+        self._guess = None
         return safe_control(self.scenario, state, ref)
 
     def _max_slack(self, w: np.ndarray) -> float:

@@ -32,7 +32,11 @@ class CECSettings(Settings):
     the scenario's); ``margin`` kept from discs and the workspace border; ``nose`` the
     distance ahead of the robot of a second point kept clear of the discs (0 drops it);
     ``lag`` (steps) plans along r(t + k − lag); ``max_iter`` the primary solver's iteration
-    cap; ``retry`` a failed solve with the other solver, capped at ``retry_max_iter``;
+    cap; ``retry`` a failed solve with the other solver, capped at ``retry_max_iter`` (50
+    bounds a failing step at about 35 ms of ipopt: no retry on the tuning seeds 0–99 of the
+    example scenarios needed more than 43 iterations, and on course2026, where two steps in
+    five do not converge in fatrop's 15 iterations, 300 made the p99 step 0.28 s against 68
+    ms; benchmarks/results/cec.md);
     ``terminal_weight`` w_T; ``obstacle_form`` "distance" or "squared" disc rows;
     ``restart`` re-solve a slack-using solution from a neutral guess; ``slack_weight`` ρ;
     ``soft`` slack on the path rows; ``rebuild_every_step`` (as the original report did;
@@ -66,7 +70,7 @@ class CECSettings(Settings):
     lag: float = 0.03
     max_iter: int = 15
     retry: bool = True
-    retry_max_iter: int = 300
+    retry_max_iter: int = 50
     terminal_weight: float = 5.0
     obstacle_form: str = "distance"
     restart: bool = False

@@ -44,12 +44,15 @@ class HybridSettings(CECSettings):
       (CasADi's jit, cached; :mod:`trajtrack.controllers.compiled`): the value's B-spline
       table would be repeated in every derivative's C (about 500 MB on cluttered).
 
-    ``weights`` None means the scenario's (the value is in them), not CEC's tuned ones."""
+    ``weights`` None means the scenario's (the value is in them), not CEC's tuned ones;
+    ``retry_max_iter`` stays 300: the hybrid's retries are rare and converge (up to 49
+    iterations on course2026's tuning seeds), and its held-out safety was measured so."""
 
     controller = "hybrid"
     GPI_OPTIONS: ClassVar[tuple[str, ...]] = ("grid", "transitions")
     horizon: int = 5
     terminal_weight: float = 0.0
+    retry_max_iter: int = 300
     gpi: SolverSettings | dict = DEFAULT_GPI
     value_weight: float = 1.0
     cache: bool = True
