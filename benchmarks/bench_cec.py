@@ -19,6 +19,7 @@ import sys
 import tempfile
 import time
 
+import casadi as ca
 import numpy as np
 
 from safety_runs import CHOICES, CPUTimed, file_options, load_scenario
@@ -125,6 +126,46 @@ def retry_rows(name: str, seeds: range, caps: tuple[int, ...] = (300, 50)) -> li
     return out
 
 
+def call_row(name: str, seeds: range) -> str:
+    """The primary solver's calls of CEC's defaults on scenario ``name`` replayed two ways, one
+    after the other for each call in one process: through trajtrack's :class:`Solver`
+    (CasADi's zero-copy buffer, what CEC uses) and through ``Function.call`` with DMs, from
+    the same guess and parameters (the iterates compared)."""
+    sc = load_scenario(name)
+    ctrl = CEC(sc, **file_options(name, "cec"))
+    solver = ctrl._solvers[0]
+    calls = []
+
+    def recorded(x0: np.ndarray, p: np.ndarray) -> tuple:
+        calls.append((x0.copy(), p.copy()))
+        return solver(x0, p)
+
+    ctrl._solvers[0] = recorded
+    for seed in seeds:
+        simulate(sc, ctrl, seed=seed)
+    bounds = [ca.DM(b) for b in ctrl._bounds] + [ca.DM(), ca.DM()]
+    fast, call, same = [], [], True
+    for x0, p in calls:
+        t0 = time.process_time()
+        w = solver(x0, p)[0]
+        t1 = time.process_time()
+        try:
+            out = solver.function.call([ca.DM(x0), ca.DM(p), *bounds])[0].full().ravel()
+        except RuntimeError:                   # unconverged: the buffer's iterate is not compared
+            out = w
+        t2 = time.process_time()
+        fast.append(t1 - t0), call.append(t2 - t1)
+        same = same and np.array_equal(w, out)
+    f, c = 1e3 * np.median(fast), 1e3 * np.median(call)
+    return f"| {name} | {len(seeds)} | {len(calls)} | {f:.3f} | {c:.3f} | {c - f:.3f} | {c / f:.2f}× | {same} |"
+
+
+CALL_HEADER = [
+    "| scenario | seeds | calls | Solver (buffer) CPU ms median | Function.call CPU ms median | saved ms | ratio "
+    "| same iterates |",
+    "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+
+
 RETRY_HEADER = [
     "| scenario | retry_max_iter | seeds | CPU ms median / p99 | pooled CPU p99 ms | aligned err m a step [95 %] "
     "| mean stage cost | unsafe runs | ok / capped / retried / fb_plan / fb_safe | max abs Δ state m |",
@@ -156,6 +197,7 @@ def main(argv: list[str] | None = None) -> str:
                     help="scenarios of the compiled-against-VM table")
     ap.add_argument("--scenario-seeds", type=int, default=20, help="seeds per scenario in that table (0: none)")
     ap.add_argument("--course-seeds", type=int, default=5, help="seeds for course2026 there (about 10 s a run)")
+    ap.add_argument("--call-seeds", type=int, default=3, help="seeds per scenario of the solver-call table (0: none)")
     ap.add_argument("--retry-seeds", type=int, default=10, help="seeds per scenario of the retry-cap table (0: none)")
     ap.add_argument("--out", help="also write the report (markdown) to this file")
     args = ap.parse_args(argv)
@@ -203,6 +245,19 @@ def main(argv: list[str] | None = None) -> str:
         for name in args.scenarios:
             n = args.course_seeds if name == "course2026" else args.scenario_seeds
             lines.append(compiled_rows(name, range(args.seed_start, args.seed_start + n)))
+            print(lines[-1], flush=True)
+    if args.call_seeds:
+        _section(
+            lines, "## The solver call: CasADi's buffer against Function.call",
+            "Every call of the primary solver (fatrop) in CEC's runs with its defaults, seeds "
+            f"{args.seed_start}.. , replayed twice in this process, one way after the other for each call: through "
+            "trajtrack's Solver (controllers/cec_nlp.py: the NLP's inputs and outputs bound once as NumPy arrays "
+            "to CasADi's zero-copy buffer; what CEC uses) and through Function.call with DM arguments (what CEC "
+            "did before). CPU ms per call, medians; same iterates: every converged call gave the same solution "
+            "bit for bit.", CALL_HEADER)
+        for name in args.scenarios:
+            n = min(args.call_seeds, 1) if name == "course2026" else args.call_seeds
+            lines.append(call_row(name, range(args.seed_start, args.seed_start + n)))
             print(lines[-1], flush=True)
     if args.retry_seeds:
         _section(

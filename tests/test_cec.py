@@ -239,3 +239,30 @@ def test_settings_object_and_keyword_options_are_one_thing(sc):
     with pytest.raises(ConfigError) as exc:
         CEC(sc, settings=s, lookahead=0.03)
     assert exc.value.field == "option lookahead" and "nose" in exc.value.problem
+
+
+def test_pickled_solvers_share_the_bounds(sc):
+    import pickle
+
+    clone = pickle.loads(pickle.dumps(CEC(sc, horizon=3)))
+    lbx = clone._bounds[0]
+    assert all(s._inputs[2] is lbx for s in clone._solvers)    # the guard's bound on v_0 reaches every solver
+
+
+def test_buffered_solver_matches_function_call(sc):
+    import casadi as ca
+
+    c = CEC(sc, horizon=4, retry=False)
+    c(0, np.array(sc.x0))
+    state = np.array(sc.x0) + np.array([0.05, -0.05, 0.1])
+    ref = c.reference_window(1)
+    guess, p = c._shifted_guess(state), c.parameters(state, ref)
+    args = [ca.DM(guess), ca.DM(p), *map(ca.DM, c._bounds), ca.DM(), ca.DM()]
+    w, f, converged = c._solvers[0](guess, p)
+    out = c._solvers[0].function.call(args)
+    assert converged and np.array_equal(w, out[0].full().ravel()) and f == float(out[1])
+    capped = CEC(sc, horizon=4, retry=False, max_iter=1)
+    w, f, converged = capped._solvers[0](guess, p)
+    assert not converged and np.all(np.isfinite(w)) and not np.array_equal(w, guess)
+    with pytest.raises(RuntimeError, match="process failed"):   # error_on_fail: what tells the buffer
+        capped._solvers[0].function.call(args)

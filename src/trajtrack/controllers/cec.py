@@ -21,7 +21,7 @@ from ..dynamics import MODELS, advance, branch_offset
 from ..problem import control_cost, segment_is_clear, segment_risk, state_cost
 from ..scenario import Scenario
 from .base import Controller
-from .cec_nlp import safe_control, solver_options, stage_rows, variable_bounds
+from .cec_nlp import Solver, safe_control, solver_options, stage_rows, variable_bounds
 from .cec_settings import SOLVERS, CECSettings, check_fits, tuned_weights
 from .compiled import compile_wanted, compiled_solvers
 from .risk import margins, position_spread, reaction_nose, reaction_steps
@@ -156,18 +156,19 @@ class CEC(Controller):
         nlp = self._nlp(w, p, J, ca.vertcat(*rows), X[T] - ref[:, T])
         self.objective = ca.Function("objective", [nlp["x"], nlp["p"]], [nlp["f"]])
         lbx, ubx = variable_bounds(self.scenario, T, self._ns, s.soft)
-        # nlpsol inputs lbx, ubx, lbg, ubg (fixed) and empty multiplier guesses lam_x0, lam_g0
-        self._bounds = [ca.DM(b) for b in (lbx, ubx, lbg, ubg)] + [ca.DM(), ca.DM()]
+        # the nlpsol bounds lbx, ubx, lbg, ubg, shared by the solvers (the guard bounds v_0 in lbx, ubx)
+        self._bounds = [lbx, ubx, np.array(lbg, dtype=float), np.array(ubg, dtype=float)]
         names = [s.solver] + ([n for n in SOLVERS if n != s.solver] if s.retry else [])
         caps = [s.max_iter, s.retry_max_iter]
         expand = isinstance(nlp["x"], ca.SX)
         options = [solver_options(n, cap, eq, expand) for n, cap in zip(names, caps)]
-        self._solvers = [ca.nlpsol(f"cec_{n}", n, nlp, opts) for n, opts in zip(names, options)]
+        functions = [ca.nlpsol(f"cec_{n}", n, nlp, opts) for n, opts in zip(names, options)]
         self.compiled = False
         if expand and self._compiling():
-            built = compiled_solvers(self._solvers, names, options, strict=s.compiled is True)
-            self.compiled = built[0] is not self._solvers[0]
-            self._solvers = built
+            built = compiled_solvers(functions, names, options, strict=s.compiled is True)
+            self.compiled = built[0] is not functions[0]
+            functions = built
+        self._solvers = [Solver(f, self._bounds) for f in functions]
         self.n_builds += 1
 
     def _compiling(self) -> bool:
@@ -235,7 +236,7 @@ class CEC(Controller):
             return safe_control(self.scenario, state, ref[0])
         ref[:, 2] -= branch_offset(ref[0, 2], state[2])
         guess = self._shifted_guess(state)
-        p = ca.DM(np.concatenate([self.parameters(state, ref), self.tail_parameters(t)]))
+        p = np.concatenate([self.parameters(state, ref), self.tail_parameters(t)])
         for i, solver in enumerate(self._solvers):
             self._capped, self._iterate = False, None
             sol = self._solve(solver, guess, p)
@@ -280,7 +281,7 @@ class CEC(Controller):
         h = 0.5 * (v[1] - v[0])     # never lb = ub: fatrop falls back to its default options after a fixed variable
         return float(max(v[run[0]] - h, sc.v_min)), float(min(v[run[-1]] + h, sc.v_max))
 
-    def _guarded(self, solver: ca.Function, state: np.ndarray, p: ca.DM, sol: tuple[np.ndarray, float]) -> np.ndarray:
+    def _guarded(self, solver: Solver, state: np.ndarray, p: np.ndarray, sol: tuple[np.ndarray, float]) -> np.ndarray:
         """The solution, or, where its first step is riskier than the guard allows, the solve
         again with v_0 bounded to the guard's window (status "guarded"); should that fail, the
         solution with v_0 clipped into the window. A bound of its own, not a row the stage's
@@ -327,30 +328,25 @@ class CEC(Controller):
         sc = self.scenario
         return self._stage_guess(state, 0.5 * (sc.u_min[0] + sc.u_max[0]), 0.0, 0.0)
 
-    def _solve(self, solver: ca.Function, guess: np.ndarray, p: ca.DM) -> tuple[np.ndarray, float] | None:
+    def _solve(self, solver: Solver, guess: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, float] | None:
         """One solve: (solution, objective), or None on failure."""
-        try:
-            out = solver.call([ca.DM(guess), p, *self._bounds])
-        except RuntimeError:                       # e.g. an evaluation error inside the solver
-            return None
-        w = out[0].full().ravel()
-        f = float(out[1])
+        w, f, converged = solver(guess, p)
         if not (np.all(np.isfinite(w)) and math.isfinite(f)):
             return None
-        if not solver.stats()["success"]:
+        if not converged:
             self._iterate = w
             if not (self.settings.accept_clear and self._first_step_clear(w, p)):
                 return None
             self._capped = True
         return w, f
 
-    def _first_step_clear(self, w: np.ndarray, p: ca.DM) -> bool:
+    def _first_step_clear(self, w: np.ndarray, p: np.ndarray) -> bool:
         """Whether an unconverged iterate's first step can be used: x_1 = F(x_0, u_0) (gap
         ≤ 1e-6 m), every stage-0 row clear with its margin, no slack."""
         rows = self._first_rows(w, p[:self._n_p]).full().ravel()
         slack = w[5] if self.settings.soft else 0.0
         return bool(np.all(np.abs(rows[:3]) <= 1e-6) and np.all(rows[3:] >= -1e-6) and slack <= 1e-6
-                    and abs(w[0:3] - np.asarray(p[:3]).ravel()).max() <= 1e-6)
+                    and abs(w[0:3] - p[:3]).max() <= 1e-6)
 
     def _accept(self, w: np.ndarray) -> None:
         ns, T = self._ns, self.settings.horizon

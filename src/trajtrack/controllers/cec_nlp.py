@@ -51,14 +51,58 @@ def stage_rows(s: Settings, sc: Scenario, nose: float, nose_speed: float, spread
 def solver_options(solver: str, max_iter: int, equality: list[bool], expand: bool = True) -> dict[str, Any]:
     """nlpsol options of ``solver`` (fatrop tol 1e-4: at 1e-6 some solves crawled to the
     iteration cap when an obstacle entered the horizon); ``expand`` the problem to SX (not
-    possible for an MX problem holding a B-spline)."""
-    common = {"expand": expand, "print_time": False, "error_on_fail": False}
+    possible for an MX problem holding a B-spline); ``error_on_fail``: an unconverged solve
+    raises, after writing its last iterate (how :class:`Solver` tells convergence)."""
+    common = {"expand": expand, "print_time": False, "error_on_fail": True}
     if solver == "fatrop":
         return {**common, "structure_detection": "auto", "equality": equality,
                 "fatrop": {"print_level": 0, "max_iter": max_iter, "tol": 1e-4, "mu_init": 1e-2,
                            "bound_push": 1e-4, "bound_frac": 1e-4}}
     return {**common, "ipopt": {"print_level": 0, "sb": "yes", "max_iter": max_iter,
                                 "linear_solver": "mumps", "warm_start_init_point": "yes", "mu_init": 1e-3}}
+
+
+class Solver:
+    """An nlpsol (options of :func:`solver_options`) called through CasADi's zero-copy buffer:
+    its inputs x0, p, lbx, ubx, lbg, ubg, lam_x0, lam_g0 and outputs x, f, … are NumPy arrays
+    bound once, so a call converts nothing (0.08–0.16 ms a call less than ``Function.call``
+    with DMs, the same iterates: benchmarks/results/cec.md). ``bounds`` (lbx, ubx, lbg, ubg) are bound as given: change
+    them in place, and solvers given the same arrays share them."""
+
+    def __init__(self, function: ca.Function, bounds: list[np.ndarray]) -> None:
+        self.function = function
+        self._buffer, self._evaluate = function.buffer()
+        self._x0, self._p = np.zeros(function.nnz_in(0)), np.zeros(function.nnz_in(1))
+        self._inputs = [self._x0, self._p, *bounds, np.zeros(function.nnz_in(6)), np.zeros(function.nnz_in(7))]
+        self._outputs = [np.zeros(function.nnz_out(i)) for i in range(function.n_out())]
+        for i, a in enumerate(self._inputs):
+            self._buffer.set_arg(i, memoryview(a))
+        for i, a in enumerate(self._outputs):
+            self._buffer.set_res(i, memoryview(a))
+
+    def __getstate__(self) -> dict[str, Any]:     # a buffer does not pickle: it is bound again
+        return {"function": self.function, "bounds": self._inputs[2:6]}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(state["function"], state["bounds"])
+
+    def __call__(self, x0: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, float, bool]:
+        """Solve from the guess x0 (n,) with parameters p: (x (n,), objective, converged).
+        Unconverged, x is the last iterate (NaN where the solver wrote none)."""
+        self._x0[:] = x0
+        self._p[:] = p
+        self._outputs[0].fill(math.nan)
+        self._outputs[1].fill(math.nan)
+        try:
+            self._evaluate()
+            converged = True
+        except RuntimeError:            # error_on_fail: not converged, or an evaluation error
+            converged = False
+        except SystemError as error:    # the buffer returns with a signal handler's exception set
+            if isinstance(error.__cause__, KeyboardInterrupt):
+                raise KeyboardInterrupt from None
+            raise
+        return self._outputs[0].copy(), float(self._outputs[1][0]), converged
 
 
 def variable_bounds(sc: Scenario, horizon: int, ns: int, soft: bool) -> tuple[np.ndarray, np.ndarray]:
