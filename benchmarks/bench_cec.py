@@ -18,6 +18,7 @@ import platform
 import sys
 import tempfile
 import time
+from typing import Iterable
 
 import casadi as ca
 import numpy as np
@@ -117,8 +118,8 @@ def retry_rows(name: str, seeds: range, caps: tuple[int, ...] = (300, 50)) -> li
         m, n = s["metrics"], s["runs"]
         med = np.median(np.array(per[cap]["cpu"]), axis=0)
         err = m["aligned.error_trans"]
-        steps = runs[0]["steps"]
-        out.append(f"| {name} | {cap} | {n} | {med[0]:.2f} / {med[1]:.2f} | {np.percentile(per[cap]['pooled'], 99):.2f} "
+        steps, pooled = runs[0]["steps"], np.percentile(per[cap]["pooled"], 99)
+        out.append(f"| {name} | {cap} | {n} | {med[0]:.2f} / {med[1]:.2f} | {pooled:.2f} "
                    f"| {err['mean'] / steps:.3f} [{err['low'] / steps:.3f}, {err['high'] / steps:.3f}] "
                    f"| {m['mean_stage_cost']['mean']:.3f} | {s['unsafe_runs']}/{n} "
                    f"| {s['solver']['ok']} / {s['solver']['capped']} / {s['solver']['retried']} / "
@@ -179,11 +180,14 @@ COMPILED_HEADER = [
     "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
 
 
-def _section(lines: list[str], title: str, text: str, header: list[str]) -> None:
-    """Append a report section (its title, text and a table's header) and print it."""
+def _section(lines: list[str], title: str, text: str, header: list[str], rows: Iterable[str]) -> None:
+    """Append a report section (its title, text and a table) and print it, each row as it comes."""
     block = ["", title, "", text, "", *header]
     lines += block
     print("\n".join(block), flush=True)
+    for row in rows:
+        lines.append(row)
+        print(row, flush=True)
 
 
 def main(argv: list[str] | None = None) -> str:
@@ -232,6 +236,11 @@ def main(argv: list[str] | None = None) -> str:
                             seeds[:args.rebuild_seeds])
             lines.append(row(solver, horizon, runs, rebuilt))
             print(lines[-1], flush=True)
+
+    def seeds(name: str, course: int, other: int) -> range:
+        """The first ``course`` held-out seeds on course2026 (about 10 s a CEC run), else ``other``."""
+        return range(args.seed_start, args.seed_start + (course if name == "course2026" else other))
+
     if args.scenario_seeds:
         _section(
             lines, "## Compiled code against CasADi's virtual machine, every shipped scenario",
@@ -241,11 +250,8 @@ def main(argv: list[str] | None = None) -> str:
             "the two run alternately seed by seed. Step ms: medians over seeds of each run's median / p99 "
             "(wall clock, then this process's CPU time). Max |Δ state|: the largest difference between the two "
             "runs of a seed over all seeds and steps (0: the same run). Build s: VM / first compiled build "
-            "(compiling, with an empty cache) / compiled build from the cache.", COMPILED_HEADER)
-        for name in args.scenarios:
-            n = args.course_seeds if name == "course2026" else args.scenario_seeds
-            lines.append(compiled_rows(name, range(args.seed_start, args.seed_start + n)))
-            print(lines[-1], flush=True)
+            "(compiling, with an empty cache) / compiled build from the cache.", COMPILED_HEADER,
+            (compiled_rows(name, seeds(name, args.course_seeds, args.scenario_seeds)) for name in args.scenarios))
     if args.call_seeds:
         _section(
             lines, "## The solver call: CasADi's buffer against Function.call",
@@ -254,11 +260,8 @@ def main(argv: list[str] | None = None) -> str:
             "trajtrack's Solver (controllers/cec_nlp.py: the NLP's inputs and outputs bound once as NumPy arrays "
             "to CasADi's zero-copy buffer; what CEC uses) and through Function.call with DM arguments (what CEC "
             "did before). CPU ms per call, medians; same iterates: every converged call gave the same solution "
-            "bit for bit.", CALL_HEADER)
-        for name in args.scenarios:
-            n = min(args.call_seeds, 1) if name == "course2026" else args.call_seeds
-            lines.append(call_row(name, range(args.seed_start, args.seed_start + n)))
-            print(lines[-1], flush=True)
+            "bit for bit.", CALL_HEADER,
+            (call_row(name, seeds(name, min(args.call_seeds, 1), args.call_seeds)) for name in args.scenarios))
     if args.retry_seeds:
         _section(
             lines, "## The ipopt retry's iteration cap",
@@ -266,10 +269,9 @@ def main(argv: list[str] | None = None) -> str:
             f"300, the cap before, against 50, today's default; seeds {args.seed_start}.. , the two alternating "
             "seed by seed. CPU ms: medians over seeds of each run's median / p99, and the p99 of all steps pooled. "
             "Aligned error: mean per step over seeds. Statuses: steps over all seeds. Max |Δ state|: against the "
-            "run with cap 300 (0: the same run).", RETRY_HEADER)
-        for name in args.scenarios:
-            lines += retry_rows(name, range(args.seed_start, args.seed_start + args.retry_seeds))
-            print("\n".join(lines[-2:]), flush=True)
+            "run with cap 300 (0: the same run).", RETRY_HEADER,
+            (row for name in args.scenarios
+             for row in retry_rows(name, seeds(name, args.retry_seeds, args.retry_seeds))))
     lines += ["", f"Total wall time {time.perf_counter() - t0:.0f} s."]
     print(lines[-1])
     report = "\n".join(lines) + "\n"
