@@ -36,7 +36,7 @@ ROOT = Path(__file__).resolve().parents[1]
 CACHE = ROOT / "benchmarks" / "cache"
 CHUNK = 50
 SCENARIOS = ("default", "circle", "waypoints", "cluttered", "figure8_discs")   # the default set
-CHOICES = SCENARIOS + ("course2026",)   # also by name (CEC takes about 10 s a run there)
+CHOICES = SCENARIOS + ("course2026",)   # also by name (its own results files: safety_course2026_*.md)
 SCALARS = ("unsafe", "collisions", "out_of_bounds", "path_collisions", "min_clearance", "aligned.error_trans",
            "official.error_trans", "mean_stage_cost", "retried", "fallback_plan", "fallback_safe")
 

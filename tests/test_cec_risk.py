@@ -67,6 +67,24 @@ def test_gap_cap_keeps_a_narrow_gap_open():
     assert np.all(CEC(sc, horizon=4, gap_cap=False).margins[:2, 1:] > 0.2)
 
 
+def test_gap_cap_ignores_a_gap_the_first_stage_closes():
+    # course2026: the (±2.35, ±0.95) discs' 5 cm gaps (to (±1, 0) and past them to the side
+    # walls) are closed by the 0.18 m first stage, so their tube grows as in the open
+    # (0.25 m); the (±1, 0) discs' narrowest open gap is the 0.4 m corridor between them,
+    # which caps them at ½(0.178 + 0.2)
+    sc = Scenario.from_toml(ROOT / "examples" / "scenarios" / "course2026.toml")
+    m1 = 0.178
+    g = gaps(sc)
+    assert g[0] == pytest.approx(0.0) and g[2] == pytest.approx(0.0513, abs=1e-3)
+    g_open = gaps(sc, wider_than=2 * m1)
+    assert g_open[2] == pytest.approx(0.4) and g_open[3] == pytest.approx(0.4) and g_open[0] > 1.0
+    c = CEC(sc, horizon=3, route=False)
+    assert c.margins[:, 0] == pytest.approx(np.full(8, m1), abs=1e-3)
+    two = c.z * position_spread(sc, np.array([2]))[0]
+    assert c.margins[:2, 1:] == pytest.approx(np.full((2, 2), two))
+    assert c.margins[2:4, 1:] == pytest.approx(np.full((2, 2), 0.5 * (c.margins[2, 0] + 0.2)))
+
+
 def test_figure8_scenario_is_trackable():
     sc = Scenario.from_toml(ROOT / "examples" / "scenarios" / "figure8_discs.toml")
     assert len(sc.obstacles) >= 3

@@ -30,7 +30,7 @@ ROWS: list[tuple[int, list[str | None]]] = [
          "validation", "errors"]),
     (1, ["metrics", "plants", "plants.mujoco", "progress", "interrupts", "cluster", "statistics"]),
     (2, ["controllers.compiled", "controllers.base", "controllers.jit_cache", "controllers.settings",
-         "controllers.risk"]),
+         "controllers.risk", "controllers.route"]),
     (2, ["controllers.gpi", "controllers.gpi.policy", "controllers.gpi.solve", "controllers.gpi.cache",
          "controllers.gpi.settings", "controllers.gpi.distributed", "controllers.gpi.kernels",
          "controllers.gpi.model", "controllers.gpi.grid"]),

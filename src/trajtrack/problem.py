@@ -186,15 +186,22 @@ def segment_risk(scenario: Scenario, p: np.ndarray, q_mean: np.ndarray, sigma: f
     return np.minimum(total, 1.0)
 
 
-def gaps(scenario: Scenario) -> np.ndarray:
+def gaps(scenario: Scenario, wider_than: float = -1.0) -> np.ndarray:
     """Narrowest free gap (m) of each disc, then of each workspace side (x_lo, x_hi, y_lo,
-    y_hi), to any other disc or side it faces (inf for a side no disc faces)."""
+    y_hi), to any other disc or side it faces, among the gaps wider than ``wider_than`` m
+    (inf where there is none, as for a side no disc faces); an overlap is a gap of 0."""
     centers, radii = obstacle_arrays(scenario)
     n = len(radii)
     out = np.full(n + 4, np.inf)
+
+    def narrowest(widths: np.ndarray) -> np.ndarray:
+        widths = np.maximum(widths, 0.0)
+        return np.where(widths > wider_than, widths, np.inf)
+
     for i in range(n):
-        to_walls = np.array(workspace_clearances(*centers[i], scenario.workspace, radii[i]))
-        to_discs = [float(np.linalg.norm(centers[i] - centers[j])) - radii[i] - radii[j] for j in range(n) if j != i]
-        out[i] = max(0.0, min([*to_walls, *to_discs]))
-        out[n:] = np.minimum(out[n:], np.maximum(to_walls, 0.0))
+        to_walls = narrowest(np.array(workspace_clearances(*centers[i], scenario.workspace, radii[i])))
+        to_discs = narrowest(np.array([float(np.linalg.norm(centers[i] - centers[j])) - radii[i] - radii[j]
+                                       for j in range(n) if j != i]))
+        out[i] = min(to_walls.min(), to_discs.min(initial=np.inf))
+        out[n:] = np.minimum(out[n:], to_walls)
     return out

@@ -10,14 +10,17 @@ The numbers behind the defaults are in benchmarks/results/cec.md.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
+import warnings
 from typing import Any, NamedTuple
 
 import casadi as ca
 import numpy as np
 
 from ..dynamics import MODELS, advance, branch_offset
+from ..errors import ConfigError
 from ..problem import control_cost, segment_is_clear, segment_risk, state_cost
 from ..scenario import Scenario
 from .base import Controller
@@ -25,6 +28,7 @@ from .cec_nlp import Solver, safe_control, solver_options, stage_rows, variable_
 from .cec_settings import SOLVERS, CECSettings, check_fits, tuned_weights
 from .compiled import compile_wanted, compiled_solvers
 from .risk import margins, position_spread, reaction_nose, reaction_steps
+from .route import crosses_closed_gap, plan_route
 from .settings import default_risk, risk_level
 
 
@@ -62,6 +66,8 @@ class CEC(Controller):
     With ``restart``, a solution that uses slack is re-solved once from a neutral guess
     and replaced when that is slack-free and cheaper.
 
+    Where the reference crosses a gap the first-stage margin closes, r is the route
+    (``route``, (P, 3) over one period, None: the reference; :mod:`trajtrack.controllers.route`).
     After each call, ``status`` is one of ``statuses``; ``plan`` is the last solved
     :class:`Plan` (None before the first); ``n_builds`` counts NLP constructions;
     ``build_time_s`` is the first construction's time (s, with the first compile);
@@ -81,15 +87,16 @@ class CEC(Controller):
         self._nu = 3 if s.soft else 2              # (v, ω[, s]) per stage
         self._ns = 3 + self._nu                    # variables per stage
         self._n = T * self._ns + 3                 # all variables
+        self._resolve_margins()
         P = scenario.period_steps
         reps = -(-(P + T + 1) // P)
         base = scenario.reference_table if s.lag == 0 else \
             scenario.reference.states((np.arange(P) - s.lag) * scenario.dt)
-        table = np.tile(base, (reps, 1))[:P + T + 1].copy()
+        self.route = self._plan_route(base)
+        table = np.tile(base if self.route is None else self.route, (reps, 1))[:P + T + 1].copy()
         table[:, 2] = np.unwrap(table[:, 2])       # continuous headings along any window
         self._table = table
         self._guard_speeds = np.linspace(scenario.v_min, scenario.v_max, GUARD_SPEEDS)
-        self._resolve_margins()
         self.n_builds = 0
         t0 = time.perf_counter()
         self._build()
@@ -114,12 +121,36 @@ class CEC(Controller):
         self.margins, self.mid_margins, self.spreads = table.stage, table.mid, table.spreads
         self.risk_spreads = position_spread(sc, np.arange(1, s.horizon + 1))
 
+    def _plan_route(self, base: np.ndarray) -> np.ndarray | None:
+        """The route (P, 3) tracked instead of the reference states ``base`` (P, 3) of one
+        period (option ``route``; "auto": where they cross a gap the largest first-stage
+        margin closes), keeping each disc's and wall's largest margin; None: the reference."""
+        s, sc = self.settings, self.scenario
+        margin = float(self.margins[:, 0].max())
+        if s.route is False or (s.route == "auto" and not crosses_closed_gap(sc, base[:, :2], margin)):
+            return None
+        route = plan_route(sc, base, self.margins.max(axis=1), self._route_stage)
+        if route is None:
+            why = f"no free route along the reference keeps the plan's margins (up to {self.margins.max():.3f} m)"
+            if s.route is True:
+                raise ConfigError("route", why)
+            warnings.warn(f"CEC: {why}; tracking the reference", stacklevel=3)
+        return route
+
+    def _route_stage(self, x: ca.SX, u: ca.SX, r: ca.DM) -> tuple[ca.SX, list, ca.SX]:
+        """A stage of the route's NLP: this CEC's, at each disc's and wall's largest margin,
+        without slack or risk cost; its cost ℓ(x − r, u) in the controller's weights."""
+        s, sc = dataclasses.replace(self.settings, soft=False, risk_weight=0.0), self.scenario
+        tube = self.margins.max(axis=1, keepdims=True)
+        nxt, rows, _ = stage_rows(s, sc, self.nose_length, self.nose_speed, 1.0, 0, x, u, tube, tube[:len(sc.obstacles)])
+        return nxt, rows, state_cost(x - r, self.weights, ca.cos) + control_cost(u, self.weights)
+
     def parameters(self, state: np.ndarray, ref: np.ndarray) -> np.ndarray:
         """The NLP's parameters: x_0, the reference window (T+1, 3), the margin tables."""
         return np.concatenate([state, np.ravel(ref), self.margins.ravel(order="F"), self.mid_margins.ravel(order="F")])
 
     def reference_window(self, t: int) -> np.ndarray:
-        """The planned reference r_{t+k−lag}, k = 0..T, (T+1, 3), headings continuous."""
+        """The planned reference r_{t+k−lag} (or the route), k = 0..T, (T+1, 3), headings continuous."""
         k = t % self.scenario.period_steps
         return self._table[k:k + self.settings.horizon + 1].copy()
 

@@ -46,7 +46,8 @@ class CECSettings(Settings):
     and constraint ("auto": 1/(1000·steps); None: the fixed ``margin``) gives stage k the
     margin ``margin_base`` + z·σ_k, z = Φ⁻¹(1 − ε), σ_k the spread after min(k + 1,
     ``cap_steps``) uncorrected steps (None: the reaction steps; 0: no cap); ``gap_cap``
-    keeps half the first step's free width in a disc's narrowest gap; ``nose`` "auto" is
+    keeps half the first step's free width in a disc's narrowest gap that the first step
+    can pass; ``nose`` "auto" is
     the reaction nose L = z(σ_n − σ_1) (risk.reaction_nose, n the reaction steps; with the
     fixed margin z = margin/σ_1), its rows at the first-stage margin, shortened as
     L·max(0, 1 − v/``nose_speed``) ("auto": z·σ_1/Δ for the reaction nose, else 0: fixed);
@@ -57,8 +58,11 @@ class CECSettings(Settings):
     off, else ≥ 1): where the noise-free chord of the plan's first step meets a disc or
     leaves the workspace and its risk bound exceeds max(ε, κ × the least over a grid of
     speeds), the plan is solved again with v_0 bounded to the speeds within it (status
-    "guarded"). ``compiled``: solve on compiled code (:mod:`trajtrack.controllers.compiled`;
-    "auto": when a C compiler is found, not with ``rebuild_every_step``).
+    "guarded"). ``route``: track a free route (:mod:`trajtrack.controllers.route`) instead of
+    the reference ("auto": where the reference crosses a gap the first-stage margin closes
+    and a route exists; True: always, failing without one). ``compiled``: solve on
+    compiled code (:mod:`trajtrack.controllers.compiled`; "auto": when a C compiler is
+    found, not with ``rebuild_every_step``).
     """
 
     controller = "cec"
@@ -88,6 +92,7 @@ class CECSettings(Settings):
     accept_clear: bool = True
     resume: bool = True
     guard: float = 3.0
+    route: bool | str = "auto"
     compiled: bool | str = "auto"
 
     def __post_init__(self) -> None:
@@ -102,6 +107,7 @@ class CECSettings(Settings):
             **{k: check.non_negative(k, getattr(self, k))
                for k in ("margin", "lag", "terminal_weight", "margin_base", "risk_weight", "slack_quad")},
             guard=_guard_factor(self.guard), compiled=auto_or(self.compiled, "compiled", check.boolean),
+            route=auto_or(self.route, "route", check.boolean),
             max_iter=check.integer("max_iter", self.max_iter),
             retry_max_iter=check.integer("retry_max_iter", self.retry_max_iter),
             obstacle_form=check.one_of("obstacle_form", self.obstacle_form, OBSTACLE_FORMS),

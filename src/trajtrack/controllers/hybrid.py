@@ -46,13 +46,16 @@ class HybridSettings(CECSettings):
 
     ``weights`` None means the scenario's (the value is in them), not CEC's tuned ones;
     ``retry_max_iter`` stays 300: the hybrid's retries are rare and converge (up to 49
-    iterations on course2026's tuning seeds), and its held-out safety was measured so."""
+    iterations on course2026's tuning seeds), and its held-out safety was measured so;
+    ``route`` is False: the value is of the errors from the reference, and finds the
+    detours a route would give."""
 
     controller = "hybrid"
     GPI_OPTIONS: ClassVar[tuple[str, ...]] = ("grid", "transitions")
     horizon: int = 5
     terminal_weight: float = 0.0
     retry_max_iter: int = 300
+    route: bool | str = False
     gpi: SolverSettings | dict = DEFAULT_GPI
     value_weight: float = 1.0
     cache: bool = True

@@ -1,7 +1,7 @@
 """CEC's margins from the noise and the geometry (issue #9): a per-step risk ε becomes a
 chance-constraint tube m_k = margin_base + z·σ_k, z = Φ⁻¹(1 − ε), with σ_k the spread of
 a point after the uncorrected noise of min(k + 1, cap) steps; a disc's later margins are
-capped at half its narrowest gap; and the nose length that makes the margin depend on
+capped by its narrowest gap the first stage can pass; and the nose length that makes the margin depend on
 the heading comes from the robot's reaction time (it cannot reverse, v ≥ 0).
 """
 
@@ -78,10 +78,11 @@ def margins(scenario: Scenario, horizon: int, risk: float | None, margin: float,
     if gap_cap:
         # later stages may not close a gap the first stage can pass: a disc's (a wall's) later
         # margins are capped halfway between the first stage's margin and half its narrowest
-        # gap, so the plan keeps at least half the free width the first step has (a zero-width
-        # gap stalls the solver); never below the first stage's margin
-        half = 0.5 * gaps(scenario)
-        cap = np.where(half > stage[0], 0.5 * (stage[0] + half), stage[0])[:, None]
+        # gap that the first stage keeps open, so the plan keeps at least half the free width
+        # the first step has (a zero-width gap stalls the solver); a gap the first stage
+        # closes caps nothing (course2026's 5 cm gaps: the tube grows by them)
+        half = 0.5 * gaps(scenario, wider_than=2 * stage[0])
+        cap = (0.5 * (stage[0] + half))[:, None]
         table[:, 1:] = np.minimum(table[:, 1:], cap)
         mid_table[:, 1:] = np.minimum(mid_table[:, 1:], cap[:n_disc])
     return Margins(z, table, mid_table, spreads)

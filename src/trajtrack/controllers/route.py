@@ -1,0 +1,166 @@
+"""CEC's route (issue #9): where the reference crosses a gap its first-stage margin closes,
+a free path near it, found once before the run, that CEC tracks instead (the reported
+errors stay against the reference).
+
+A T-step local plan cannot find a detour around gaps its margins close: on course2026 the
+figure-eight runs through 5 cm gaps between inflated discs, and CEC waited in front of
+them, then cut through (50 of 50 held-out runs unsafe). The route over one reference
+period of P steps is
+
+1. a dynamic programme on a grid of spacing h = v_max·Δ / ``GRID_MOVES`` over the
+   workspace (coarser where cells × P would exceed ``MAX_CELL_STEPS``): the cyclic cell
+   path p_0 … p_{P−1}, p_0 the free cell nearest r_0, each step at most v_max·Δ / h moves
+   to one of the 8 neighbours through free cells (clearance from every disc and wall at
+   least its largest margin in the plan), least Σ_t ‖p_t − r_t‖²;
+2. from there, the plan's own problem over the whole period, solved once by ipopt: CEC's
+   stages (cost, kinematics, control bounds and path rows: centre, step midpoint and nose
+   against every disc, the walls) at each disc's and wall's largest margin in the plan
+   (the tube a plan keeps along its horizon), without slack, cyclic
+   (x_P = x_0 up to whole turns of θ). Its states, with their headings, are the route: a
+   path the robot can drive (turn rate, v ≥ v_min), which a local plan tracks without
+   facing a disc at the margin.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import casadi as ca
+import numpy as np
+from scipy.ndimage import minimum_filter
+
+from ..problem import obstacle_arrays
+from ..scenario import Scenario
+
+GRID_MOVES = 20          # grid moves in one step at v_max: h = v_max·Δ/20 (0.025 m on the example scenarios)
+MAX_CELL_STEPS = 2e7     # grid cells × P held by the programme (160 MB): a coarser h beyond
+
+Stage = Callable[[Any, Any, Any], tuple[Any, list, Any]]
+
+
+def closed_gaps(scenario: Scenario, margin: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The gaps ``margin`` m closes, as segments (a, b) (2,) each: between the centres of
+    two discs, or from a disc's centre to the foot on a wall, whose free width (m, with
+    the robot's radius) is below 2·margin. The discs with the closed gap between them
+    are one barrier: crossing such a segment anywhere needs a way around it."""
+    centers, radii = obstacle_arrays(scenario)
+    x0, x1, y0, y1 = scenario.workspace
+    out = []
+    for i, (c, r) in enumerate(zip(centers, radii)):
+        out += [(c, centers[j]) for j in range(i + 1, len(radii))
+                if np.linalg.norm(c - centers[j]) - r - radii[j] < 2 * margin]
+        feet = [((x0, c[1]), c[0] - x0), ((x1, c[1]), x1 - c[0]), ((c[0], y0), c[1] - y0), ((c[0], y1), y1 - c[1])]
+        out += [(c, np.array(foot)) for foot, distance in feet if distance - r < 2 * margin]
+    return out
+
+
+def crosses_closed_gap(scenario: Scenario, positions: np.ndarray, margin: float) -> bool:
+    """Whether the cyclic polyline through ``positions`` (P, 2) crosses a gap ``margin``
+    closes (:func:`closed_gaps`): where a local plan cannot follow it."""
+    p, q = positions, np.roll(positions, -1, axis=0)
+
+    def side(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+        return np.sign((b[..., 0] - a[..., 0]) * (c[..., 1] - a[..., 1]) - (b[..., 1] - a[..., 1]) * (c[..., 0] - a[..., 0]))
+
+    return any(np.any((side(a, b, p) != side(a, b, q)) & (side(p, q, a) != side(p, q, b)))
+               for a, b in closed_gaps(scenario, margin))
+
+
+def plan_route(scenario: Scenario, table: np.ndarray, margins: np.ndarray, stage: Stage) -> np.ndarray | None:
+    """The route along the reference states ``table`` (P, 3) of one period keeping
+    ``margins`` (m; discs then the 4 walls, as CEC's tables) (module docstring), with ``stage(x, u, r)`` -> (x', rows ≥ 0, cost) the plan's stage
+    (CasADi SX; x, r (3,), u (2,)): states (P, 3), headings in (−π, π], or None where no
+    free cyclic path exists or the NLP does not converge."""
+    centers, radii = obstacle_arrays(scenario)
+    reach = scenario.v_max * scenario.dt
+    cells = _grid_path(tuple(scenario.workspace), centers, radii, reach, table[:, :2], np.asarray(margins, dtype=float))
+    if cells is None:
+        return None
+    return _trajectory(scenario, table, cells, stage)
+
+
+def _grid_path(box: tuple, centers: np.ndarray, radii: np.ndarray, reach: float, ref: np.ndarray,
+               margins: np.ndarray) -> np.ndarray | None:
+    """Step 1: the cyclic cell path (P, 2) in m, or None if no free cycle through p_0 exists."""
+    x0, x1, y0, y1 = box
+    P = len(ref)
+    h = max(reach / GRID_MOVES, np.sqrt((x1 - x0) * (y1 - y0) * P / MAX_CELL_STEPS))
+    moves = max(1, int(round(reach / h)))
+    xs, ys = np.arange(x0, x1 + 0.5 * h, h), np.arange(y0, y1 + 0.5 * h, h)
+    X, Y = np.meshgrid(xs, ys, indexing="ij")
+    clear = [np.hypot(X - cx, Y - cy) - rad for (cx, cy), rad in zip(centers, radii)] + [X - x0, x1 - X, Y - y0, y1 - Y]
+    blocked = np.logical_or.reduce([c < m for c, m in zip(clear, margins)])
+    if blocked.all():
+        return None
+
+    def spread(J: np.ndarray, blocked: np.ndarray) -> np.ndarray:
+        """Least J within one step (``moves`` neighbour moves through free cells)."""
+        for _ in range(moves):
+            J = minimum_filter(J, size=3, mode="constant", cval=np.inf)
+            J[blocked] = np.inf
+        return J
+
+    cost = [(X - ref[t, 0]) ** 2 + (Y - ref[t, 1]) ** 2 for t in range(P)]
+    start = np.unravel_index(np.argmin(np.where(blocked, np.inf, cost[0])), X.shape)
+    to_go = [np.empty(0)] * (P + 1)                 # to_go[t]: least cost of t … P−1 ending at p_0
+    to_go[P] = np.full(X.shape, np.inf)
+    to_go[P][start] = 0.0
+    for t in range(P - 1, -1, -1):
+        to_go[t] = np.where(blocked, np.inf, cost[t] + spread(to_go[t + 1], blocked))
+    if not np.isfinite(to_go[0][start]):
+        return None
+    path, w = [start], moves + 1
+    for t in range(1, P):                           # forward, each step within a window of its reach
+        i, j = path[-1]
+        box_i, box_j = slice(max(i - w, 0), i + w + 1), slice(max(j - w, 0), j + w + 1)
+        here = np.full(blocked[box_i, box_j].shape, np.inf)
+        here[i - box_i.start, j - box_j.start] = 0.0
+        near = np.where(np.isfinite(spread(here, blocked[box_i, box_j])), to_go[t][box_i, box_j], np.inf)
+        a, b = np.unravel_index(np.argmin(near), near.shape)
+        path.append((a + box_i.start, b + box_j.start))
+    i, j = np.array(path).T
+    return np.column_stack([xs[i], ys[j]])
+
+
+def _initial_states(scenario: Scenario, table: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """A guess for step 2 from the cell path (P, 2): states (P, 3) heading along the cells'
+    central differences (r's heading where they stand), controls (P, 2) within U, and the
+    turns k the headings make over the cycle (θ_P = θ_0 + 2πk)."""
+    ahead = np.roll(cells, -1, axis=0) - np.roll(cells, 1, axis=0)
+    theta = np.where(np.hypot(*ahead.T) > 0, np.arctan2(ahead[:, 1], ahead[:, 0]), table[:, 2])
+    turns = np.angle(np.exp(1j * (np.roll(theta, -1) - theta)))
+    theta = theta[0] + np.concatenate([[0.0], np.cumsum(turns[:-1])])
+    step = np.linalg.norm(np.roll(cells, -1, axis=0) - cells, axis=1) / scenario.dt
+    controls = np.column_stack([np.clip(step, scenario.v_min, scenario.v_max),
+                                np.clip(turns / scenario.dt, scenario.omega_min, scenario.omega_max)])
+    return np.column_stack([cells, theta]), controls, int(round(turns.sum() / (2 * np.pi)))
+
+
+def _trajectory(scenario: Scenario, table: np.ndarray, cells: np.ndarray, stage: Stage) -> np.ndarray | None:
+    """Step 2: the plan's NLP over the whole period, cyclic, from the cell path (P, 2):
+    states (P, 3), or None if ipopt does not converge."""
+    P = len(table)
+    x0, u0, turns = _initial_states(scenario, table, cells)
+    X, U = ca.SX.sym("x", 3, P), ca.SX.sym("u", 2, P)
+    wrap = ca.DM([0.0, 0.0, 2 * np.pi * turns])
+    J, rows, kinds = 0, [], []
+    for t in range(P):
+        nxt, path, cost = stage(X[:, t], U[:, t], ca.DM(table[t]))
+        J += cost
+        rows += [nxt - (X[:, t + 1] if t + 1 < P else X[:, 0] + wrap), *path]
+        kinds += [True] * 3 + [False] * len(path)
+    w = ca.vertcat(ca.vec(X), ca.vec(U))
+    g = ca.vertcat(*rows)
+    eq = np.array(kinds)
+    low = np.zeros(len(eq))
+    high = np.where(eq, 0.0, np.inf)
+    lbx = np.concatenate([np.full(3 * P, -np.inf), np.tile(scenario.u_min, P)])
+    ubx = np.concatenate([np.full(3 * P, np.inf), np.tile(scenario.u_max, P)])
+    solver = ca.nlpsol("route", "ipopt", {"x": w, "f": J, "g": g},
+                       {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", "max_iter": 3000}})
+    out = solver(x0=np.concatenate([x0.ravel(), u0.ravel()]), lbg=low, ubg=high, lbx=lbx, ubx=ubx)
+    if not solver.stats()["success"]:
+        return None
+    states = np.asarray(out["x"], dtype=float)[:3 * P].reshape(P, 3)
+    states[:, 2] = np.angle(np.exp(1j * states[:, 2]))
+    return states

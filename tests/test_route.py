@@ -1,0 +1,154 @@
+"""CEC's route (issue #9): where the reference crosses a gap the first-stage margin closes,
+CEC tracks a free path found before the run instead."""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from trajtrack import ConfigError, Scenario, simulate
+from trajtrack.controllers import CEC
+from trajtrack.controllers import route as route_module
+from trajtrack.controllers.route import closed_gaps, crosses_closed_gap
+from trajtrack.metrics import is_unsafe
+from trajtrack.problem import obstacle_arrays, segment_clearance
+from trajtrack.references import Circle
+from trajtrack.scenario import Obstacle
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = ROOT / "examples" / "scenarios"
+COURSE = EXAMPLES / "course2026.toml"
+
+
+@pytest.fixture(scope="module")
+def course() -> Scenario:
+    return Scenario.from_toml(COURSE)
+
+
+def test_the_route_engages_only_where_a_closed_gap_is_crossed(course):
+    margin = float(CEC(course, horizon=2).margins[:, 0].max())
+    assert margin == pytest.approx(0.178, abs=1e-3)
+    # course2026: the 5 cm gaps between (±1, 0) and (±2.35, ±0.95), and those discs to the
+    # side walls (past them), are closed; the figure-eight crosses the first two
+    gaps = closed_gaps(course, margin)
+    assert len(gaps) == 4
+    assert crosses_closed_gap(course, course.reference_table[:, :2], margin)
+    assert not crosses_closed_gap(course, course.reference_table[:, :2], 0.02)   # at 2 cm they are open
+    # the example scenarios' references cross no closed gap: their CEC tracks the reference
+    for name in ("default", "circle", "waypoints", "cluttered", "figure8_discs"):
+        sc = Scenario.from_toml(EXAMPLES / f"{name}.toml")
+        assert CEC(sc, horizon=2).route is None, name
+
+
+def test_course2026_route_keeps_the_margin_and_goes_around(course):
+    ctrl = CEC(course, horizon=2)
+    route, margin, tube = ctrl.route, float(ctrl.margins[:, 0].max()), ctrl.margins.max(axis=1)
+    P = course.period_steps
+    assert route.shape == (P, 3)
+    ref = ctrl.reference_window(0)[:1]      # the table starts from the route
+    np.testing.assert_allclose(ref[0, :2], route[0, :2])
+    p, q = route[:, :2], np.roll(route[:, :2], -1, axis=0)
+    # every point and every step's midpoint keeps each disc's and wall's largest margin in
+    # the plan (the NLP's rows; 0.252 m by the discs with a closed gap, 0.189 m by the two
+    # that bound the 0.4 m corridor), steps ≤ v_max·Δ, and no closed gap crossed
+    centers, radii = obstacle_arrays(course)
+    assert tube[:4] == pytest.approx([0.252, 0.252, 0.189, 0.189], abs=1e-3)
+    for pts in (p, 0.5 * (p + q)):
+        disc = np.linalg.norm(pts[:, None] - centers, axis=-1) - radii
+        assert np.all(disc >= tube[:4] - 1e-6)
+        assert segment_clearance(course, pts, pts).min() >= margin - 1e-6
+    assert np.linalg.norm(q - p, axis=1).max() <= course.v_max * course.dt + 1e-6
+    assert not crosses_closed_gap(course, p, margin)
+    # a metre from every disc the route is the reference (the smoothing spreads a detour's
+    # ends over a few steps); at the closed gaps it leaves it by metres
+    base = course.reference.states((np.arange(P) - ctrl.settings.lag) * course.dt)
+    deviation = np.linalg.norm(p - base[:, :2], axis=1)
+    far = np.min(np.linalg.norm(base[:, None, :2] - centers, axis=-1) - radii, axis=1) > 1.0
+    assert far.sum() >= 15 and deviation[far].max() < 0.03 and np.median(deviation[far]) < 0.002
+    assert deviation.max() > 1.5
+    # headings: the reference's where the route runs along it (off where a detour begins)
+    turn = np.abs(np.angle(np.exp(1j * (route[far, 2] - base[far, 2]))))
+    assert np.median(turn) < 0.01 and np.mean(turn < 0.05) > 0.8
+
+
+def test_route_without_obstacles_is_the_reference():
+    # nothing in the way: the plan's problem over the period is solved by the reference's
+    # positions, up to the little its control cost trades; the Euler robot heads along each
+    # chord r_t → r_{t+1}, half a step's turn behind the tangent
+    sc = Scenario(reference=Circle(radius=1.5, period=20.0), obstacles=(), x0=(1.5, 0.0, np.pi / 2))
+    assert sc.model == "euler"
+    ctrl = CEC(sc, horizon=2, route=True)
+    base = sc.reference.states((np.arange(sc.period_steps) - ctrl.settings.lag) * sc.dt)
+    np.testing.assert_allclose(ctrl.route[:, :2], base[:, :2], atol=1e-3)
+    chord = np.roll(base[:, :2], -1, axis=0) - base[:, :2]
+    heading = np.arctan2(chord[:, 1], chord[:, 0])
+    assert np.abs(np.angle(np.exp(1j * (ctrl.route[:, 2] - heading)))).max() < 0.01
+
+
+def _dp_reference(free: np.ndarray, cost: np.ndarray, start: tuple[int, int], moves: int) -> float:
+    """The grid programme in plain Python: reachable sets by breadth-first search over free
+    cells (8 neighbours, ``moves`` moves), least cost of a cycle through ``start``."""
+    n, m = free.shape
+    cells = [c for c in itertools.product(range(n), range(m)) if free[c]]
+
+    def reach(c):
+        seen, frontier = {c}, {c}
+        for _ in range(moves):
+            frontier = {(a + da, b + db) for a, b in frontier for da in (-1, 0, 1) for db in (-1, 0, 1)
+                        if 0 <= a + da < n and 0 <= b + db < m and free[a + da, b + db]} - seen
+            seen |= frontier
+        return seen
+
+    R = {c: reach(c) for c in cells}
+    P = len(cost)
+    J = {c: (0.0 if c == start else np.inf) for c in cells}
+    for t in range(P - 1, -1, -1):
+        J = {c: cost[t][c] + min(J[d] for d in R[c]) for c in cells}
+    return J[start]
+
+
+def test_grid_programme_matches_a_plain_reference(monkeypatch):
+    # a 1.2 m box, h = 0.2 m (reach 0.4 m by 2 moves), one disc in the middle; the reference
+    # a small square loop through it
+    monkeypatch.setattr(route_module, "GRID_MOVES", 2)
+    box, reach, margin = (0.0, 1.2, 0.0, 1.2), 0.4, 0.05
+    centers, radii = np.array([[0.6, 0.6]]), np.array([0.25])
+    ref = np.array([[0.2, 0.6], [0.6, 0.6], [1.0, 0.6], [1.0, 1.0], [0.6, 1.0], [0.2, 1.0]])
+    cells = route_module._grid_path(box, centers, radii, reach, ref, np.full(5, margin))
+    h = reach / 2
+    xs = np.arange(0.0, 1.2 + 0.5 * h, h)
+    X, Y = np.meshgrid(xs, xs, indexing="ij")
+    clear = np.minimum.reduce([X, 1.2 - X, Y, 1.2 - Y, np.hypot(X - 0.6, Y - 0.6) - 0.25])
+    free = clear >= margin
+    cost = np.array([(X - r[0]) ** 2 + (Y - r[1]) ** 2 for r in ref])
+    start = np.unravel_index(np.argmin(np.where(free, cost[0], np.inf)), X.shape)
+    best = _dp_reference(free, cost, start, moves=2)
+    idx = [tuple(np.rint(c / h).astype(int)) for c in cells]
+    assert idx[0] == start and all(free[c] for c in idx)
+    total = sum(cost[t][c] for t, c in enumerate(idx))
+    assert total == pytest.approx(best)
+    # each step (and the last back to the start) within 2 moves: the Chebyshev distance
+    for a, b in zip(idx, idx[1:] + idx[:1]):
+        assert max(abs(a[0] - b[0]), abs(a[1] - b[1])) <= 2
+    assert not free[tuple(np.rint(np.array([0.6, 0.6]) / h).astype(int))]   # the disc's cell is avoided
+
+
+def test_route_option_is_checked_and_fails_clearly():
+    with pytest.raises(ConfigError, match="route"):
+        CEC(Scenario.default(), route="yes")
+    # no free cell at all: True fails naming the option, "auto" would track the reference
+    sc = Scenario(obstacles=(Obstacle(center=(0.0, 0.0), radius=1.0),))
+    with pytest.raises(ConfigError, match="route"):
+        CEC(sc, horizon=2, route=True, risk=None, margin=2.9)
+    assert CEC(Scenario.default(), horizon=2, route=True).route is not None   # forced where "auto" keeps r
+
+
+def test_course2026_cec_keeps_clear_with_the_route(course):
+    # seed 0 (a tuning seed): CEC without the route squeezed into a closed gap; with it the
+    # run keeps its clearance
+    res = simulate(course, CEC(course), seed=0)
+    assert not is_unsafe(res.metrics) and res.metrics["min_clearance"] > 0.02
+    assert is_unsafe(simulate(course, CEC(course, route=False), seed=0).metrics)
