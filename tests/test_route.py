@@ -152,3 +152,17 @@ def test_course2026_cec_keeps_clear_with_the_route(course):
     res = simulate(course, CEC(course), seed=0)
     assert not is_unsafe(res.metrics) and res.metrics["min_clearance"] > 0.02
     assert is_unsafe(simulate(course, CEC(course, route=False), seed=0).metrics)
+
+
+def test_an_interrupt_during_the_route_solve_ends_the_build(course):
+    # ipopt stops at a Ctrl-C and may keep it: the flag the SIGINT handler sets still ends
+    # the build, instead of CEC going on without its route
+    from trajtrack import interrupts
+
+    interrupts._pending.set()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            CEC(course, horizon=2)
+    finally:
+        interrupts._pending.clear()
+    assert CEC(course, horizon=2).route is not None

@@ -4,8 +4,9 @@ errors stay against the reference).
 
 A T-step local plan cannot find a detour around gaps its margins close: on course2026 the
 figure-eight runs through 5 cm gaps between inflated discs, and CEC waited in front of
-them, then cut through (50 of 50 held-out runs unsafe). The route over one reference
-period of P steps is
+them, then cut through (50 of 50 held-out runs unsafe; 3 of 1,000 with the route,
+benchmarks/results/safety_course2026_cec.md). The route over one reference period of P
+steps is
 
 1. a dynamic programme on a grid of spacing h = v_max·Δ / ``GRID_MOVES`` over the
    workspace (coarser where cells × P would exceed ``MAX_CELL_STEPS``): the cyclic cell
@@ -17,8 +18,10 @@ period of P steps is
    against every disc, the walls) at each disc's and wall's largest margin in the plan
    (the tube a plan keeps along its horizon), without slack, cyclic
    (x_P = x_0 up to whole turns of θ). Its states, with their headings, are the route: a
-   path the robot can drive (turn rate, v ≥ v_min), which a local plan tracks without
-   facing a disc at the margin.
+   path the robot can drive (turn rate, v ≥ v_min) that keeps every row of the plan.
+
+A Ctrl-C during that solve ends the run (:func:`trajtrack.interrupts.check`), rather than
+leaving CEC on the reference.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ import casadi as ca
 import numpy as np
 from scipy.ndimage import minimum_filter
 
+from .. import interrupts
 from ..problem import obstacle_arrays
 from ..scenario import Scenario
 
@@ -67,10 +71,11 @@ def crosses_closed_gap(scenario: Scenario, positions: np.ndarray, margin: float)
 
 
 def plan_route(scenario: Scenario, table: np.ndarray, margins: np.ndarray, stage: Stage) -> np.ndarray | None:
-    """The route along the reference states ``table`` (P, 3) of one period keeping
-    ``margins`` (m; discs then the 4 walls, as CEC's tables) (module docstring), with ``stage(x, u, r)`` -> (x', rows ≥ 0, cost) the plan's stage
-    (CasADi SX; x, r (3,), u (2,)): states (P, 3), headings in (−π, π], or None where no
-    free cyclic path exists or the NLP does not converge."""
+    """The route (module docstring) along the reference states ``table`` (P, 3) of one
+    period, keeping ``margins`` (m; discs then the 4 walls, as CEC's tables), with
+    ``stage(x, u, r)`` -> (x', rows ≥ 0, cost) the plan's stage (CasADi SX; x, r (3,),
+    u (2,)): states (P, 3), headings in (−π, π], or None where no free cyclic path exists
+    or the NLP does not converge."""
     centers, radii = obstacle_arrays(scenario)
     reach = scenario.v_max * scenario.dt
     cells = _grid_path(tuple(scenario.workspace), centers, radii, reach, table[:, :2], np.asarray(margins, dtype=float))
@@ -93,11 +98,11 @@ def _grid_path(box: tuple, centers: np.ndarray, radii: np.ndarray, reach: float,
     if blocked.all():
         return None
 
-    def spread(J: np.ndarray, blocked: np.ndarray) -> np.ndarray:
-        """Least J within one step (``moves`` neighbour moves through free cells)."""
+    def spread(J: np.ndarray, walls: np.ndarray) -> np.ndarray:
+        """Least J within one step (``moves`` neighbour moves, never onto a ``walls`` cell)."""
         for _ in range(moves):
             J = minimum_filter(J, size=3, mode="constant", cval=np.inf)
-            J[blocked] = np.inf
+            J[walls] = np.inf
         return J
 
     cost = [(X - ref[t, 0]) ** 2 + (Y - ref[t, 1]) ** 2 for t in range(P)]
@@ -159,6 +164,7 @@ def _trajectory(scenario: Scenario, table: np.ndarray, cells: np.ndarray, stage:
     solver = ca.nlpsol("route", "ipopt", {"x": w, "f": J, "g": g},
                        {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", "max_iter": 3000}})
     out = solver(x0=np.concatenate([x0.ravel(), u0.ravel()]), lbg=low, ubg=high, lbx=lbx, ubx=ubx)
+    interrupts.check()                              # ipopt stops at a Ctrl-C, and may keep it
     if not solver.stats()["success"]:
         return None
     states = np.asarray(out["x"], dtype=float)[:3 * P].reshape(P, 3)
