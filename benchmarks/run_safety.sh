@@ -16,6 +16,8 @@ $PY bench_safety.py --controllers cec --seeds $SEEDS --frontier-seeds $FRONTIER 
 $PY safety_designs.py --designs reaction --seeds 100 > cache/partial-designs.md
 $PY bench_safety.py --controllers simple --seeds $SEEDS --simple-seeds ${SIMPLE_SEEDS:-200} --frontier-seeds 0 --out cache/partial-simple.md
 $PY bench_safety.py --seeds $SEEDS --simple-seeds ${SIMPLE_SEEDS:-200} --frontier-seeds $FRONTIER
-# course2026: GPI alone, with the file's [controller.gpi] settings (safety_runs.file_options; CEC takes
-# about 10 s a run there: its 50-seed rows are in hybrid_course2026.md)
+# course2026: GPI with the file's [controller.gpi] settings (safety_runs.file_options); CEC, with
+# its route, on the seeds and on fresh ones
 $PY bench_safety.py --controllers gpi --scenarios course2026 --seeds $SEEDS --frontier-seeds 0 --out results/safety_course2026_gpi.md
+$PY bench_safety.py --controllers cec --scenarios course2026 --seeds $SEEDS --frontier-seeds 0 --out results/safety_course2026_cec.md
+$PY bench_safety.py --controllers cec --scenarios course2026 --seeds $SEEDS --seed-start 3000 --frontier-seeds 0 --out results/safety_course2026_cec_3000.md
