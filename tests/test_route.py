@@ -144,6 +144,12 @@ def test_route_option_is_checked_and_fails_clearly():
     with pytest.raises(ConfigError, match="route"):
         CEC(sc, horizon=2, route=True, risk=None, margin=2.9)
     assert CEC(Scenario.default(), horizon=2, route=True).route is not None   # forced where "auto" keeps r
+    # the hybrid's value is of the errors from the reference: no route for it
+    from trajtrack.controllers.hybrid import HybridSettings
+
+    assert HybridSettings().route is False
+    with pytest.raises(ConfigError, match="route"):
+        HybridSettings(route="auto")
 
 
 def test_course2026_cec_keeps_clear_with_the_route(course):

@@ -47,8 +47,8 @@ class HybridSettings(CECSettings):
     ``weights`` None means the scenario's (the value is in them), not CEC's tuned ones;
     ``retry_max_iter`` stays 300: the hybrid's retries are rare and converge (up to 49
     iterations on course2026's tuning seeds), and its held-out safety was measured so;
-    ``route`` is False: the value is of the errors from the reference, and finds the
-    detours a route would give."""
+    ``route`` must stay False: the value is of the errors from the reference, and finds
+    the detours a route would give."""
 
     controller = "hybrid"
     GPI_OPTIONS: ClassVar[tuple[str, ...]] = ("grid", "transitions")
@@ -63,6 +63,9 @@ class HybridSettings(CECSettings):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if self.route is not False:
+            raise ConfigError("route", "must be false for the hybrid: its value is of the errors from the "
+                                       "reference, and its stages track that too")
         gpi = self.gpi
         if not isinstance(gpi, SolverSettings):
             gpi = DEFAULT_GPI.with_options(**check.table("gpi", gpi))
