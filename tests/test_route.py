@@ -137,7 +137,7 @@ def test_grid_programme_matches_a_plain_reference(monkeypatch):
 
 
 def test_route_option_is_checked_and_fails_clearly():
-    with pytest.raises(ConfigError, match="route"):
+    with pytest.raises(ConfigError, match='route: must be "auto" or true or false'):
         CEC(Scenario.default(), route="yes")
     # no free cell at all: True fails naming the option, "auto" would track the reference
     sc = Scenario(obstacles=(Obstacle(center=(0.0, 0.0), radius=1.0),))

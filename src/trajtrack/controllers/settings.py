@@ -96,7 +96,14 @@ def check_risk(field: str, value: Any) -> float:
 
 
 def auto_or(value: Any, field: str, rule, none: bool = False) -> Any:
-    """"auto", (with ``none``) None, or a value checked by ``rule(field, value)``."""
+    """"auto", (with ``none``) None, or a value checked by ``rule(field, value)``; its
+    ConfigError names "auto" (and None) among what the field takes."""
     if value == "auto" or (none and value is None):
         return value
-    return rule(field, value)
+    try:
+        return rule(field, value)
+    except ConfigError as e:
+        if not e.problem.startswith("must be "):
+            raise
+        also = '"auto", none' if none else '"auto"'
+        raise ConfigError(field, f"must be {also} or {e.problem[len('must be '):]}") from None
