@@ -172,3 +172,15 @@ def test_an_interrupt_during_the_route_solve_ends_the_build(course):
     finally:
         interrupts._pending.clear()
     assert CEC(course, horizon=2).route is not None
+
+
+def test_a_route_whose_nlp_fails_falls_back_to_the_grid_path(course, monkeypatch):
+    # no converged NLP: the grid's path, still around the closed gaps, rather than the reference
+    monkeypatch.setattr(route_module, "_trajectory", lambda *args: None)
+    with pytest.warns(UserWarning, match="grid's path"):
+        ctrl = CEC(course, horizon=2)
+    tube, p = ctrl.margins.max(axis=1), ctrl.route[:, :2]
+    centers, radii = obstacle_arrays(course)
+    assert np.all(np.linalg.norm(p[:, None] - centers, axis=-1) - radii >= tube[:4] - 1e-9)
+    assert not crosses_closed_gap(course, p, float(ctrl.margins[:, 0].max()))
+    assert np.all(np.abs(ctrl.route[:, 2]) <= np.pi)

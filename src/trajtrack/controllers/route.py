@@ -26,6 +26,7 @@ leaving CEC on the reference.
 
 from __future__ import annotations
 
+import warnings
 from typing import Any, Callable
 
 import casadi as ca
@@ -74,14 +75,22 @@ def plan_route(scenario: Scenario, table: np.ndarray, margins: np.ndarray, stage
     """The route (module docstring) along the reference states ``table`` (P, 3) of one
     period, keeping ``margins`` (m; discs then the 4 walls, as CEC's tables), with
     ``stage(x, u, r)`` -> (x', rows ≥ 0, cost) the plan's stage (CasADi SX; x, r (3,),
-    u (2,)): states (P, 3), headings in (−π, π], or None where no free cyclic path exists
-    or the NLP does not converge."""
+    u (2,)): states (P, 3), headings in (−π, π]; None where no free cyclic path exists.
+    Should the NLP not converge, the route is the grid's path itself, headed along its
+    central differences (free at the cells, not smoothed; a warning says so): still a
+    way round, where the reference would lead through the closed gap."""
     centers, radii = obstacle_arrays(scenario)
     reach = scenario.v_max * scenario.dt
     cells = _grid_path(tuple(scenario.workspace), centers, radii, reach, table[:, :2], np.asarray(margins, dtype=float))
     if cells is None:
         return None
-    return _trajectory(scenario, table, cells, stage)
+    route = _trajectory(scenario, table, cells, stage)
+    if route is None:
+        warnings.warn("CEC's route: its NLP did not converge; tracking the grid's path around the closed gaps",
+                      stacklevel=3)
+        route = _initial_states(scenario, table, cells)[0]
+        route[:, 2] = np.angle(np.exp(1j * route[:, 2]))
+    return route
 
 
 def _grid_path(box: tuple, centers: np.ndarray, radii: np.ndarray, reach: float, ref: np.ndarray,
