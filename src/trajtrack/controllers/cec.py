@@ -150,7 +150,8 @@ class CEC(Controller):
         return np.concatenate([state, np.ravel(ref), self.margins.ravel(order="F"), self.mid_margins.ravel(order="F")])
 
     def reference_window(self, t: int) -> np.ndarray:
-        """The planned reference r_{t+k−lag} (or the route), k = 0..T, (T+1, 3), headings continuous."""
+        """The planned reference r_{t+k−lag} (or the route), k = 0..T, (T+1, 3), headings
+        continuous."""
         k = t % self.scenario.period_steps
         return self._table[k:k + self.settings.horizon + 1].copy()
 

@@ -1,8 +1,9 @@
 """CEC's margins from the noise and the geometry (issue #9): a per-step risk ε becomes a
 chance-constraint tube m_k = margin_base + z·σ_k, z = Φ⁻¹(1 − ε), with σ_k the spread of
 a point after the uncorrected noise of min(k + 1, cap) steps; a disc's later margins are
-capped by its narrowest gap the first stage can pass; and the nose length that makes the margin depend on
-the heading comes from the robot's reaction time (it cannot reverse, v ≥ 0).
+capped by its narrowest gap the first stage can pass; and the nose length that makes the
+margin depend on the heading comes from the robot's reaction time (it cannot reverse,
+v ≥ 0).
 """
 
 from __future__ import annotations
