@@ -34,7 +34,7 @@ import numpy as np
 from scipy.ndimage import minimum_filter
 
 from .. import interrupts
-from ..problem import obstacle_arrays
+from ..problem import obstacle_arrays, workspace_clearances
 from ..scenario import Scenario
 
 GRID_MOVES = 20          # grid moves in one step at v_max: h = v_max·Δ/20 (0.025 m on the example scenarios)
@@ -54,8 +54,9 @@ def closed_gaps(scenario: Scenario, margin: float) -> list[tuple[np.ndarray, np.
     for i, (c, r) in enumerate(zip(centers, radii)):
         out += [(c, centers[j]) for j in range(i + 1, len(radii))
                 if np.linalg.norm(c - centers[j]) - r - radii[j] < 2 * margin]
-        feet = [((x0, c[1]), c[0] - x0), ((x1, c[1]), x1 - c[0]), ((c[0], y0), c[1] - y0), ((c[0], y1), y1 - c[1])]
-        out += [(c, np.array(foot)) for foot, distance in feet if distance - r < 2 * margin]
+        feet = [(x0, c[1]), (x1, c[1]), (c[0], y0), (c[0], y1)]     # in workspace_clearances' order
+        out += [(c, np.array(foot)) for foot, width in zip(feet, workspace_clearances(*c, scenario.workspace, r))
+                if width < 2 * margin]
     return out
 
 
@@ -102,7 +103,7 @@ def _grid_path(box: tuple, centers: np.ndarray, radii: np.ndarray, reach: float,
     moves = max(1, int(round(reach / h)))
     xs, ys = np.arange(x0, x1 + 0.5 * h, h), np.arange(y0, y1 + 0.5 * h, h)
     X, Y = np.meshgrid(xs, ys, indexing="ij")
-    clear = [np.hypot(X - cx, Y - cy) - rad for (cx, cy), rad in zip(centers, radii)] + [X - x0, x1 - X, Y - y0, y1 - Y]
+    clear = [np.hypot(X - cx, Y - cy) - rad for (cx, cy), rad in zip(centers, radii)] + workspace_clearances(X, Y, box)
     blocked = np.logical_or.reduce([c < m for c, m in zip(clear, margins)])
     if blocked.all():
         return None
