@@ -3,7 +3,8 @@
 CasADi's solvers poll Python for signals during a solve; called through
 ``Function.call``, a SIGINT then stops the solve (which may still report success) and the
 KeyboardInterrupt is lost, so the run would go on with an altered step (CEC's buffered
-solves, :class:`~trajtrack.controllers.cec_nlp.Solver`, raise it again). Inside :func:`catching_sigint` a SIGINT also sets a flag, and
+solves, :class:`~trajtrack.controllers.cec_nlp.Solver`, raise it again). Inside
+:func:`catching_sigint` a SIGINT also sets a flag, and
 :func:`check` (called by the simulator after every controller call) raises
 KeyboardInterrupt whenever the flag is set, swallowed or not.
 """

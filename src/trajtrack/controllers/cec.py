@@ -67,7 +67,8 @@ class CEC(Controller):
     and replaced when that is slack-free and cheaper.
 
     Where the reference crosses a gap the first-stage margin closes, r is the route
-    (``route``, (P, 3) over one period, None: the reference; :mod:`trajtrack.controllers.route`).
+    (``route``, (P, 3) over one period, None: the reference;
+    :mod:`trajtrack.controllers.route`).
     After each call, ``status`` is one of ``statuses``; ``plan`` is the last solved
     :class:`Plan` (None before the first); ``n_builds`` counts NLP constructions;
     ``build_time_s`` is the first construction's time (s, with the first compile);
