@@ -1,8 +1,14 @@
-"""Where CEC's course2026 runs still fail (issue #9): the route's turn back at the top of
-the right lobe, and the run from it into the corridor, sampled many times on their own.
+"""Where CEC's course2026 runs failed with a full-speed route and the two-step tube (issue
+#9): the route's turn back at the top of the right lobe, and the run from it into the
+corridor, sampled many times on their own.
 
-    python benchmarks/course2026_turn.py [--seeds 100] [--variants default cap_steps=3 cap_steps=5]
+    python benchmarks/course2026_turn.py [--seeds 100]
+        [--variants default route_speed=1.0,cap_steps=2 cap_steps=2 route_speed=1.0]
         [--out benchmarks/results/course2026_turn.md]
+
+``route_speed=1.0,cap_steps=2`` is the route before its speed reserve and reaction-time
+tube (the former default, 5 unsafe runs in 2,000 held-out), the next two each without one
+of them.
 
 A full run passes the turn about 2.4 times, so 100 runs say little about a risk of 1e-3.
 Here each window starts CEC cold on its route at step ``start`` and runs ``steps`` steps
@@ -69,7 +75,8 @@ def windows(sc: Scenario, ctrl: CEC, start: int, steps: int, seeds: range) -> np
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seeds", type=int, default=100, help="tuning seeds 0..N-1 whose noise is cut into windows")
-    ap.add_argument("--variants", nargs="+", default=["default", "cap_steps=3", "cap_steps=5"])
+    ap.add_argument("--variants", nargs="+", default=["default", "route_speed=1.0,cap_steps=2", "cap_steps=2",
+                                                       "route_speed=1.0"])
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "course2026_turn.md"))
     a = ap.parse_args(argv)
     sc = Scenario.from_toml(COURSE)

@@ -21,3 +21,4 @@ $PY bench_safety.py --seeds $SEEDS --simple-seeds ${SIMPLE_SEEDS:-200} --frontie
 $PY bench_safety.py --controllers gpi --scenarios course2026 --seeds $SEEDS --frontier-seeds 0 --out results/safety_course2026_gpi.md
 $PY bench_safety.py --controllers cec --scenarios course2026 --seeds $SEEDS --frontier-seeds 0 --out results/safety_course2026_cec.md
 $PY bench_safety.py --controllers cec --scenarios course2026 --seeds $SEEDS --seed-start 3000 --frontier-seeds 0 --out results/safety_course2026_cec_3000.md
+$PY bench_safety.py --controllers cec --scenarios course2026 --seeds $SEEDS --seed-start 5000 --frontier-seeds 0 --out results/safety_course2026_cec_5000.md

@@ -52,26 +52,27 @@ def test_course2026_route_keeps_the_margin_and_goes_around(course):
     np.testing.assert_allclose(ref[0, :2], route[0, :2])
     p, q = route[:, :2], np.roll(route[:, :2], -1, axis=0)
     # every point and every step's midpoint keeps each disc's and wall's largest margin in
-    # the plan (the NLP's rows; 0.252 m by the discs with a closed gap, 0.189 m by the two
-    # that bound the 0.4 m corridor), steps ≤ v_max·Δ, and no closed gap crossed
+    # the plan (the NLP's rows; at T = 2, z·σ_2 = 0.252 m by the discs with a closed gap,
+    # 0.189 m by the two that bound the 0.4 m corridor), steps ≤ v_top·Δ, and no closed gap
+    # crossed
     centers, radii = obstacle_arrays(course)
     assert tube[:4] == pytest.approx([0.252, 0.252, 0.189, 0.189], abs=1e-3)
     for pts in (p, 0.5 * (p + q)):
         disc = np.linalg.norm(pts[:, None] - centers, axis=-1) - radii
         assert np.all(disc >= tube[:4] - 1e-6)
         assert segment_clearance(course, pts, pts).min() >= margin - 1e-6
-    assert np.linalg.norm(q - p, axis=1).max() <= course.v_max * course.dt + 1e-6
+    assert np.linalg.norm(q - p, axis=1).max() <= ctrl.route_speed * course.dt + 1e-6
     assert not crosses_closed_gap(course, p, margin)
-    # a metre from every disc the route is the reference (the smoothing spreads a detour's
-    # ends over a few steps); at the closed gaps it leaves it by metres
+    # a metre from every disc the route is the reference (a detour's ends spread over a few
+    # steps, the route slower than the reference can be there); at the closed gaps it leaves it by metres
     base = course.reference.states((np.arange(P) - ctrl.settings.lag) * course.dt)
     deviation = np.linalg.norm(p - base[:, :2], axis=1)
     far = np.min(np.linalg.norm(base[:, None, :2] - centers, axis=-1) - radii, axis=1) > 1.0
-    assert far.sum() >= 15 and deviation[far].max() < 0.03 and np.median(deviation[far]) < 0.002
+    assert far.sum() >= 15 and deviation[far].max() < 0.05 and np.median(deviation[far]) < 0.002
     assert deviation.max() > 1.5
     # headings: the reference's where the route runs along it (off where a detour begins)
     turn = np.abs(np.angle(np.exp(1j * (route[far, 2] - base[far, 2]))))
-    assert np.median(turn) < 0.01 and np.mean(turn < 0.05) > 0.8
+    assert np.median(turn) < 0.02 and np.mean(turn < 0.1) > 0.75
 
 
 def test_route_without_obstacles_is_the_reference():
@@ -110,29 +111,30 @@ def _dp_reference(free: np.ndarray, cost: np.ndarray, start: tuple[int, int], mo
     return J[start]
 
 
-def test_grid_programme_matches_a_plain_reference(monkeypatch):
-    # a 1.2 m box, h = 0.2 m (reach 0.4 m by 2 moves), one disc in the middle; the reference
-    # a small square loop through it
+@pytest.mark.parametrize("reach, moves", [(0.4, 2), (0.2, 1)])
+def test_grid_programme_matches_a_plain_reference(monkeypatch, reach, moves):
+    # a 1.2 m box, h = 0.2 m (v_max·Δ = 0.4 m by 2 moves; a top speed of half that, 1 move),
+    # one disc in the middle; the reference a small square loop through it
     monkeypatch.setattr(route_module, "GRID_MOVES", 2)
-    box, reach, margin = (0.0, 1.2, 0.0, 1.2), 0.4, 0.05
+    box, full, margin = (0.0, 1.2, 0.0, 1.2), 0.4, 0.05
     centers, radii = np.array([[0.6, 0.6]]), np.array([0.25])
     ref = np.array([[0.2, 0.6], [0.6, 0.6], [1.0, 0.6], [1.0, 1.0], [0.6, 1.0], [0.2, 1.0]])
-    cells = route_module._grid_path(box, centers, radii, reach, ref, np.full(5, margin))
-    h = reach / 2
+    cells = route_module._grid_path(box, centers, radii, full, reach, ref, np.full(5, margin))
+    h = full / 2
     xs = np.arange(0.0, 1.2 + 0.5 * h, h)
     X, Y = np.meshgrid(xs, xs, indexing="ij")
     clear = np.minimum.reduce([X, 1.2 - X, Y, 1.2 - Y, np.hypot(X - 0.6, Y - 0.6) - 0.25])
     free = clear >= margin
     cost = np.array([(X - r[0]) ** 2 + (Y - r[1]) ** 2 for r in ref])
     start = np.unravel_index(np.argmin(np.where(free, cost[0], np.inf)), X.shape)
-    best = _dp_reference(free, cost, start, moves=2)
+    best = _dp_reference(free, cost, start, moves=moves)
     idx = [tuple(np.rint(c / h).astype(int)) for c in cells]
     assert idx[0] == start and all(free[c] for c in idx)
     total = sum(cost[t][c] for t, c in enumerate(idx))
     assert total == pytest.approx(best)
-    # each step (and the last back to the start) within 2 moves: the Chebyshev distance
+    # each step (and the last back to the start) within its moves: the Chebyshev distance
     for a, b in zip(idx, idx[1:] + idx[:1]):
-        assert max(abs(a[0] - b[0]), abs(a[1] - b[1])) <= 2
+        assert max(abs(a[0] - b[0]), abs(a[1] - b[1])) <= moves
     assert not free[tuple(np.rint(np.array([0.6, 0.6]) / h).astype(int))]   # the disc's cell is avoided
 
 
@@ -150,6 +152,35 @@ def test_route_option_is_checked_and_fails_clearly():
     assert HybridSettings().route is False
     with pytest.raises(ConfigError, match="route"):
         HybridSettings(route="auto")
+
+
+def test_a_route_keeps_speed_in_hand_and_a_reaction_time_tube(course):
+    # "auto": the route runs at most v_max − z·σ_1/Δ (the tracker can take back a
+    # first-stage deviation in a step), and a routed CEC's tube grows for the reaction
+    # steps; off a route the tube of CAP_STEPS steps, as before
+    from trajtrack.controllers.cec_settings import CAP_STEPS
+    from trajtrack.controllers.risk import reaction_steps
+
+    ctrl = CEC(course, horizon=6)
+    assert ctrl.routed and ctrl.cap_steps == reaction_steps(course) == 5
+    z_sigma = float(ctrl.margins[:, 0].max())                  # z·σ_1 (no margin_base)
+    assert ctrl.route_speed == pytest.approx(course.v_max - z_sigma / course.dt)
+    assert ctrl.route_speed == pytest.approx(0.643, abs=1e-3)
+    assert ctrl.margins[0, 4] > ctrl.margins[0, 1]             # the tube grows past two steps
+    plain = CEC(course, horizon=6, route=False)
+    assert not plain.routed and plain.cap_steps == CAP_STEPS and plain.route is None
+    assert CEC(course, horizon=6, route=False, cap_steps=None).cap_steps == 5
+    assert CEC(Scenario.default(), horizon=2).cap_steps == CAP_STEPS
+    # an explicit top speed is used as given, and must lie within the speed limits
+    fast = CEC(course, horizon=2, route_speed=1.0)
+    assert np.linalg.norm(np.diff(fast.route[:, :2], axis=0), axis=1).max() > ctrl.route_speed * course.dt
+    for bad in (1.5, 0.05):
+        with pytest.raises(ConfigError, match=r"route_speed: must be within the speed limits \[0.1, 1\]"):
+            CEC(course, horizon=2, route_speed=bad)
+    with pytest.raises(ConfigError, match='route_speed: must be "auto" or'):
+        CEC(course, horizon=2, route_speed="fast")
+    with pytest.raises(ConfigError, match='cap_steps: must be "auto", none or'):
+        CEC(course, horizon=2, cap_steps="long")
 
 
 def test_course2026_cec_keeps_clear_with_the_route(course):

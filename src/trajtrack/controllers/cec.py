@@ -25,7 +25,7 @@ from ..problem import control_cost, segment_is_clear, segment_risk, state_cost
 from ..scenario import Scenario
 from .base import Controller
 from .cec_nlp import Solver, safe_control, solver_options, stage_rows, variable_bounds
-from .cec_settings import SOLVERS, CECSettings, check_fits, tuned_weights
+from .cec_settings import CAP_STEPS, SOLVERS, CECSettings, check_fits, tuned_weights
 from .compiled import compile_wanted, compiled_solvers
 from .risk import margins, position_spread, reaction_nose, reaction_steps
 from .route import crosses_closed_gap, plan_route
@@ -88,11 +88,11 @@ class CEC(Controller):
         self._nu = 3 if s.soft else 2              # (v, ω[, s]) per stage
         self._ns = 3 + self._nu                    # variables per stage
         self._n = T * self._ns + 3                 # all variables
-        self._resolve_margins()
         P = scenario.period_steps
         reps = -(-(P + T + 1) // P)
         base = scenario.reference_table if s.lag == 0 else \
             scenario.reference.states((np.arange(P) - s.lag) * scenario.dt)
+        self._resolve_margins(base)
         self.route = self._plan_route(base)
         table = np.tile(base if self.route is None else self.route, (reps, 1))[:P + T + 1].copy()
         table[:, 2] = np.unwrap(table[:, 2])       # continuous headings along any window
@@ -104,21 +104,37 @@ class CEC(Controller):
         self.build_time_s = time.perf_counter() - t0
         self.reset()
 
-    def _resolve_margins(self) -> None:
-        """``risk`` (ε, None for the fixed margin), ``cap_steps``, ``nose_length`` (m) and the
-        margin tables ``margins`` (discs + 4 walls, T) and ``mid_margins`` (discs, T), NLP
-        parameters, so they are reported and change without a rebuild."""
+    def _resolve_margins(self, base: np.ndarray) -> None:
+        """``risk`` (ε, None for the fixed margin), ``routed`` (whether a route is planned
+        along the reference states ``base`` (P, 3)), ``cap_steps``, ``nose_length`` (m),
+        ``route_speed`` (m/s) and the margin tables ``margins`` (discs + 4 walls, T) and
+        ``mid_margins`` (discs, T), NLP parameters, so they are reported and change without
+        a rebuild."""
         s, sc = self.settings, self.scenario
         self.risk = risk_level(sc, s.risk)
-        self.cap_steps = reaction_steps(sc) if s.cap_steps is None else s.cap_steps
         lookahead = 0.0 if s.nose == "auto" else s.nose
-        table = margins(sc, s.horizon, self.risk, s.margin, s.margin_base, self.cap_steps, s.gap_cap, lookahead)
+
+        def table_for(cap: int):
+            return margins(sc, s.horizon, self.risk, s.margin, s.margin_base, cap, s.gap_cap, lookahead)
+
+        self.cap_steps = {None: reaction_steps(sc), "auto": CAP_STEPS}.get(s.cap_steps, s.cap_steps)
+        table = table_for(self.cap_steps)
+        first = float(table.stage[:, 0].max())
+        self.routed = s.route is True or (s.route == "auto" and crosses_closed_gap(sc, base[:, :2], first))
+        if s.cap_steps == "auto" and self.routed:
+            # a route turns back where the closed gap was, at v_min within reach of a disc
+            # (course2026: 1.5e-4 → 6.7e-7 predicted collisions a turn with the longer tube,
+            # benchmarks/results/course2026_turn.md)
+            self.cap_steps = reaction_steps(sc)
+            table = table_for(self.cap_steps)
         self.z = table.z if table.z is not None else s.margin / float(table.spreads[0])
+        step_speed = self.z * float(table.spreads[0]) / sc.dt     # z·σ_1/Δ (m/s)
+        self.route_speed = max(sc.v_min, sc.v_max - step_speed) if s.route_speed == "auto" else s.route_speed
         self.nose_length = reaction_nose(sc, self.z) if s.nose == "auto" else s.nose
         if s.nose_speed != "auto":
             self.nose_speed = s.nose_speed
         else:                                      # only the reaction nose is gated by speed
-            self.nose_speed = self.z * float(table.spreads[0]) / sc.dt if s.nose == "auto" else 0.0
+            self.nose_speed = step_speed if s.nose == "auto" else 0.0
         self.margins, self.mid_margins, self.spreads = table.stage, table.mid, table.spreads
         self.risk_spreads = position_spread(sc, np.arange(1, s.horizon + 1))
 
@@ -127,10 +143,9 @@ class CEC(Controller):
         period (option ``route``; "auto": where they cross a gap the largest first-stage
         margin closes), keeping each disc's and wall's largest margin; None: the reference."""
         s, sc = self.settings, self.scenario
-        margin = float(self.margins[:, 0].max())
-        if s.route is False or (s.route == "auto" and not crosses_closed_gap(sc, base[:, :2], margin)):
+        if not self.routed:
             return None
-        route = plan_route(sc, base, self.margins.max(axis=1), self._route_stage)
+        route = plan_route(sc, base, self.margins.max(axis=1), self._route_stage, self.route_speed)
         if route is None:
             why = f"no free route along the reference keeps the plan's margins (up to {self.margins.max():.3f} m)"
             if s.route is True:

@@ -15,6 +15,7 @@ SOLVERS = ("fatrop", "ipopt")
 OBSTACLE_FORMS = ("distance", "squared")
 MAX_HORIZON = 200             # stages of the NLP (its build grows with T, a solve about as T)
 MAX_STAGE_SOLVES = 20_000_000  # steps × horizon of one run: about half an hour at 0.1 ms a stage
+CAP_STEPS = 2                  # cap_steps "auto" off a route: the tube of two uncorrected steps
 
 
 def tuned_weights(weights: Weights) -> Weights:
@@ -45,7 +46,8 @@ class CECSettings(Settings):
     Noise-aware options (issue #9; :mod:`trajtrack.controllers.risk`): ``risk`` ε per step
     and constraint ("auto": 1/(1000·steps); None: the fixed ``margin``) gives stage k the
     margin ``margin_base`` + z·σ_k, z = Φ⁻¹(1 − ε), σ_k the spread after min(k + 1,
-    ``cap_steps``) uncorrected steps (None: the reaction steps; 0: no cap); ``gap_cap``
+    ``cap_steps``) uncorrected steps (None: the reaction steps; 0: no cap; "auto": the
+    reaction steps where CEC tracks a route, else ``CAP_STEPS``); ``gap_cap``
     keeps half the first step's free width in a disc's narrowest gap that the first step
     can pass; ``nose`` "auto" is
     the reaction nose L = z(σ_n − σ_1) (risk.reaction_nose, n the reaction steps; with the
@@ -60,7 +62,8 @@ class CECSettings(Settings):
     speeds), the plan is solved again with v_0 bounded to the speeds within it (status
     "guarded"). ``route``: track a free route (:mod:`trajtrack.controllers.route`) instead of
     the reference ("auto": where the reference crosses a gap the first-stage margin closes
-    and a route exists; True: always, failing without one). ``compiled``: solve on
+    and a route exists; True: always, failing without one); ``route_speed`` its top speed
+    (m/s, "auto": v_max − z·σ_1/Δ, at least v_min). ``compiled``: solve on
     compiled code (:mod:`trajtrack.controllers.compiled`; "auto": when a C compiler is
     found, not with ``rebuild_every_step``).
     """
@@ -82,7 +85,7 @@ class CECSettings(Settings):
     soft: bool = True
     rebuild_every_step: bool = False
     risk: float | str | None = "auto"
-    cap_steps: int | None = 2
+    cap_steps: int | str | None = "auto"
     margin_base: float = 0.0
     gap_cap: bool = True
     midpoint: bool = True
@@ -93,6 +96,7 @@ class CECSettings(Settings):
     resume: bool = True
     guard: float = 3.0
     route: bool | str = "auto"
+    route_speed: float | str = "auto"
     compiled: bool | str = "auto"
 
     def __post_init__(self) -> None:
@@ -103,7 +107,8 @@ class CECSettings(Settings):
             weights=check_weights(self.weights), risk=auto_or(self.risk, "risk", check_risk, none=True),
             nose=auto_or(self.nose, "nose", check.non_negative),
             nose_speed=auto_or(self.nose_speed, "nose_speed", check.non_negative),
-            cap_steps=None if self.cap_steps is None else check.integer("cap_steps", self.cap_steps, least=0),
+            cap_steps=auto_or(self.cap_steps, "cap_steps", lambda f, v: check.integer(f, v, least=0), none=True),
+            route_speed=auto_or(self.route_speed, "route_speed", check.positive),
             **{k: check.non_negative(k, getattr(self, k))
                for k in ("margin", "lag", "terminal_weight", "margin_base", "risk_weight", "slack_quad")},
             guard=_guard_factor(self.guard), compiled=auto_or(self.compiled, "compiled", check.boolean),
@@ -126,11 +131,14 @@ def _guard_factor(value: float) -> float:
 
 
 def check_fits(scenario: Scenario, s: CECSettings) -> None:
-    """The settings make sense for ``scenario``: a run within MAX_STAGE_SOLVES, and a margin
-    that leaves room inside the workspace."""
+    """The settings make sense for ``scenario``: a run within MAX_STAGE_SOLVES, a route
+    speed within the speed limits, and a margin that leaves room inside the workspace."""
     if scenario.steps * s.horizon > MAX_STAGE_SOLVES:
         raise ConfigError("horizon", f"steps × horizon = {scenario.steps:,} × {s.horizon} exceeds "
                                      f"{MAX_STAGE_SOLVES:,} stage solves for one run")
+    if s.route_speed != "auto" and not scenario.v_min <= s.route_speed <= scenario.v_max:
+        raise ConfigError("route_speed", f"must be within the speed limits [{scenario.v_min:g}, "
+                                         f"{scenario.v_max:g}] m/s, got {s.route_speed!r}")
     x0, x1, y0, y1 = scenario.workspace
     if 2 * s.margin >= min(x1 - x0, y1 - y0):
         raise ConfigError("margin", f"{s.margin} m from every wall leaves no room in the workspace "

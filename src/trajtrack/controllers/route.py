@@ -4,21 +4,28 @@ errors stay against the reference).
 
 A T-step local plan cannot find a detour around gaps its margins close: on course2026 the
 figure-eight runs through 5 cm gaps between inflated discs, and CEC waited in front of
-them, then cut through (50 of 50 held-out runs unsafe; 3 of 1,000 with the route,
-benchmarks/results/safety_course2026_cec.md). The route over one reference period of P
+them, then cut through (50 of 50 held-out runs unsafe; 0 of 3,000 with the route,
+benchmarks/results/safety_course2026_cec*.md). The route over one reference period of P
 steps is
 
 1. a dynamic programme on a grid of spacing h = v_max·Δ / ``GRID_MOVES`` over the
    workspace (coarser where cells × P would exceed ``MAX_CELL_STEPS``): the cyclic cell
-   path p_0 … p_{P−1}, p_0 the free cell nearest r_0, each step at most v_max·Δ / h moves
+   path p_0 … p_{P−1}, p_0 the free cell nearest r_0, each step at most v_top·Δ / h moves
    to one of the 8 neighbours through free cells (clearance from every disc and wall at
    least its largest margin in the plan), least Σ_t ‖p_t − r_t‖²;
 2. from there, the plan's own problem over the whole period, solved once by ipopt: CEC's
    stages (cost, kinematics, control bounds and path rows: centre, step midpoint and nose
    against every disc, the walls) at each disc's and wall's largest margin in the plan
    (the tube a plan keeps along its horizon), without slack, cyclic
-   (x_P = x_0 up to whole turns of θ). Its states, with their headings, are the route: a
-   path the robot can drive (turn rate, v ≥ v_min) that keeps every row of the plan.
+   (x_P = x_0 up to whole turns of θ), its speed at most v_top. Its states, with their
+   headings, are the route: a path the robot can drive (turn rate, v ≥ v_min) that keeps
+   every row of the plan.
+
+The route's top speed v_top is below v_max (CEC's ``route_speed``, "auto": v_max − z·σ_1/Δ)
+so that the tracker keeps the speed to take back a first-stage deviation z·σ_1 in one
+step: on course2026 a route at full speed threads the corridor's entry with no authority
+left for a step of noise (2 of 2,000 held-out runs unsafe there). Along a route CEC's
+tube also grows for the reaction steps (its ``cap_steps`` "auto"), for the turn back.
 
 A Ctrl-C during that solve ends the run (:func:`trajtrack.interrupts.check`), rather than
 leaving CEC on the reference.
@@ -72,34 +79,37 @@ def crosses_closed_gap(scenario: Scenario, positions: np.ndarray, margin: float)
                for a, b in closed_gaps(scenario, margin))
 
 
-def plan_route(scenario: Scenario, table: np.ndarray, margins: np.ndarray, stage: Stage) -> np.ndarray | None:
+def plan_route(scenario: Scenario, table: np.ndarray, margins: np.ndarray, stage: Stage,
+               top_speed: float) -> np.ndarray | None:
     """The route (module docstring) along the reference states ``table`` (P, 3) of one
-    period, keeping ``margins`` (m; discs then the 4 walls, as CEC's tables), with
+    period, at most ``top_speed`` v_top (m/s, within [v_min, v_max]), keeping ``margins``
+    (m; discs then the 4 walls, as CEC's tables), with
     ``stage(x, u, r)`` -> (x', rows ≥ 0, cost) the plan's stage (CasADi SX; x, r (3,),
     u (2,)): states (P, 3), headings in (−π, π]; None where no free cyclic path exists.
     Should the NLP not converge, the route is the grid's path itself, headed along its
     central differences (free at the cells, not smoothed; a warning says so): still a
     way round, where the reference would lead through the closed gap."""
     centers, radii = obstacle_arrays(scenario)
-    reach = scenario.v_max * scenario.dt
-    cells = _grid_path(tuple(scenario.workspace), centers, radii, reach, table[:, :2], np.asarray(margins, dtype=float))
+    cells = _grid_path(tuple(scenario.workspace), centers, radii, scenario.v_max * scenario.dt,
+                       top_speed * scenario.dt, table[:, :2], np.asarray(margins, dtype=float))
     if cells is None:
         return None
-    route = _trajectory(scenario, table, cells, stage)
+    route = _trajectory(scenario, table, cells, stage, top_speed)
     if route is None:
         warnings.warn("CEC's route: its NLP did not converge; tracking the grid's path around the closed gaps",
                       stacklevel=3)
-        route = _initial_states(scenario, table, cells)[0]
+        route = _initial_states(scenario, table, cells, top_speed)[0]
         route[:, 2] = np.angle(np.exp(1j * route[:, 2]))
     return route
 
 
-def _grid_path(box: tuple, centers: np.ndarray, radii: np.ndarray, reach: float, ref: np.ndarray,
+def _grid_path(box: tuple, centers: np.ndarray, radii: np.ndarray, full: float, reach: float, ref: np.ndarray,
                margins: np.ndarray) -> np.ndarray | None:
-    """Step 1: the cyclic cell path (P, 2) in m, or None if no free cycle through p_0 exists."""
+    """Step 1: the cyclic cell path (P, 2) in m, each step within ``reach`` (m) on a grid
+    of ``full`` / GRID_MOVES (``full`` = v_max·Δ), or None if no free cycle through p_0 exists."""
     x0, x1, y0, y1 = box
     P = len(ref)
-    h = max(reach / GRID_MOVES, np.sqrt((x1 - x0) * (y1 - y0) * P / MAX_CELL_STEPS))
+    h = max(full / GRID_MOVES, np.sqrt((x1 - x0) * (y1 - y0) * P / MAX_CELL_STEPS))
     moves = max(1, int(round(reach / h)))
     xs, ys = np.arange(x0, x1 + 0.5 * h, h), np.arange(y0, y1 + 0.5 * h, h)
     X, Y = np.meshgrid(xs, ys, indexing="ij")
@@ -137,25 +147,28 @@ def _grid_path(box: tuple, centers: np.ndarray, radii: np.ndarray, reach: float,
     return np.column_stack([xs[i], ys[j]])
 
 
-def _initial_states(scenario: Scenario, table: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+def _initial_states(scenario: Scenario, table: np.ndarray, cells: np.ndarray,
+                    top_speed: float) -> tuple[np.ndarray, np.ndarray, int]:
     """A guess for step 2 from the cell path (P, 2): states (P, 3) heading along the cells'
-    central differences (r's heading where they stand), controls (P, 2) within U, and the
+    central differences (r's heading where they stand), controls (P, 2) within U (v at
+    most ``top_speed``), and the
     turns k the headings make over the cycle (θ_P = θ_0 + 2πk)."""
     ahead = np.roll(cells, -1, axis=0) - np.roll(cells, 1, axis=0)
     theta = np.where(np.hypot(*ahead.T) > 0, np.arctan2(ahead[:, 1], ahead[:, 0]), table[:, 2])
     turns = np.angle(np.exp(1j * (np.roll(theta, -1) - theta)))
     theta = theta[0] + np.concatenate([[0.0], np.cumsum(turns[:-1])])
     step = np.linalg.norm(np.roll(cells, -1, axis=0) - cells, axis=1) / scenario.dt
-    controls = np.column_stack([np.clip(step, scenario.v_min, scenario.v_max),
+    controls = np.column_stack([np.clip(step, scenario.v_min, top_speed),
                                 np.clip(turns / scenario.dt, scenario.omega_min, scenario.omega_max)])
     return np.column_stack([cells, theta]), controls, int(round(turns.sum() / (2 * np.pi)))
 
 
-def _trajectory(scenario: Scenario, table: np.ndarray, cells: np.ndarray, stage: Stage) -> np.ndarray | None:
-    """Step 2: the plan's NLP over the whole period, cyclic, from the cell path (P, 2):
-    states (P, 3), or None if ipopt does not converge."""
+def _trajectory(scenario: Scenario, table: np.ndarray, cells: np.ndarray, stage: Stage,
+                top_speed: float) -> np.ndarray | None:
+    """Step 2: the plan's NLP over the whole period, cyclic, v ≤ ``top_speed``, from the
+    cell path (P, 2): states (P, 3), or None if ipopt does not converge."""
     P = len(table)
-    x0, u0, turns = _initial_states(scenario, table, cells)
+    x0, u0, turns = _initial_states(scenario, table, cells, top_speed)
     X, U = ca.SX.sym("x", 3, P), ca.SX.sym("u", 2, P)
     wrap = ca.DM([0.0, 0.0, 2 * np.pi * turns])
     J, rows, kinds = 0, [], []
@@ -170,7 +183,7 @@ def _trajectory(scenario: Scenario, table: np.ndarray, cells: np.ndarray, stage:
     low = np.zeros(len(eq))
     high = np.where(eq, 0.0, np.inf)
     lbx = np.concatenate([np.full(3 * P, -np.inf), np.tile(scenario.u_min, P)])
-    ubx = np.concatenate([np.full(3 * P, np.inf), np.tile(scenario.u_max, P)])
+    ubx = np.concatenate([np.full(3 * P, np.inf), np.tile([top_speed, scenario.omega_max], P)])
     solver = ca.nlpsol("route", "ipopt", {"x": w, "f": J, "g": g},
                        {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", "max_iter": 3000}})
     out = solver(x0=np.concatenate([x0.ravel(), u0.ravel()]), lbg=low, ubg=high, lbx=lbx, ubx=ubx)
