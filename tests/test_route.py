@@ -191,6 +191,17 @@ def test_course2026_cec_keeps_clear_with_the_route(course):
     assert is_unsafe(simulate(course, CEC(course, route=False), seed=0).metrics)
 
 
+@pytest.mark.parametrize("seed", [1685, 1923])
+def test_the_speed_reserve_and_reaction_tube_keep_the_former_failures_clear(course, seed):
+    # held-out seeds where the full-speed route with the two-step tube was unsafe: 1685 at
+    # the turn back by the (2.35, 0.95) disc, 1923 at the corridor's entry
+    # (benchmarks/results/safety_course2026_cec.md before the speed reserve)
+    former = simulate(course, CEC(course, route_speed=1.0, cap_steps=2), seed=seed).metrics
+    assert is_unsafe(former)
+    now = simulate(course, CEC(course), seed=seed).metrics
+    assert not is_unsafe(now) and now["min_clearance"] > 0.03
+
+
 def test_an_interrupt_during_the_route_solve_ends_the_build(course):
     # ipopt stops at a Ctrl-C and may keep it: the flag the SIGINT handler sets still ends
     # the build, instead of CEC going on without its route
