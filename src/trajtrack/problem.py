@@ -186,22 +186,27 @@ def segment_risk(scenario: Scenario, p: np.ndarray, q_mean: np.ndarray, sigma: f
     return np.minimum(total, 1.0)
 
 
+def gap_widths(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """Free widths (m, negative where they overlap) between the obstacle discs: disc to
+    disc (n, n), its diagonal inf; disc to workspace side (n, 4), the sides in
+    :func:`workspace_clearances`' order (x_lo, x_hi, y_lo, y_hi)."""
+    centers, radii = obstacle_arrays(scenario)
+    n = len(radii)
+    to_discs = np.array([[float(np.linalg.norm(centers[i] - centers[j])) - radii[i] - radii[j] if j != i else np.inf
+                          for j in range(n)] for i in range(n)]).reshape(n, n)
+    to_walls = np.array([workspace_clearances(*c, scenario.workspace, r) for c, r in zip(centers, radii)],
+                        dtype=float).reshape(n, 4)
+    return to_discs, to_walls
+
+
 def gaps(scenario: Scenario, wider_than: float = -1.0) -> np.ndarray:
     """Narrowest free gap (m) of each disc, then of each workspace side (x_lo, x_hi, y_lo,
     y_hi), to any other disc or side it faces, among the gaps wider than ``wider_than`` m
     (inf where there is none, as for a side no disc faces); an overlap is a gap of 0."""
-    centers, radii = obstacle_arrays(scenario)
-    n = len(radii)
-    out = np.full(n + 4, np.inf)
-
-    def narrowest(widths: np.ndarray) -> np.ndarray:
+    def passable(widths: np.ndarray) -> np.ndarray:
         widths = np.maximum(widths, 0.0)
         return np.where(widths > wider_than, widths, np.inf)
 
-    for i in range(n):
-        to_walls = narrowest(np.array(workspace_clearances(*centers[i], scenario.workspace, radii[i])))
-        to_discs = narrowest(np.array([float(np.linalg.norm(centers[i] - centers[j])) - radii[i] - radii[j]
-                                       for j in range(n) if j != i]))
-        out[i] = min(to_walls.min(), to_discs.min(initial=np.inf))
-        out[n:] = np.minimum(out[n:], to_walls)
-    return out
+    to_discs, to_walls = map(passable, gap_widths(scenario))
+    return np.concatenate([np.minimum(to_discs.min(axis=1, initial=np.inf), to_walls.min(axis=1, initial=np.inf)),
+                           to_walls.min(axis=0, initial=np.inf)])

@@ -28,7 +28,7 @@ from .cec_nlp import Solver, safe_control, solver_options, stage_rows, variable_
 from .cec_settings import CAP_STEPS, SOLVERS, CECSettings, check_fits, tuned_weights
 from .compiled import compile_wanted, compiled_solvers
 from .risk import margins, position_spread, reaction_nose, reaction_steps
-from .route import crosses_closed_gap, plan_route
+from .route import Stage, crosses_closed_gap, plan_route
 from .settings import default_risk, risk_level
 
 
@@ -145,7 +145,7 @@ class CEC(Controller):
         s, sc = self.settings, self.scenario
         if not self.routed:
             return None
-        route = plan_route(sc, base, self.margins.max(axis=1), self._route_stage, self.route_speed)
+        route = plan_route(sc, base, self.margins.max(axis=1), self._route_stage(), self.route_speed)
         if route is None:
             why = f"no free route along the reference keeps the plan's margins (up to {self.margins.max():.3f} m)"
             if s.route is True:
@@ -153,13 +153,19 @@ class CEC(Controller):
             warnings.warn(f"CEC: {why}; tracking the reference", stacklevel=3)
         return route
 
-    def _route_stage(self, x: ca.SX, u: ca.SX, r: ca.DM) -> tuple[ca.SX, list, ca.SX]:
-        """A stage of the route's NLP: this CEC's, at each disc's and wall's largest margin,
-        without slack or risk cost; its cost ℓ(x − r, u) in the controller's weights."""
+    def _route_stage(self) -> Stage:
+        """A stage of the route's NLP, ``stage(x, u, r)``: this CEC's, at each disc's and
+        wall's largest margin, without slack or risk cost; its cost ℓ(x − r, u) in the
+        controller's weights."""
         s, sc = dataclasses.replace(self.settings, soft=False, risk_weight=0.0), self.scenario
         tube = self.margins.max(axis=1, keepdims=True)
-        nxt, rows, _ = stage_rows(s, sc, self.nose_length, self.nose_speed, 1.0, 0, x, u, tube, tube[:len(sc.obstacles)])
-        return nxt, rows, state_cost(x - r, self.weights, ca.cos) + control_cost(u, self.weights)
+
+        def stage(x: ca.SX, u: ca.SX, r: ca.DM) -> tuple[ca.SX, list, ca.SX]:
+            nxt, rows, _ = stage_rows(s, sc, self.nose_length, self.nose_speed, 1.0, 0, x, u, tube,
+                                      tube[:len(sc.obstacles)])
+            return nxt, rows, state_cost(x - r, self.weights, ca.cos) + control_cost(u, self.weights)
+
+        return stage
 
     def parameters(self, state: np.ndarray, ref: np.ndarray) -> np.ndarray:
         """The NLP's parameters: x_0, the reference window (T+1, 3), the margin tables."""

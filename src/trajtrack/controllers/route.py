@@ -41,7 +41,7 @@ import numpy as np
 from scipy.ndimage import minimum_filter
 
 from .. import interrupts
-from ..problem import obstacle_arrays, workspace_clearances
+from ..problem import gap_widths, obstacle_arrays, workspace_clearances
 from ..scenario import Scenario
 
 GRID_MOVES = 20          # grid moves in one step at v_max: h = v_max·Δ/20 (0.025 m on the example scenarios)
@@ -55,15 +55,14 @@ def closed_gaps(scenario: Scenario, margin: float) -> list[tuple[np.ndarray, np.
     two discs, or from a disc's centre to the foot on a wall, whose free width (m, with
     the robot's radius) is below 2·margin. The discs with the closed gap between them
     are one barrier: crossing such a segment anywhere needs a way around it."""
-    centers, radii = obstacle_arrays(scenario)
+    centers, _ = obstacle_arrays(scenario)
+    to_discs, to_walls = gap_widths(scenario)
     x0, x1, y0, y1 = scenario.workspace
     out = []
-    for i, (c, r) in enumerate(zip(centers, radii)):
-        out += [(c, centers[j]) for j in range(i + 1, len(radii))
-                if np.linalg.norm(c - centers[j]) - r - radii[j] < 2 * margin]
-        feet = [(x0, c[1]), (x1, c[1]), (c[0], y0), (c[0], y1)]     # in workspace_clearances' order
-        out += [(c, np.array(foot)) for foot, width in zip(feet, workspace_clearances(*c, scenario.workspace, r))
-                if width < 2 * margin]
+    for i, c in enumerate(centers):
+        out += [(c, centers[j]) for j in range(i + 1, len(centers)) if to_discs[i, j] < 2 * margin]
+        feet = [(x0, c[1]), (x1, c[1]), (c[0], y0), (c[0], y1)]     # in gap_widths' order
+        out += [(c, np.array(foot)) for foot, width in zip(feet, to_walls[i]) if width < 2 * margin]
     return out
 
 
@@ -170,12 +169,12 @@ def _trajectory(scenario: Scenario, table: np.ndarray, cells: np.ndarray, stage:
     P = len(table)
     x0, u0, turns = _initial_states(scenario, table, cells, top_speed)
     X, U = ca.SX.sym("x", 3, P), ca.SX.sym("u", 2, P)
-    wrap = ca.DM([0.0, 0.0, 2 * np.pi * turns])
+    whole_turns = ca.DM([0.0, 0.0, 2 * np.pi * turns])
     J, rows, kinds = 0, [], []
     for t in range(P):
         nxt, path, cost = stage(X[:, t], U[:, t], ca.DM(table[t]))
         J += cost
-        rows += [nxt - (X[:, t + 1] if t + 1 < P else X[:, 0] + wrap), *path]
+        rows += [nxt - (X[:, t + 1] if t + 1 < P else X[:, 0] + whole_turns), *path]
         kinds += [True] * 3 + [False] * len(path)
     w = ca.vertcat(ca.vec(X), ca.vec(U))
     g = ca.vertcat(*rows)
