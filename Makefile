@@ -24,7 +24,11 @@ bench: $(STAMP)  # writes the results files the README cites
 	$(PY) benchmarks/bench_ray.py --out benchmarks/results/ray.md
 	$(PY) benchmarks/bench_hybrid.py --scenarios default circle waypoints cluttered figure8_discs  # resumable
 	$(PY) benchmarks/bench_hybrid.py --scenarios course2026 --seeds 50 --safety-seeds 0 --out benchmarks/results/hybrid_course2026.md
-	$(PY) benchmarks/hybrid_risk.py --out benchmarks/results/hybrid_risk.md  # tuning seeds 0-99
+	$(PY) benchmarks/hybrid_study.py --out benchmarks/results/hybrid_risk.md  # tuning seeds 0-99
+	$(PY) benchmarks/hybrid_study.py --option horizon --values 3 4 5 6 7 --out benchmarks/results/hybrid_horizon.md
+	$(PY) benchmarks/hybrid_study.py --option slack_weight --values 1e4 3e4 1e5 3e5 --out benchmarks/results/hybrid_slack.md
+	$(PY) benchmarks/hybrid_study.py --option value_weight --values 0.5 1 2 4 --out benchmarks/results/hybrid_value_weight.md
+	$(PY) benchmarks/hybrid_study.py --option Q_scale --values 1 2 4 8 16 32 --out benchmarks/results/hybrid_q.md
 	sh benchmarks/run_safety.sh  # long (about an hour on 2 cores); resumable, writes benchmarks/results/safety.md
 
 clean:
