@@ -21,14 +21,12 @@ interrupted benchmark resumes.
 from __future__ import annotations
 
 import argparse
-import os
-import platform
-import sys
 import time
 
 import numpy as np
 
 from bench_cec import COMPILED_HEADER, compiled_rows
+from provenance import provenance
 from safety_runs import ROOT, cell, column, file_options, load_scenario, mean_cell
 from trajtrack.controllers import make_controller
 from trajtrack.fileio import atomic_write
@@ -115,9 +113,7 @@ def main() -> None:
     seeds = f"{a.seed_start}–{a.seed_start + a.seeds - 1}"
     text = "\n".join([
         "# Hybrid benchmark (CEC with GPI's value as its tail, issue #10)", "",
-        f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}, "
-        f"{time.strftime('%Y-%m-%d %H:%M')}  ",
-        f"command: `.venv/bin/python benchmarks/bench_hybrid.py {' '.join(sys.argv[1:])}`".rstrip() + "  ",
+        *provenance(),
         f"held-out seeds {seeds}, the same for every variant; mean stage cost in the scenario's weights.", "",
         "| scenario | variant | runs | unsafe (95 % upper) | mean stage cost [95 %] | aligned error_trans [95 %] "
         "| step ms median / p99 | CPU ms median / p99 |",

@@ -28,13 +28,10 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import os
-import platform
-import sys
-import time
 
 import numpy as np
 
+from provenance import provenance
 from safety_runs import ROOT, SCENARIOS, cell, column, load_scenario, mean_cell
 from trajtrack.fileio import atomic_write
 
@@ -84,9 +81,7 @@ def main() -> None:
             print(rows[-1], flush=True)
     text = "\n".join([
         f"# The hybrid's `{a.option}` on the example scenarios (issue #10, tuning seeds)", "",
-        f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}, "
-        f"{time.strftime('%Y-%m-%d %H:%M')}  ",
-        f"command: `.venv/bin/python benchmarks/hybrid_study.py {' '.join(sys.argv[1:])}`".rstrip() + "  ",
+        *provenance(),
         f"seeds 0–{a.seeds - 1} (tuning seeds); the hybrid's defaults but `{a.option}` {symbol}; least clearance per "
         "run in m, its min / 1 % / 5 % / median over the runs; step CPU ms, median / p99 over all steps; CEC "
         "with its defaults on the same seeds first.", "",

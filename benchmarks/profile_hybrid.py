@@ -19,14 +19,12 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import os
-import platform
-import sys
 import time
 
 import casadi as ca
 import numpy as np
 
+from provenance import provenance
 from safety_runs import ROOT, load_scenario
 from trajtrack import simulate
 from trajtrack.controllers import CEC, Hybrid
@@ -123,9 +121,7 @@ def main() -> None:
         print(builds[-1], flush=True)
     text = "\n".join([
         "# Where the hybrid's step and build go (issue #10)", "",
-        f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}, "
-        f"{time.strftime('%Y-%m-%d %H:%M')}  ",
-        f"command: `.venv/bin/python benchmarks/profile_hybrid.py {' '.join(sys.argv[1:])}`".rstrip() + "  ",
+        *provenance(),
         f"held-out seeds {seeds.start}–{seeds.stop - 1}; per seed the mean per primary solve, then the median over "
         "the seeds; solve ms: the buffered call's wall time; evaluations: the solver's process ms per solve.", "",
         "| scenario | controller | solve ms | ratio to CEC | iterations | evaluations ms | "

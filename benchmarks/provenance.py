@@ -1,0 +1,18 @@
+"""The machine and command lines at the head of a benchmark's results file."""
+
+from __future__ import annotations
+
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+
+def provenance() -> list[str]:
+    """Two markdown lines (each ending in a line break): this machine, the date, and the
+    command that ran the calling script with its arguments."""
+    command = " ".join([".venv/bin/python", f"benchmarks/{Path(sys.argv[0]).name}", *sys.argv[1:]])
+    return [f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}, "
+            f"{time.strftime('%Y-%m-%d %H:%M')}  ",
+            f"command: `{command}`  "]
