@@ -4,11 +4,16 @@
         [--seed-start 1000] [--out benchmarks/results/hybrid_profile.md]
 
 Solves: per scenario, CEC at T = 10 and the hybrid at T = 5 and 3 (defaults otherwise) run
-the same held-out seeds. Each primary (fatrop) solve is timed on its buffered call (wall
-ms), then solved once more through ``Function.call`` from the same guess, parameters and
-bounds (the same iterates) for the solver's statistics: iterations and the process time
-of each kind of function evaluation. Per seed the mean per solve; the table gives the
-median over the seeds and the solve time's ratio to CEC's.
+the same held-out seeds, in turn on each seed. Each primary (fatrop) solve is timed on its
+buffered call (wall ms), then solved once more through ``Function.call`` from the same
+guess, parameters and bounds (the same iterates) for the solver's statistics: iterations
+and the process time of each kind of function evaluation. Per seed the mean per solve;
+the table gives the median over the seeds and the solve time's ratio to CEC's.
+
+Evaluations: one call of each of the solver's functions (and of the hybrid's value spline:
+its value, gradient and Hessian) on its buffer, at the last solve's guess and parameters
+(multipliers 1), µs, the best of 5 × 2000 calls: what one iteration costs before the
+solver's own linear algebra.
 
 Build: the hybrid's build with its GPI policy cached, split into loading the policy,
 fitting the value spline (of which creating its ten B-spline Functions: the value, its
@@ -19,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import time
 
 import casadi as ca
@@ -57,20 +63,65 @@ class Profiled:
         return out
 
 
-def solve_profile(scenario: str, seeds: range) -> dict[str, np.ndarray]:
-    """Per controller: (seeds, 2 + len(EVALUATIONS)) means per solve."""
-    sc = load_scenario(scenario)
-    out = {}
-    for label, ctrl in (("CEC, T = 10", CEC(sc)), ("hybrid, T = 5", Hybrid(sc, progress=False)),
-                        ("hybrid, T = 3", Hybrid(sc, progress=False, horizon=3))):
-        profiled = ctrl._solvers[0] = Profiled(ctrl._solvers[0])
-        per_seed = []
-        for seed in seeds:
-            profiled.records = []
-            simulate(sc, ctrl, seed=seed)
-            per_seed.append(np.mean(profiled.records, axis=0))
-        out[label] = np.array(per_seed)
+def call_us(f: ca.Function, args: list[np.ndarray], calls: int = 2000) -> float:
+    """One buffered call of ``f`` at ``args`` (µs, the best of 5 × ``calls``)."""
+    buffer, evaluate = f.buffer()
+    outs = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
+    for i, a in enumerate(args):
+        buffer.set_arg(i, memoryview(a))
+    for i, a in enumerate(outs):
+        buffer.set_res(i, memoryview(a))
+    best = math.inf
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for _ in range(calls):
+            evaluate()
+        best = min(best, (time.perf_counter() - t0) / calls)
+    return 1e6 * best
+
+
+def evaluation_us(solver: ca.Function, x: np.ndarray, p: np.ndarray) -> list[float]:
+    """One call of each of ``solver``'s EVALUATIONS at (x, p), multipliers 1 (µs)."""
+    out = []
+    for name in EVALUATIONS:
+        f = solver.get_function(name)
+        given = {"x": x, "p": p}
+        out.append(call_us(f, [given.get(f.name_in(i), np.ones(f.nnz_in(i))) for i in range(f.n_in())]))
     return out
+
+
+def spline_us(hybrid: Hybrid) -> list[float]:
+    """One call of the value spline's value, gradient and Hessian at the grid's centre (µs)."""
+    z = ca.MX.sym("z", 3)
+    v = hybrid.value(z)
+    at = np.array([0.0, 0.0, 0.0])
+    return [call_us(ca.Function(name, [z], [expr]), [at]) for name, expr in
+            (("value", v), ("gradient", ca.gradient(v, z)), ("hessian", ca.hessian(v, z)[0]))]
+
+
+def solve_profile(scenario: str, seeds: range) -> tuple[dict[str, np.ndarray], dict[str, list[float]]]:
+    """Per controller: (seeds, 2 + len(EVALUATIONS)) means per solve, the controllers taken
+    in turn on each seed (a slower or faster spell of the machine falls on all of them), and
+    one evaluation of each function (µs: EVALUATIONS, then for the hybrid at T = 5 the
+    spline's three)."""
+    sc = load_scenario(scenario)
+    controllers = {"CEC, T = 10": CEC(sc), "hybrid, T = 5": Hybrid(sc, progress=False),
+                   "hybrid, T = 3": Hybrid(sc, progress=False, horizon=3)}
+    profiled = {label: Profiled(ctrl._solvers[0]) for label, ctrl in controllers.items()}
+    per_seed: dict[str, list[np.ndarray]] = {label: [] for label in controllers}
+    for seed in seeds:
+        for label, ctrl in controllers.items():
+            ctrl._solvers[0] = profiled[label]
+            profiled[label].records = []
+            simulate(sc, ctrl, seed=seed)
+            per_seed[label].append(np.mean(profiled[label].records, axis=0))
+    calls = {}
+    for label, ctrl in controllers.items():
+        solver = profiled[label].solver
+        calls[label] = evaluation_us(solver.function, solver._inputs[0], solver._inputs[1])
+        if label == "hybrid, T = 5":
+            calls[label] += spline_us(ctrl)
+    return {label: np.array(rows) for label, rows in per_seed.items()}, calls
 
 
 def build_profile(scenario: str) -> tuple[float, float, float, float]:
@@ -107,9 +158,14 @@ def main() -> None:
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "hybrid_profile.md"))
     a = ap.parse_args()
     seeds = range(a.seed_start, a.seed_start + a.seeds)
-    solves, builds = [], []
+    solves, builds, evaluations = [], [], []
     for scenario in a.scenarios:
-        profile = solve_profile(scenario, seeds)
+        profile, calls = solve_profile(scenario, seeds)
+        for label, us in calls.items():
+            spline = " | ".join(f"{v:.2f}" for v in us[len(EVALUATIONS):]) or "– | – | –"
+            evaluations.append(f"| {scenario} | {label} | " + " | ".join(f"{v:.2f}" for v in us[:len(EVALUATIONS)])
+                               + f" | {sum(us[:len(EVALUATIONS)]):.2f} | {spline} |")
+            print(evaluations[-1], flush=True)
         base = np.median(profile["CEC, T = 10"][:, 0])
         for label, per_seed in profile.items():
             m = np.median(per_seed, axis=0)
@@ -127,6 +183,12 @@ def main() -> None:
         "| scenario | controller | solve ms | ratio to CEC | iterations | evaluations ms | "
         + " | ".join(EVALUATIONS) + " |",
         "| --- | --- | --- | --- | --- | --- | " + " | ".join("---" for _ in EVALUATIONS) + " |", *solves, "",
+        "## One evaluation of each function (µs, best of 5 × 2000 buffered calls)", "",
+        "At the last solve's guess and parameters, multipliers 1; the spline's value, gradient and Hessian "
+        "at the grid's centre, for the hybrid at T = 5.", "",
+        "| scenario | controller | " + " | ".join(EVALUATIONS) + " | sum | spline value | spline gradient | "
+        "spline Hessian |",
+        "| --- | --- | " + " | ".join("---" for _ in EVALUATIONS) + " | --- | --- | --- | --- |", *evaluations, "",
         "## The hybrid's build with its GPI policy cached (s, one build each)", "",
         "| scenario | load the policy | fit the value spline | of which its B-spline Functions | whole build |",
         "| --- | --- | --- | --- | --- |", *builds, ""])

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import platform
+import shlex
 import sys
 import time
 from pathlib import Path
@@ -11,8 +12,8 @@ from pathlib import Path
 
 def provenance() -> list[str]:
     """Two markdown lines (each ending in a line break): this machine, the date, and the
-    command that ran the calling script with its arguments."""
-    command = " ".join([".venv/bin/python", f"benchmarks/{Path(sys.argv[0]).name}", *sys.argv[1:]])
+    command that ran the calling script with its arguments (quoted for a shell)."""
+    command = shlex.join([".venv/bin/python", f"benchmarks/{Path(sys.argv[0]).name}", *sys.argv[1:]])
     return [f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}, "
             f"{time.strftime('%Y-%m-%d %H:%M')}  ",
             f"command: `{command}`  "]
