@@ -13,7 +13,8 @@ error_trans with 95 % bootstrap intervals, step time (wall clock and process CPU
 and p99 over all steps), and the build time (cache off: GPI solve, spline fit, NLP; and
 with the GPI policy cached). Then the paired differences on the same seeds (hybrid −
 CEC, hybrid − GPI, hybrid T = 3 − CEC, hybrid − no_value), mean with 95 % interval and
-Wilcoxon p. Then the hybrid compiled against the same on CasADi's virtual machine
+Wilcoxon p, and issue #10's targets per scenario, each met or not with the figures that
+decide it (target_row). Then the hybrid compiled against the same on CasADi's virtual machine
 (bench_cec.compiled_rows). Runs are cached in chunks (safety_runs.cell), so an
 interrupted benchmark resumes.
 """
@@ -82,6 +83,36 @@ def paired_row(scenario: str, a: str, b: str, runs: dict) -> str:
     return f"| {scenario} | {a} − {b} | " + " | ".join(cells) + " |"
 
 
+def target_row(scenario: str, runs: dict) -> str:
+    """Issue #10's targets on one scenario, each "met" or "not met" with what decides it:
+    a lower mean stage cost than CEC and GPI (the upper ends of the paired 95 % intervals of
+    hybrid − CEC and hybrid − GPI, both below 0); no more unsafe runs than GPI; at T = 5
+    or 3 at least as good as CEC at T = 10 (mean paired differences of stage cost and
+    aligned error ≤ 0) and a faster median step; the median step ≤ 1.5 ms and p99 ≤ 5 ms
+    at T = 5 (wall clock, all steps)."""
+    def diff(a: str, b: str, metric: str):
+        return paired(column(runs[a], metric), column(runs[b], metric)).difference
+
+    def verdict(ok: bool) -> str:
+        return "met" if ok else "not met"
+
+    cost = [diff("hybrid", b, "mean_stage_cost").high for b in ("cec", "gpi")]
+    unsafe = {name: int(column(runs[name], "unsafe").sum()) for name in ("hybrid", "gpi")}
+    cec_ms = np.median(runs["cec"]["ms"])
+    short, cells = False, []
+    for name in ("hybrid", "hybrid_T3"):
+        dc, da = diff(name, "cec", "mean_stage_cost").estimate, diff(name, "cec", "aligned.error_trans").estimate
+        ms = np.median(runs[name]["ms"])
+        short = short or (dc <= 0 and da <= 0 and ms < cec_ms)
+        cells.append(f"{dc:+.4f} / {da:+.2f} / {ms:.2f}")
+    ms = runs["hybrid"]["ms"]
+    median, p99 = np.median(ms), np.percentile(ms, 99)
+    return (f"| {scenario} | {verdict(max(cost) < 0)}: {cost[0]:+.4f}, {cost[1]:+.4f} "
+            f"| {verdict(unsafe['hybrid'] <= unsafe['gpi'])}: {unsafe['hybrid']} against {unsafe['gpi']} "
+            f"| {verdict(short)}: T = 5 {cells[0]}, T = 3 {cells[1]}, CEC {cec_ms:.2f} ms "
+            f"| {verdict(median <= 1.5 and p99 <= 5.0)}: {median:.2f} / {p99:.2f} ms |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seeds", type=int, default=200)
@@ -94,7 +125,7 @@ def main() -> None:
                     help="seeds from --seed-start of the compiled-against-VM table per scenario (0: none)")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "hybrid.md"))
     a = ap.parse_args()
-    rows, pairs, builds, compiled = [], [], [], []
+    rows, pairs, targets, builds, compiled = [], [], [], [], []
     for scenario in a.scenarios:
         runs = {}
         for name, (controller, options) in VARIANTS.items():
@@ -102,6 +133,7 @@ def main() -> None:
             rows.append(variant_row(scenario, name, runs[name]))
             print(rows[-1], flush=True)
         pairs += [paired_row(scenario, x, y, runs) for x, y in PAIRS]
+        targets.append(target_row(scenario, runs))
         b = build_times(scenario)
         builds.append(f"| {scenario} | {b['gpi']:.2f} | {b['hybrid']:.2f} | {b['hybrid cached']:.2f} |")
         print(pairs[-len(PAIRS):], builds[-1], flush=True)
@@ -121,6 +153,16 @@ def main() -> None:
         "## Paired differences on the same seeds (negative: the first is better)", "",
         "| scenario | pair | mean stage cost [95 %] | aligned error_trans [95 %] |",
         "| --- | --- | --- | --- |", *pairs, "",
+        "## Issue #10's targets on these seeds (target_row)", "",
+        "Lower stage cost: the upper ends of the paired 95 % intervals of hybrid − CEC and hybrid − GPI (both "
+        "below 0 to meet it). Unsafe runs: the hybrid's against GPI's. Short horizon: the mean paired "
+        "differences hybrid − CEC of stage cost / aligned error, and the hybrid's median step ms, at T = 5 and "
+        "T = 3, against CEC's median step at T = 10 (met when one horizon has both differences ≤ 0 and the "
+        "faster step). Step: the hybrid's median / p99 step ms at T = 5, against 1.5 / 5 ms. The build is "
+        "in the last table.", "",
+        "| scenario | lower stage cost than CEC and GPI | no more unsafe runs than GPI "
+        "| T = 5 or 3 as good as CEC at T = 10, and faster | step ≤ 1.5 ms median, ≤ 5 ms p99 |",
+        "| --- | --- | --- | --- | --- |", *targets, "",
         *([f"## The hybrid's unsafe runs on {a.safety_seeds:,} seeds from {a.seed_start} "
            "(CEC's and GPI's on the same seeds: benchmarks/results/safety.md and gpi_safety.md)", "",
            "| scenario | runs | unsafe (95 % upper) | unsafe seeds | path collisions | mean stage cost [95 %] |",
