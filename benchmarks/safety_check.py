@@ -6,13 +6,13 @@ scenario file's ``[controller.NAME]`` table, where it has one, over the defaults
 
     TRAJTRACK_CACHE_DIR=/tmp/gpisafe-cache .venv/bin/python benchmarks/safety_check.py \
         [--controller gpi] --setting 'auto_m0={"collision_penalty": "auto"}' [--setting NAME=JSON ...] \
-        [--scenarios default circle ...] [--seeds 100] [--seed-start 0] [--held-out]
+        [--scenarios default circle ...] [--seeds 100] [--seed-start 0] [--held-out] [--out FILE]
 
 With ``--held-out`` each row also gives the one-sided 95 % Clopper–Pearson upper bound on
-the unsafe rate (statistics.rate_upper) and a 95 % BCa interval on the error (mean_ci); the
-last column lists the unsafe runs' seeds. Prints a Markdown table; one process, runs one
-after another; ``--out FILE`` also writes it there, under the machine and command lines
-(provenance.py).
+the unsafe rate (statistics.rate_upper) and a 95 % BCa interval on the error (mean_ci).
+The last column lists the unsafe runs' seeds. Prints a Markdown table; one process, runs
+one after another; ``--out FILE`` also writes it there, under the machine and command
+lines (provenance.py).
 """
 
 from __future__ import annotations
