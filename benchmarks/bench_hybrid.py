@@ -74,10 +74,15 @@ def safety_row(scenario: str, start: int, n: int) -> str:
     return row
 
 
+def paired_on(runs: dict, a: str, b: str, metric: str):
+    """The paired comparison a − b of ``metric`` on the same seeds (statistics.paired)."""
+    return paired(column(runs[a], metric), column(runs[b], metric))
+
+
 def paired_row(scenario: str, a: str, b: str, runs: dict) -> str:
     cells = []
     for metric, d in (("mean_stage_cost", 4), ("aligned.error_trans", 2)):
-        p = paired(column(runs[a], metric), column(runs[b], metric))
+        p = paired_on(runs, a, b, metric)
         ci = p.difference
         cells.append(f"{ci.estimate:+.{d}f} [{ci.low:+.{d}f}, {ci.high:+.{d}f}] (p = {p.p_value:.2g})")
     return f"| {scenario} | {a} − {b} | " + " | ".join(cells) + " |"
@@ -91,7 +96,7 @@ def target_row(scenario: str, runs: dict) -> str:
     aligned error ≤ 0) and a faster median step; the median step ≤ 1.5 ms and p99 ≤ 5 ms
     at T = 5 (wall clock, all steps)."""
     def diff(a: str, b: str, metric: str):
-        return paired(column(runs[a], metric), column(runs[b], metric)).difference
+        return paired_on(runs, a, b, metric).difference
 
     def verdict(ok: bool) -> str:
         return "met" if ok else "not met"
@@ -105,8 +110,8 @@ def target_row(scenario: str, runs: dict) -> str:
         ms = np.median(runs[name]["ms"])
         short = short or (dc <= 0 and da <= 0 and ms < cec_ms)
         cells.append(f"{dc:+.4f} / {da:+.2f} / {ms:.2f}")
-    ms = runs["hybrid"]["ms"]
-    median, p99 = np.median(ms), np.percentile(ms, 99)
+    steps = runs["hybrid"]["ms"]
+    median, p99 = np.median(steps), np.percentile(steps, 99)
     return (f"| {scenario} | {verdict(max(cost) < 0)}: {cost[0]:+.4f}, {cost[1]:+.4f} "
             f"| {verdict(unsafe['hybrid'] <= unsafe['gpi'])}: {unsafe['hybrid']} against {unsafe['gpi']} "
             f"| {verdict(short)}: T = 5 {cells[0]}, T = 3 {cells[1]}, CEC {cec_ms:.2f} ms "

@@ -82,10 +82,9 @@ def call_us(f: ca.Function, args: list[np.ndarray], calls: int = 2000) -> float:
 
 def evaluation_us(solver: ca.Function, x: np.ndarray, p: np.ndarray) -> list[float]:
     """One call of each of ``solver``'s EVALUATIONS at (x, p), multipliers 1 (µs)."""
-    out = []
+    out, given = [], {"x": x, "p": p}
     for name in EVALUATIONS:
         f = solver.get_function(name)
-        given = {"x": x, "p": p}
         out.append(call_us(f, [given.get(f.name_in(i), np.ones(f.nnz_in(i))) for i in range(f.n_in())]))
     return out
 
@@ -107,11 +106,12 @@ def solve_profile(scenario: str, seeds: range) -> tuple[dict[str, np.ndarray], d
     sc = load_scenario(scenario)
     controllers = {"CEC, T = 10": CEC(sc), "hybrid, T = 5": Hybrid(sc, progress=False),
                    "hybrid, T = 3": Hybrid(sc, progress=False, horizon=3)}
-    profiled = {label: Profiled(ctrl._solvers[0]) for label, ctrl in controllers.items()}
+    profiled = {}
+    for label, ctrl in controllers.items():
+        profiled[label] = ctrl._solvers[0] = Profiled(ctrl._solvers[0])
     per_seed: dict[str, list[np.ndarray]] = {label: [] for label in controllers}
     for seed in seeds:
         for label, ctrl in controllers.items():
-            ctrl._solvers[0] = profiled[label]
             profiled[label].records = []
             simulate(sc, ctrl, seed=seed)
             per_seed[label].append(np.mean(profiled[label].records, axis=0))
