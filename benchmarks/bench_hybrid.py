@@ -4,19 +4,20 @@
         [--out benchmarks/results/hybrid.md]
 
 Per shipped scenario and variant (CEC at T = 10, GPI, the hybrid at its default T = 5
-and at T = 3, and the ablation ``no_value``: the hybrid's NLP with CEC's terminal guess
-w_T = 5 in place of the value; defaults otherwise, over the scenario file's
-``[controller.NAME]`` options where it has them, as ``trajtrack compare --config`` runs
-them: course2026.toml), on the same held-out seeds: unsafe runs with the
+and at T = 3, ``hybrid_cecw``: the hybrid at T = 5 in CEC's default weights, its value
+solved in them too, like for like with CEC; and the ablation ``no_value``: the hybrid's
+NLP with CEC's terminal guess w_T = 5 in place of the value; defaults otherwise, over the
+scenario file's ``[controller.NAME]`` options where it has them, as ``trajtrack compare
+--config`` runs them: course2026.toml), on the same held-out seeds: unsafe runs with the
 one-sided 95 % Clopper–Pearson bound, mean stage cost (scenario weights) and aligned
 error_trans with 95 % bootstrap intervals, step time (wall clock and process CPU, median
 and p99 over all steps), and the build time (cache off: GPI solve, spline fit, NLP; and
 with the GPI policy cached). Then the paired differences on the same seeds (hybrid −
-CEC, hybrid − GPI, hybrid T = 3 − CEC, hybrid − no_value), mean with 95 % interval and
-Wilcoxon p, and issue #10's targets per scenario, each met or not with the figures that
-decide it (target_row). Then the hybrid compiled against the same on CasADi's virtual machine
-(bench_cec.compiled_rows). Runs are cached in chunks (safety_runs.cell), so an
-interrupted benchmark resumes.
+CEC, hybrid − GPI, hybrid T = 3 − CEC, hybrid_cecw − CEC, hybrid − no_value), mean with
+95 % interval and Wilcoxon p, and issue #10's targets per scenario, each met or not with
+the figures that decide it (target_row). Then the hybrid compiled against the same on
+CasADi's virtual machine (bench_cec.compiled_rows). Runs are cached in chunks
+(safety_runs.cell), so an interrupted benchmark resumes.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ import time
 import numpy as np
 
 from bench_cec import COMPILED_HEADER, compiled_rows
+from hybrid_study import cec_weights
 from provenance import provenance
 from safety_runs import ROOT, cell, column, file_options, load_scenario, mean_cell
 from trajtrack.controllers import make_controller
@@ -36,9 +38,17 @@ from trajtrack.statistics import paired, rate_upper
 SCENARIOS = ("default", "circle", "waypoints", "cluttered", "figure8_discs", "course2026")
 VARIANTS = {"cec": ("cec", {}), "gpi": ("gpi", {"progress": False}),
             "hybrid": ("hybrid", {"progress": False}), "hybrid_T3": ("hybrid", {"progress": False, "horizon": 3}),
+            "hybrid_cecw": ("hybrid", {"progress": False}),   # and CEC's weights at T = 5: variant_options
             # the ablation: the hybrid's NLP (T = 5, scenario weights) with CEC's terminal guess, no value
             "no_value": ("hybrid", {"progress": False, "value_weight": 0.0, "terminal_weight": 5.0})}
-PAIRS = (("hybrid", "cec"), ("hybrid", "gpi"), ("hybrid_T3", "cec"), ("hybrid", "no_value"))
+PAIRS = (("hybrid", "cec"), ("hybrid", "gpi"), ("hybrid_T3", "cec"), ("hybrid_cecw", "cec"), ("hybrid", "no_value"))
+SHORT = {"hybrid": "T = 5", "hybrid_T3": "T = 3", "hybrid_cecw": "T = 5 in CEC's weights"}   # target_row
+
+
+def variant_options(name: str, scenario: str) -> tuple[str, dict]:
+    """The controller and options of variant ``name`` on ``scenario``."""
+    controller, options = VARIANTS[name]
+    return controller, ({**options, **cec_weights(scenario, 5)} if name == "hybrid_cecw" else options)
 
 
 def build_times(scenario: str) -> dict[str, float]:
@@ -92,9 +102,9 @@ def target_row(scenario: str, runs: dict) -> str:
     """Issue #10's targets on one scenario, each "met" or "not met" with what decides it:
     a lower mean stage cost than CEC and GPI (the upper ends of the paired 95 % intervals of
     hybrid − CEC and hybrid − GPI, both below 0); no more unsafe runs than GPI; at T = 5
-    or 3 at least as good as CEC at T = 10 (mean paired differences of stage cost and
-    aligned error ≤ 0) and a faster median step; the median step ≤ 1.5 ms and p99 ≤ 5 ms
-    at T = 5 (wall clock, all steps)."""
+    or 3 (or at T = 5 in CEC's weights) at least as good as CEC at T = 10 (mean paired
+    differences of stage cost and aligned error ≤ 0) and a faster median step; the median
+    step ≤ 1.5 ms and p99 ≤ 5 ms at T = 5 (wall clock, all steps)."""
     def diff(a: str, b: str, metric: str):
         return paired_on(runs, a, b, metric).difference
 
@@ -105,16 +115,16 @@ def target_row(scenario: str, runs: dict) -> str:
     unsafe = {name: int(column(runs[name], "unsafe").sum()) for name in ("hybrid", "gpi")}
     cec_ms = np.median(runs["cec"]["ms"])
     short, cells = False, []
-    for name in ("hybrid", "hybrid_T3"):
+    for name, label in SHORT.items():
         dc, da = diff(name, "cec", "mean_stage_cost").estimate, diff(name, "cec", "aligned.error_trans").estimate
         ms = np.median(runs[name]["ms"])
         short = short or (dc <= 0 and da <= 0 and ms < cec_ms)
-        cells.append(f"{dc:+.4f} / {da:+.2f} / {ms:.2f}")
+        cells.append(f"{label} {dc:+.4f} / {da:+.2f} / {ms:.2f}")
     steps = runs["hybrid"]["ms"]
     median, p99 = np.median(steps), np.percentile(steps, 99)
     return (f"| {scenario} | {verdict(max(cost) < 0)}: {cost[0]:+.4f}, {cost[1]:+.4f} "
             f"| {verdict(unsafe['hybrid'] <= unsafe['gpi'])}: {unsafe['hybrid']} against {unsafe['gpi']} "
-            f"| {verdict(short)}: T = 5 {cells[0]}, T = 3 {cells[1]}, CEC {cec_ms:.2f} ms "
+            f"| {verdict(short)}: {', '.join(cells)}, CEC {cec_ms:.2f} ms "
             f"| {verdict(median <= 1.5 and p99 <= 5.0)}: {median:.2f} / {p99:.2f} ms |")
 
 
@@ -133,7 +143,8 @@ def main() -> None:
     rows, pairs, targets, builds, compiled = [], [], [], [], []
     for scenario in a.scenarios:
         runs = {}
-        for name, (controller, options) in VARIANTS.items():
+        for name in VARIANTS:
+            controller, options = variant_options(name, scenario)
             runs[name] = cell(controller, name, options, scenario, a.seed_start, a.seeds)
             rows.append(variant_row(scenario, name, runs[name]))
             print(rows[-1], flush=True)
@@ -161,8 +172,8 @@ def main() -> None:
         "## Issue #10's targets on these seeds (target_row)", "",
         "Lower stage cost: the upper ends of the paired 95 % intervals of hybrid − CEC and hybrid − GPI (both "
         "below 0 to meet it). Unsafe runs: the hybrid's against GPI's. Short horizon: the mean paired "
-        "differences hybrid − CEC of stage cost / aligned error, and the hybrid's median step ms, at T = 5 and "
-        "T = 3, against CEC's median step at T = 10 (met when one horizon has both differences ≤ 0 and the "
+        "differences hybrid − CEC of stage cost / aligned error, and the hybrid's median step ms, at T = 5, "
+        "T = 3 and T = 5 in CEC's weights, against CEC's median step at T = 10 (met when one horizon has both differences ≤ 0 and the "
         "faster step). Step: the hybrid's median / p99 step ms at T = 5, against 1.5 / 5 ms. The build is "
         "in the last table.", "",
         "| scenario | lower stage cost than CEC and GPI | no more unsafe runs than GPI "

@@ -9,12 +9,17 @@
 - ``value_weight`` w_V: a heavier value tail, whose cliffs are GPI's expected cost of the
   collisions under the noise;
 - ``Q_scale``: the scenario's Q × s for the hybrid and its value (CEC's default weights
-  have Q × 8): how much tracking a heavier position weight buys, at what stage cost.
+  have Q × 8): how much tracking a heavier position weight buys, at what stage cost;
+- ``cec_weights_T``: the hybrid in CEC's default weights (tuned_weights: Q × 8, q × ¼,
+  R × ⅒; the value solved in them too) at horizon T: like for like with CEC at T = 10,
+  what the value tail gives a shorter plan.
 
     python benchmarks/hybrid_study.py [--option risk_weight] [--values 0 10 100 1000]
         [--seeds 100] [--scenarios ...] [--out benchmarks/results/hybrid_risk.md]
     python benchmarks/hybrid_study.py --option horizon --values 3 4 5 6 7 \
         --out benchmarks/results/hybrid_horizon.md
+    python benchmarks/hybrid_study.py --option cec_weights_T --values 3 5 7 \
+        --out benchmarks/results/hybrid_cec_weights.md
 
 Per scenario and value, on seeds 0..N−1 (tuning seeds: a default would be chosen here
 and checked on held-out ones), the hybrid's defaults but that option: unsafe runs and
@@ -33,6 +38,7 @@ import numpy as np
 
 from provenance import provenance
 from safety_runs import ROOT, SCENARIOS, cell, column, load_scenario, mean_cell
+from trajtrack.controllers.cec_settings import tuned_weights
 from trajtrack.fileio import atomic_write
 
 
@@ -42,12 +48,18 @@ def _q_scale(scenario: str, value: float) -> dict:
     return {"weights": dataclasses.replace(w, Q=tuple(value * q for q in w.Q))}
 
 
+def cec_weights(scenario: str, value: float) -> dict:
+    """CEC's default weights of the scenario (the value is solved in them too) at horizon T = value."""
+    return {"weights": tuned_weights(load_scenario(scenario).weights), "horizon": int(value)}
+
+
 # option: (symbol, cell label, the hybrid's options for (scenario, value))
 OPTIONS = {"risk_weight": ("λ", "risk", lambda scenario, v: {"risk_weight": v}),
            "horizon": ("T", "T", lambda scenario, v: {"horizon": int(v)}),
            "slack_weight": ("ρ", "rho", lambda scenario, v: {"slack_weight": v}),
            "value_weight": ("w_V", "vw", lambda scenario, v: {"value_weight": v}),
-           "Q_scale": ("Q ×", "Q", _q_scale)}
+           "Q_scale": ("Q ×", "Q", _q_scale),
+           "cec_weights_T": ("T", "cecwT", cec_weights)}
 
 
 def row(scenario: str, value: float | str, data: dict) -> str:

@@ -11,13 +11,15 @@ and the process time of each kind of function evaluation. Per seed the mean per 
 the table gives the median over the seeds and the solve time's ratio to CEC's.
 
 Evaluations: one call of each of the solver's functions (and of the hybrid's value spline:
-its value, gradient and Hessian) on its buffer, at the last solve's guess and parameters
-(multipliers 1), µs, the best of 5 × 2000 calls: what one iteration costs before the
-solver's own linear algebra.
+its value, gradient and Hessian, in the C kernel the compiled NLP calls and as CasADi's
+B-spline Functions, the virtual machine's) on its buffer, at the last solve's guess and
+parameters (multipliers 1), µs, the best of 5 × 2000 calls: what one iteration costs
+before the solver's own linear algebra.
 
 Build: the hybrid's build with its GPI policy cached, split into loading the policy,
-fitting the value spline (of which creating its ten B-spline Functions: the value, its
-gradient and its Hessian) and the rest (the NLP and its compiled stages).
+fitting the value spline's table (value_table), and the whole build (the kernel's table and
+the compiled NLP loaded from the cache); beside it, what creating the ten B-spline
+Functions (value, gradient, Hessian) costs the build on the virtual machine.
 """
 
 from __future__ import annotations
@@ -90,12 +92,18 @@ def evaluation_us(solver: ca.Function, x: np.ndarray, p: np.ndarray) -> list[flo
 
 
 def spline_us(hybrid: Hybrid) -> list[float]:
-    """One call of the value spline's value, gradient and Hessian at the grid's centre (µs)."""
-    z = ca.MX.sym("z", 3)
-    v = hybrid.value(z)
-    at = np.array([0.0, 0.0, 0.0])
-    return [call_us(ca.Function(name, [z], [expr]), [at]) for name, expr in
-            (("value", v), ("gradient", ca.gradient(v, z)), ("hessian", ca.hessian(v, z)[0]))]
+    """One call of the value spline's value, gradient and Hessian at the grid's centre (µs):
+    the C kernel's (SX around it, as in the compiled NLP; NaN without one), then the B-spline
+    Functions' (MX)."""
+    kernel, sx, mx = hybrid.kernel, ca.SX.sym("z", 3), ca.MX.sym("z", 3)
+    out = [math.nan] * 3 if kernel is None else []
+    tails = [(mx, value_tail.smooth_spline("value", hybrid._knots, hybrid._coeffs)(mx))]
+    if kernel is not None:
+        tails.insert(0, (sx, kernel(sx, kernel.id)))
+    for z, v in tails:
+        out += [call_us(ca.Function(name, [z], [expr]), [np.zeros(3)]) for name, expr in
+                (("value", v), ("gradient", ca.gradient(v, z)), ("hessian", ca.hessian(v, z)[0]))]
+    return out
 
 
 def solve_profile(scenario: str, seeds: range) -> tuple[dict[str, np.ndarray], dict[str, list[float]]]:
@@ -125,29 +133,20 @@ def solve_profile(scenario: str, seeds: range) -> tuple[dict[str, np.ndarray], d
 
 
 def build_profile(scenario: str) -> tuple[float, float, float, float]:
-    """The hybrid's cached build (s): policy load, spline fit, its B-spline Functions, all."""
+    """The hybrid's cached build (s): policy load, the spline's table, all; and the B-spline
+    Functions the virtual machine's build creates."""
     sc = load_scenario(scenario)
-    Hybrid(sc, progress=False)                     # the policy and the compiled stages cached
+    Hybrid(sc, progress=False)                     # the policy and the compiled NLP cached
     s = dataclasses.replace(Hybrid.settings_type(progress=False), weights=sc.weights)
     t0 = time.perf_counter()
     solution = solve_policy(sc, dataclasses.replace(s.gpi, weights=s.weights), progress=False)
     t1 = time.perf_counter()
-    bspline, spent = value_tail._bspline, [0.0]
-
-    def timed(*args):
-        t = time.perf_counter()
-        f = bspline(*args)
-        spent[0] += time.perf_counter() - t
-        return f
-
-    value_tail._bspline = timed
-    try:
-        value_tail.value_spline(solution)
-    finally:
-        value_tail._bspline = bspline
+    knots, coeffs, _ = value_tail.value_table(solution)
     t2 = time.perf_counter()
+    value_tail.smooth_spline("value", knots, coeffs)
+    functions = time.perf_counter() - t2
     whole = Hybrid(sc, progress=False).build_time_s
-    return t1 - t0, t2 - t1, spent[0], whole
+    return t1 - t0, t2 - t1, whole, functions
 
 
 def main() -> None:
@@ -162,7 +161,7 @@ def main() -> None:
     for scenario in a.scenarios:
         profile, calls = solve_profile(scenario, seeds)
         for label, us in calls.items():
-            spline = " | ".join(f"{v:.2f}" for v in us[len(EVALUATIONS):]) or "– | – | –"
+            spline = " | ".join(f"{v:.2f}" for v in us[len(EVALUATIONS):]) or " | ".join(["–"] * 6)
             evaluations.append(f"| {scenario} | {label} | " + " | ".join(f"{v:.2f}" for v in us[:len(EVALUATIONS)])
                                + f" | {sum(us[:len(EVALUATIONS)]):.2f} | {spline} |")
             print(evaluations[-1], flush=True)
@@ -172,8 +171,8 @@ def main() -> None:
             solves.append(f"| {scenario} | {label} | {m[0]:.3f} | {m[0] / base:.2f}× | {m[1]:.2f} | "
                           f"{m[2:].sum():.3f} | " + " | ".join(f"{v:.3f}" for v in m[2:]) + " |")
             print(solves[-1], flush=True)
-        load, fit, functions, whole = build_profile(scenario)
-        builds.append(f"| {scenario} | {load:.2f} | {fit:.2f} | {functions:.2f} | {whole:.2f} |")
+        load, fit, whole, functions = build_profile(scenario)
+        builds.append(f"| {scenario} | {load:.2f} | {fit:.2f} | {whole:.2f} | {functions:.2f} |")
         print(builds[-1], flush=True)
     text = "\n".join([
         "# Where the hybrid's step and build go (issue #10)", "",
@@ -185,12 +184,15 @@ def main() -> None:
         "| --- | --- | --- | --- | --- | --- | " + " | ".join("---" for _ in EVALUATIONS) + " |", *solves, "",
         "## One evaluation of each function (µs, best of 5 × 2000 buffered calls)", "",
         "At the last solve's guess and parameters, multipliers 1; the spline's value, gradient and Hessian "
-        "at the grid's centre, for the hybrid at T = 5.", "",
-        "| scenario | controller | " + " | ".join(EVALUATIONS) + " | sum | spline value | spline gradient | "
-        "spline Hessian |",
-        "| --- | --- | " + " | ".join("---" for _ in EVALUATIONS) + " | --- | --- | --- | --- |", *evaluations, "",
+        "at the grid's centre, for the hybrid at T = 5: in the C kernel (what the compiled NLP calls) and as "
+        "CasADi's B-spline Functions (the virtual machine's tail).", "",
+        "| scenario | controller | " + " | ".join(EVALUATIONS) + " | sum | kernel value | kernel gradient | "
+        "kernel Hessian | Functions' value | Functions' gradient | Functions' Hessian |",
+        "| --- | --- | " + " | ".join("---" for _ in EVALUATIONS) + " | --- | --- | --- | --- | --- | --- | --- |",
+        *evaluations, "",
         "## The hybrid's build with its GPI policy cached (s, one build each)", "",
-        "| scenario | load the policy | fit the value spline | of which its B-spline Functions | whole build |",
+        "| scenario | load the policy | the value spline's table | whole build | the B-spline Functions "
+        "(virtual machine only) |",
         "| --- | --- | --- | --- | --- |", *builds, ""])
     atomic_write(a.out, text.encode())
     print(f"wrote {a.out}")

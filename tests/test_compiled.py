@@ -2,15 +2,17 @@
 CasADi's virtual machine, built once into the cache, and a safe retreat when no compiler
 works."""
 
+import functools
 import os
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from trajtrack import ConfigError, Scenario, simulate
 from trajtrack.cli import main
-from trajtrack.controllers import CEC, Hybrid
+from trajtrack.controllers import CEC, Hybrid, value_kernel
 from trajtrack.controllers.compiled import c_compiler, compile_wanted
 from trajtrack.fileio import cache_dir
 from trajtrack.references import Lissajous
@@ -79,15 +81,23 @@ def test_when_auto_compiles(monkeypatch):
 
 
 @needs_cc
-def test_compiled_hybrid_gives_the_virtual_machine_run_and_is_cached(scenario):
+def test_compiled_hybrid_gives_the_virtual_machine_run_and_is_cached(scenario, monkeypatch):
     vm = Hybrid(scenario, horizon=2, retry=False, compiled=False, progress=False)
     fast = Hybrid(scenario, horizon=2, retry=False, compiled=True, progress=False)
     assert fast.compiled and not vm.compiled
-    objects = sorted(cache_dir().glob("jit-*.o"))
-    assert len(objects) == 5          # the stages, their reverse, two forward and one second derivative
-    assert not list(cache_dir().glob(".jit-*"))
+    assert fast.kernel is not None and fast.value is None and vm.kernel is None and vm.value is not None
+    libs = sorted(cache_dir().glob("nlp-*.so"))
+    assert len(libs) == 1 and not list(cache_dir().glob(".*tmp*"))
+    kernel = Path(value_kernel._library()[1])     # built once a process (in an earlier test's cache, maybe)
+    assert kernel.name.startswith("value-kernel-") and kernel.is_file()
+
+    def no_compiler(*args, **kwargs):
+        raise AssertionError("compiled again although the libraries are cached")
+
+    monkeypatch.setattr(subprocess, "Popen", no_compiler)
     again = Hybrid(scenario, horizon=2, retry=False, compiled=True, progress=False)
-    assert again.compiled and sorted(cache_dir().glob("jit-*.o")) == objects
+    assert again.compiled and sorted(cache_dir().glob("nlp-*.so")) == libs
+    assert again.kernel.id != fast.kernel.id                          # one table each in the kernel
     for ctrl in (fast, again):
         a, b = simulate(scenario, vm, seed=3), simulate(scenario, ctrl, seed=3)
         np.testing.assert_allclose(b.states, a.states, rtol=0, atol=1e-9)
@@ -96,12 +106,13 @@ def test_compiled_hybrid_gives_the_virtual_machine_run_and_is_cached(scenario):
 def test_a_hybrid_without_a_working_compiler_warns_and_runs(scenario, monkeypatch):
     monkeypatch.setenv("CC", "false")
     monkeypatch.setenv("TRAJTRACK_COMPILE", "1")
-    with pytest.warns(RuntimeWarning, match="could not compile the hybrid's stages"):
+    monkeypatch.setattr(value_kernel, "_library", functools.lru_cache(maxsize=1)(value_kernel._library.__wrapped__))
+    with pytest.warns(RuntimeWarning, match="could not compile the value kernel"):
         ctrl = Hybrid(scenario, horizon=2, retry=False, progress=False)
-    assert not ctrl.compiled and not list(cache_dir().glob("*jit-*"))
+    assert not ctrl.compiled and ctrl.kernel is None and not list(cache_dir().glob("*value-kernel-*"))
     ref = Hybrid(scenario, horizon=2, retry=False, progress=False, compiled=False)
     np.testing.assert_array_equal(simulate(scenario, ctrl, seed=2).states, simulate(scenario, ref, seed=2).states)
-    with pytest.raises(ConfigError, match="compiled.*could not compile"):
+    with pytest.raises(ConfigError, match="compiled.*could not compile the value kernel"):
         Hybrid(scenario, horizon=2, retry=False, progress=False, compiled=True)
 
 

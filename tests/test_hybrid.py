@@ -5,6 +5,7 @@ reference period keep this fast; the GPI cache is each test's own folder (confte
 from __future__ import annotations
 
 import dataclasses
+import gc
 import math
 import pickle
 
@@ -23,7 +24,9 @@ from trajtrack.fileio import cache_dir
 from trajtrack.controllers.gpi.settings import SolverSettings
 from trajtrack.controllers.gpi.solve import problem_key
 from trajtrack.controllers.hybrid import HybridSettings
-from trajtrack.controllers.value_tail import value_spline, value_tail
+from trajtrack.controllers.compiled import c_compiler
+from trajtrack.controllers.value_kernel import ValueKernel
+from trajtrack.controllers.value_tail import smooth_spline, value_spline, value_table, value_tail
 from trajtrack.dynamics import to_error
 from trajtrack.problem import stage_cost, state_cost
 from trajtrack.references import Lissajous
@@ -229,6 +232,84 @@ def test_integer_slice_reads_only_its_own_values(spacing):
         assert np.all(got >= V[tau].min() - 1e-9) and np.all(got <= V[tau].max() + 1e-9)
 
 
+# ---------------------------------------------------------------- value_kernel (C) against the references
+needs_cc = pytest.mark.skipif(c_compiler() is None, reason="no C compiler on this machine")
+
+
+def kernel_derivatives(kernel: ValueKernel) -> ca.Function:
+    """z (3,) -> the kernel's value, gradient (1, 3) and Hessian (3, 3), through CasADi's own
+    derivatives of the external function (what the NLP's exact Hessian calls)."""
+    z = ca.SX.sym("z", 3)
+    v = kernel(z, kernel.id)
+    return ca.Function("k", [z], [v, ca.jacobian(v, z), ca.hessian(v, z)[0]])
+
+
+@needs_cc
+@pytest.mark.parametrize("spacing", ["uniform", "quadratic"])
+@pytest.mark.parametrize("shape", [(7, 6, 8), (3, 4, 3), (5, 9, 5)])
+def test_kernel_is_the_spline_with_its_derivatives(spacing, shape):
+    """The C kernel against SciPy's spline (value and every first and second partial) and
+    against CasADi's B-spline Functions (the virtual machine's tail, edges included)."""
+    nx, ny, ntheta = shape
+    grid = Grid(nx=nx, ny=ny, ntheta=ntheta, extent=1.7, spacing=spacing)
+    rng = np.random.default_rng(nx + 10 * ny + 100 * ntheta)
+    nt = 3
+    V = rng.uniform(0.0, 10.0, (nt, ntheta, nx, ny))
+    knots, coeffs, pitch = value_table(fake_solution(grid, V))
+    kernel = ValueKernel(knots, coeffs)
+    D, f = kernel_derivatives(kernel), smooth_spline("value", knots, coeffs)
+    z = ca.MX.sym("z", 3)
+    R = ca.Function("r", [z], [f(z), ca.jacobian(f(z), z), ca.hessian(f(z), z)[0]])
+    unit = np.eye(3, dtype=int)
+    e = grid.extent
+    edges = np.array([[th, x, y] for th in (-math.pi, 0.4, math.pi) for x in (-e, 0.1, e) for y in (-e, 0.2, e)])
+    for tau in range(nt):
+        pts = random_points(rng, grid, 30)
+        shift = [0.0, 0.0, tau * pitch]
+        for pt in np.concatenate([pts, edges]):
+            for got, want in zip(D(pt + shift), R(pt + shift)):
+                np.testing.assert_allclose(np.array(got), np.array(want), rtol=1e-12, atol=1e-10)
+        pts[:4, 2] = -e                          # p̃y = +extent is the gap's knot: one-sided there
+        out = [D(pt + shift) for pt in pts]
+        np.testing.assert_allclose([float(o[0]) for o in out], reference_spline(grid, V[tau], pts), atol=1e-10)
+        for i in range(3):
+            np.testing.assert_allclose([float(o[1][i]) for o in out],
+                                       reference_spline(grid, V[tau], pts, tuple(unit[i])), rtol=1e-9, atol=1e-8)
+            for j in range(3):
+                np.testing.assert_allclose([float(o[2][i, j]) for o in out],
+                                           reference_spline(grid, V[tau], pts, tuple(unit[i] + unit[j])),
+                                           rtol=1e-8, atol=1e-7)
+
+
+@needs_cc
+def test_kernel_tables_are_their_own_and_released():
+    """Two tables side by side give their own values; a collected kernel frees its slot (the
+    next table takes its id) and its id then evaluates to NaN, never to a value; a pickled
+    kernel registers its table again; a table of the wrong shape is refused."""
+    grid = Grid(nx=5, ny=5, ntheta=4, extent=1.0)
+    tables = [value_table(fake_solution(grid, np.full((2, 4, 5, 5), c))) for c in (2.5, -4.0)]
+    a, b = (ValueKernel(k, c) for k, c, _ in tables)
+    assert a.id != b.id
+    pt = [0.3, 0.2, -0.1]
+    assert float(kernel_derivatives(a)(pt)[0]) == pytest.approx(2.5, abs=1e-12)
+    assert float(kernel_derivatives(b)(pt)[0]) == pytest.approx(-4.0, abs=1e-12)
+    gone, probe = b.id, kernel_derivatives(b)
+    del b
+    gc.collect()
+    try:
+        freed = float(probe(pt)[0])
+    except RuntimeError:                         # compiled callers stop on the kernel's error flag
+        freed = math.nan
+    assert math.isnan(freed)
+    c = ValueKernel(*tables[0][:2])
+    assert c.id == gone
+    clone = pickle.loads(pickle.dumps(c))
+    assert clone.id not in (a.id, c.id)
+    assert float(kernel_derivatives(clone)(pt)[0]) == pytest.approx(2.5, abs=1e-12)
+    with pytest.raises(ValueError, match="do not fit"):
+        ValueKernel(tables[0][0], tables[0][1][:, :, :-1])
+
+
 # ---------------------------------------------------------------- value_tail
 def test_value_tail_clips_wraps_and_adds_the_quadratic():
     grid = Grid(nx=5, ny=6, ntheta=6, extent=1.5)
@@ -308,8 +389,9 @@ def test_tail_slice_is_the_end_of_the_horizon(sc, hyb):
     nt, T = sc.period_steps, hyb.settings.horizon
     for t in range(0, 3 * nt + 1):
         tp = hyb.tail_parameters(t)
-        assert tp.shape == (1,) and tp[0] == (t + T) % nt
-    assert hyb.objective.size_in(1) == (hyb.parameters(np.zeros(3), hyb.reference_window(0)).size + 1, 1)
+        assert tp[0] == (t + T) % nt
+        assert list(tp[1:]) == ([] if hyb.kernel is None else [hyb.kernel.id])   # the kernel's table
+    assert hyb.objective.size_in(1) == (hyb.parameters(np.zeros(3), hyb.reference_window(0)).size + tp.size, 1)
 
 
 @pytest.mark.parametrize("t,far", [(0, False), (3, True), (7, True), (9, False)])

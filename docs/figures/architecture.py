@@ -29,7 +29,7 @@ ROWS: list[tuple[int, list[str | None]]] = [
     (0, ["problem", "scenario", "plants.kinematic", "dynamics", "plants.params", "fileio", "references",
          "validation", "errors"]),
     (1, ["metrics", "plants", "plants.mujoco", "progress", "interrupts", "cluster", "statistics"]),
-    (2, ["controllers.compiled", "controllers.base", "controllers.jit_cache", "controllers.settings",
+    (2, ["controllers.value_kernel", "controllers.compiled", "controllers.base", "controllers.settings",
          "controllers.risk", "controllers.route"]),
     (2, ["controllers.gpi", "controllers.gpi.policy", "controllers.gpi.solve", "controllers.gpi.cache",
          "controllers.gpi.settings", "controllers.gpi.distributed", "controllers.gpi.kernels",

@@ -9,25 +9,22 @@ iterates as CasADi's virtual machine, 1.2–1.5 times faster a step
 cc or clang on the PATH) and $TRAJTRACK_COMPILE is not "0"; a failed compile then warns
 once and keeps the virtual machine.
 
-The hybrid's NLP holds its value's B-spline table, which C would repeat in every
-derivative (about 500 MB on cluttered); there only the CEC stages, one SX function, and
-its derivatives are compiled, by CasADi's just-in-time compiler (:func:`jit_options`)
-through the caching compiler command :mod:`trajtrack.controllers.jit_cache`.
+The hybrid's NLP calls its value through the C kernel of
+:mod:`~trajtrack.controllers.value_kernel` (built here the same way, ``value-kernel-<hash>.so``),
+not CasADi's B-spline Functions, whose table C would repeat in every derivative (about
+500 MB on cluttered).
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
-import shlex
 import shutil
 import subprocess
-import sys
 import tempfile
 import warnings
-from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator, Sequence
+from typing import Sequence
 
 import casadi as ca
 
@@ -66,23 +63,22 @@ def _source(solver: ca.Function) -> str:
     return gen.dump()
 
 
-def libraries(solvers: Sequence[ca.Function]) -> list[Path | Exception]:
-    """The compiled library of each solver's functions, or the error that kept it from being
-    built (RuntimeError with the compiler's last line, or OSError). The missing ones are
-    compiled side by side into the cache; each is written whole or not at all (compiled to a
-    temporary beside it, then os.replace)."""
+def libraries(sources: Sequence[str], stem: str = "nlp", what: str = "the NLP") -> list[Path | Exception]:
+    """The shared library ``<stem>-<hash>.so`` of each C source, or the error that kept it from
+    being built (RuntimeError with the compiler's last line, or OSError). The missing ones are
+    compiled side by side into the cache (``what`` names them on the progress bar); each is
+    written whole or not at all (compiled to a temporary beside it, then os.replace)."""
     folder, cc = cache_dir(), c_compiler()
     if cc is None:
-        return [RuntimeError("no C compiler found")] * len(solvers)
+        return [RuntimeError("no C compiler found")] * len(sources)
     out: list[Path | Exception] = []
     jobs: dict[Path, tuple[subprocess.Popen, Path, Path]] = {}
     try:
         folder.mkdir(parents=True, exist_ok=True)
-        remove_stale(folder, ".nlp-*.tmp*")
-        for solver in solvers:
-            source = _source(solver)
+        remove_stale(folder, f".{stem}-*.tmp*")
+        for source in sources:
             key = hashlib.sha256("\n".join([ca.__version__, cc, *FLAGS, source]).encode()).hexdigest()
-            path = folder / f"nlp-{key[:24]}.so"
+            path = folder / f"{stem}-{key[:24]}.so"
             out.append(path)
             if path.is_file() or path in jobs:
                 continue
@@ -93,7 +89,7 @@ def libraries(solvers: Sequence[ca.Function]) -> list[Path | Exception]:
             so_file = c_file.with_suffix(".so")
             jobs[path] = (subprocess.Popen([cc, *FLAGS, str(c_file), "-o", str(so_file)], stdout=subprocess.PIPE,
                                            stderr=subprocess.STDOUT, text=True), c_file, so_file)
-        with bar(len(jobs), "compiling the NLP (once; cached)", "library", enabled=bool(jobs), delay=0.5) as done:
+        with bar(len(jobs), f"compiling {what} (once; cached)", "library", enabled=bool(jobs), delay=0.5) as done:
             for path, (proc, _, so_file) in jobs.items():
                 text, _ = proc.communicate()
                 done.update()
@@ -104,7 +100,7 @@ def libraries(solvers: Sequence[ca.Function]) -> list[Path | Exception]:
                     lines = text.strip().splitlines() or [f"exit status {proc.returncode}"]
                     out = [RuntimeError(lines[-1]) if p == path else p for p in out]
     except OSError as exc:                     # the libraries already built stay usable
-        out = [p if isinstance(p, Path) and p.is_file() else exc for p in out] + [exc] * (len(solvers) - len(out))
+        out = [p if isinstance(p, Path) and p.is_file() else exc for p in out] + [exc] * (len(sources) - len(out))
     finally:
         for proc, c_file, so_file in jobs.values():
             if proc.poll() is None:            # interrupted: stop the compiler
@@ -121,7 +117,7 @@ def compiled_solvers(solvers: Sequence[ca.Function], plugins: Sequence[str], opt
     ``options`` (``expand`` set False: nothing is left to expand). One that cannot be built:
     with ``strict`` a ConfigError naming ``compiled``, else a warning and the solver itself."""
     out = []
-    for solver, plugin, opts, path in zip(solvers, plugins, options, libraries(solvers)):
+    for solver, plugin, opts, path in zip(solvers, plugins, options, libraries([_source(s) for s in solvers])):
         if isinstance(path, Exception):
             if strict:
                 raise ConfigError("compiled", f"could not compile the NLP: {path}") from None
@@ -131,31 +127,3 @@ def compiled_solvers(solvers: Sequence[ca.Function], plugins: Sequence[str], opt
         else:
             out.append(ca.nlpsol(solver.name(), plugin, str(path), {**opts, "expand": False}))
     return out
-
-
-def jit_options(compiler: str) -> dict:
-    """Options of an SX Function compiled by CasADi's jit when created, and so are its
-    derivatives two levels down (the gradient and Hessian an NLP takes of it), each object
-    through :mod:`~trajtrack.controllers.jit_cache` into the cache folder. Create it inside
-    :func:`jit_folder`."""
-    folder = cache_dir()
-    remove_stale(folder, ".jit-*.tmp*")
-    command = " ".join(map(shlex.quote, [sys.executable, str(Path(__file__).with_name("jit_cache.py")),
-                                         str(folder), compiler]))
-    opts = {"jit": True, "compiler": "shell", "jit_cleanup": False,     # jit_folder removes the files
-            "jit_options": {"compiler": command, "flags": list(FLAGS[:1]), "verbose": False, "cleanup": False}}
-    return {**opts, "der_options": {**opts, "der_options": opts}}
-
-
-@contextmanager
-def jit_folder() -> Iterator[None]:
-    """Run the block in a fresh temporary working folder, removed after with everything in it:
-    CasADi's jit writes its sources, objects and libraries to the working folder (a library
-    stays loaded once its file is gone)."""
-    here = os.getcwd()
-    with tempfile.TemporaryDirectory(prefix="trajtrack-jit-") as folder:
-        os.chdir(folder)
-        try:
-            yield
-        finally:
-            os.chdir(here)

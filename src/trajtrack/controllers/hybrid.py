@@ -5,6 +5,7 @@ V(t + T, e_T) of the scenario, so a short horizon sees the long run and the nois
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 import warnings
 from dataclasses import dataclass
@@ -15,14 +16,13 @@ import numpy as np
 
 from .. import validation as check
 from ..errors import ConfigError
-from ..progress import bar
 from ..scenario import Scenario
 from .cec import CEC
 from .cec_settings import CECSettings
-from .compiled import c_compiler, jit_folder, jit_options
 from .gpi.settings import SolverSettings
 from .gpi.solve import solve_policy
-from .value_tail import value_spline, value_tail
+from .value_kernel import ValueKernel
+from .value_tail import smooth_spline, value_table, value_tail
 
 
 DEFAULT_GPI = SolverSettings(margin=0.0)   # the hybrid's GPI solve (see HybridSettings)
@@ -40,9 +40,10 @@ class HybridSettings(CECSettings):
       0.16). Its ``grid`` and ``transitions`` are also flat options.
     - ``value_weight``: scales the value tail.
     - ``cache``, ``progress``: as for GPI.
-    - ``compiled``: as CEC's, but only the CEC stages and their derivatives are compiled
-      (CasADi's jit, cached; :mod:`trajtrack.controllers.compiled`): the value's B-spline
-      table would be repeated in every derivative's C (about 500 MB on cluttered).
+    - ``compiled``: as CEC's; the value is then evaluated by a C kernel
+      (:mod:`~trajtrack.controllers.value_kernel`, compiled once and cached) and the whole
+      NLP is compiled, as CEC's; without, by CasADi's B-spline Functions on its virtual
+      machine (the same values to rounding).
 
     ``weights`` None means the scenario's (the value is in them), not CEC's tuned ones;
     ``retry_max_iter`` stays 300: the hybrid's retries are rare and converge (up to 49
@@ -89,14 +90,16 @@ class Hybrid(CEC):
 
         γ^T·(value_weight·Ṽ_τ(e_T) + w_T·(p̃_Tᵀ Q p̃_T + q h(θ̃_T))),   τ = (t + T) mod nt,
 
-    Ṽ the B-spline of the solved V (:func:`~trajtrack.controllers.value_tail.value_spline`),
+    Ṽ the B-spline of the solved V (:func:`~trajtrack.controllers.value_tail.value_table`),
     extended off the grid by κ‖p̃ − clip(p̃)‖², κ = max(Q)/(1 − γ) (the cost of keeping that
     error forever). τ is an NLP parameter, so the NLP is built once. The stage costs use the
     scenario's weights, the ones V was solved with. Options: :class:`HybridSettings`.
 
     ``solution`` is the GPI :class:`~trajtrack.controllers.gpi.Solution` (solved or loaded
-    from the cache); ``value`` the spline; ``build_time_s`` covers the GPI solve (or load),
-    the spline fit and the NLP build.
+    from the cache); ``kernel`` the spline in C (:class:`~trajtrack.controllers.value_kernel.ValueKernel`,
+    on compiled code) or ``value`` the spline's CasADi Function (on the virtual machine), the
+    other None; ``build_time_s`` covers the GPI solve (or load), the spline fit and the NLP
+    build.
     """
 
     name = "hybrid"
@@ -108,53 +111,53 @@ class Hybrid(CEC):
         t0 = time.perf_counter()
         self.solution = solve_policy(scenario, dataclasses.replace(s.gpi, weights=s.weights), cache=s.cache,
                                      progress=s.progress)
-        self.value, self.pitch = value_spline(self.solution)
+        self._knots, self._coeffs, self.pitch = value_table(self.solution)
         self.kappa = max(s.weights.Q) / (1.0 - s.weights.gamma)
+        self.kernel: ValueKernel | None = None
+        self.value: ca.Function | None = None
         prepared = time.perf_counter() - t0
         super().__init__(scenario, s)
         self.build_time_s += prepared
 
     def _build(self) -> None:
-        """CEC's build; with ``compiled``, the stages and their derivatives compiled by
-        CasADi's jit (:func:`~trajtrack.controllers.compiled.jit_options`, in a temporary
-        working folder). A compile that fails warns and builds on the virtual machine
-        ("auto"), or raises ConfigError naming ``compiled`` (True)."""
+        """CEC's build with the value tail: on compiled code, from the C kernel (made once); a
+        kernel that cannot be built warns and keeps CasADi's B-spline Functions on the virtual
+        machine ("auto"), or raises ConfigError naming ``compiled`` (True)."""
         s = self.settings
-        self._jit: dict | None = None
-        if self._compiling():
-            self._jit = jit_options(c_compiler())
+        if self.kernel is None and self._compiling():
             try:
-                # drawn only when it takes long: the first build compiles (seconds), later ones load
-                with jit_folder(), bar(1, "compiling the hybrid's stages (once; cached)", "build",
-                                       enabled=s.progress, delay=1.0) as done:
-                    super()._build()
-                    done.update()
-                self.compiled = True
-                return
-            except RuntimeError as exc:
+                self.kernel = ValueKernel(self._knots, self._coeffs)
+            except (RuntimeError, OSError) as exc:
                 reason = next((line for line in reversed(str(exc).splitlines()) if line.strip()), "failed")
                 if s.compiled is True:
-                    raise ConfigError("compiled", f"could not compile the hybrid's stages: {reason}") from None
-                warnings.warn(f"trajtrack: could not compile the hybrid's stages ({reason}); solving without "
-                              "compiled code", RuntimeWarning, stacklevel=2)
-                self._jit = None
+                    raise ConfigError("compiled", f"could not compile the value kernel: {reason}") from None
+                warnings.warn(f"trajtrack: could not compile the value kernel ({reason}); solving without "
+                              "compiled code", RuntimeWarning, stacklevel=3)
+        if self.kernel is None and self.value is None:
+            self.value = smooth_spline("value", self._knots, self._coeffs)
         super()._build()
 
     def _nlp(self, w: ca.SX, p: ca.SX, J: ca.SX, g: ca.SX, e_T: ca.SX) -> dict[str, Any]:
-        """The CEC stages as one SX function (compiled with ``compiled``) inside an MX problem
-        whose tail is the value spline (a B-spline has no SX form, so this problem is not
-        expanded)."""
+        """CEC's problem with the value tail. With the kernel, all SX, the kernel a call node
+        and its table id a last parameter (compiled whole, as CEC's); else the CEC stages as
+        one SX function inside an MX problem whose tail is the B-spline Function (which has no
+        SX form)."""
         s, wt = self.settings, self.weights
-        stages = ca.Function("stages", [w, p], [J, g, e_T], self._jit or {})
-        W, P, tau = ca.MX.sym("w", w.numel()), ca.MX.sym("p", p.numel()), ca.MX.sym("tau")
-        J_stages, G, e = stages(W, P)
-        tail = s.value_weight * value_tail(self.value, self.pitch, tau, e, self.solution.grid.extent,
-                                               self.kappa)
+        if self.kernel is not None:
+            tau, table = ca.SX.sym("tau"), ca.SX.sym("table")
+            W, P, e = w, ca.vertcat(p, tau, table), e_T
+            spline = functools.partial(self.kernel, table=table)
+        else:
+            W, P0, tau = ca.MX.sym("w", w.numel()), ca.MX.sym("p", p.numel()), ca.MX.sym("tau")
+            J, g, e = ca.Function("stages", [w, p], [J, g, e_T])(W, P0)
+            P, spline = ca.vertcat(P0, tau), self.value
+        tail = s.value_weight * value_tail(spline, self.pitch, tau, e, self.solution.grid.extent, self.kappa)
         if s.terminal_weight:
             tail = tail + self._terminal_guess(e)
-        return {"x": W, "p": ca.vertcat(P, tau), "f": J_stages + wt.gamma ** s.horizon * tail, "g": G}
+        return {"x": W, "p": P, "f": J + wt.gamma ** s.horizon * tail, "g": g}
 
     def tail_parameters(self, t: int) -> np.ndarray:
         """τ = (t + T) mod nt, the value slice at the end of the horizon (CEC's sub-step
-        ``lag`` shifts the planned reference only)."""
-        return np.array([float((t + self.settings.horizon) % self.scenario.period_steps)])
+        ``lag`` shifts the planned reference only), and the kernel's table id if it has one."""
+        tau = float((t + self.settings.horizon) % self.scenario.period_steps)
+        return np.array([tau] if self.kernel is None else [tau, float(self.kernel.id)])

@@ -3,8 +3,10 @@ hybrid controller (issue #10).
 
 The solved V (nt, ntheta, nx, ny) becomes one constant cubic (C²) B-spline over
 (θ̃, p̃x, p̃y), periodic in θ̃ over [−π, π], on the grid's [−extent, extent] in p̃, with
-the nt time slices side by side along p̃y (:func:`value_spline`), so the slice τ = (t + T)
-mod nt is an NLP parameter, not a rebuild.
+the nt time slices side by side along p̃y (:func:`value_table`), so the slice τ = (t + T)
+mod nt is an NLP parameter, not a rebuild. It is evaluated by CasADi's B-spline Functions
+(:func:`value_spline`, on the virtual machine) or by the C kernel of
+:mod:`~trajtrack.controllers.value_kernel` (on compiled code).
 
 The cubic part is Schoenberg's variation-diminishing spline of the multilinear interpolant
 of V: each coefficient is that interpolant at the coefficient's Greville abscissa. It
@@ -18,6 +20,7 @@ minutes on the default grid's 1.8·10⁶ values; this fit takes about a second.)
 from __future__ import annotations
 
 import math
+from typing import Any, Callable
 
 import casadi as ca
 import numpy as np
@@ -86,14 +89,14 @@ def smooth_spline(name: str, knots: list[np.ndarray], coeffs: np.ndarray) -> ca.
                        {"custom_jacobian": grad, "jac_penalty": 0, "never_inline": True})
 
 
-def value_spline(solution: Solution) -> tuple[ca.Function, float]:
-    """V of ``solution`` as one cubic B-spline Function z (3,) = (θ̃ rad, p̃x m, Y m) -> V and
-    the slice pitch L (m): the nt slices V_τ lie side by side along Y = p̃y + τ·L, each on
-    its own clamped knots [−extent, extent] + τ·L and a free gap of 1 m to the next, so an
-    integer slice index τ (an NLP parameter) picks one slice exactly and every axis is
-    cubic. (A 4-D spline linear in τ crashed CasADi's Hessian, "double free", the second
-    derivative of a degree-1 axis.) Defined for θ̃ ∈ [−π, π] and p̃ on the grid (see
-    :func:`value_tail` for elsewhere)."""
+def value_table(solution: Solution) -> tuple[list[np.ndarray], np.ndarray, float]:
+    """V of ``solution`` as one cubic B-spline of z (3,) = (θ̃ rad, p̃x m, Y m): its knots per
+    axis, its coefficients (n_θ + 4, n_x, n_t·(n_y + 4) − 4) and the slice pitch L (m). The nt
+    slices V_τ lie side by side along Y = p̃y + τ·L, each on its own clamped knots
+    [−extent, extent] + τ·L and a free gap of 1 m to the next, so an integer slice index τ
+    (an NLP parameter) picks one slice exactly and every axis is cubic. (A 4-D spline linear
+    in τ crashed CasADi's Hessian, "double free", the second derivative of a degree-1 axis.)
+    Defined for θ̃ ∈ [−π, π] and p̃ on the grid (see :func:`value_tail` for elsewhere)."""
     g, V = solution.grid, solution.V
     nt = V.shape[0]
     kt, C = _axis(V, g.theta_nodes, 1, periodic=True)
@@ -103,13 +106,21 @@ def value_spline(solution: Solution) -> tuple[ca.Function, float]:
     gap = np.repeat(C[..., -1:], DEGREE + 1, axis=-1)         # the gap's own 4 coefficients
     stacked = np.concatenate([np.concatenate([C[i], gap[i]], axis=-1) for i in range(nt)], axis=-1)[..., :-4]
     knots_y = np.concatenate([ky + i * pitch for i in range(nt)])
-    return smooth_spline("value", [kt, kx, knots_y], stacked), pitch
+    return [kt, kx, knots_y], stacked, pitch
 
 
-def value_tail(spline: ca.Function, pitch: float, tau: ca.MX, e: ca.MX, extent: float, kappa: float) -> ca.MX:
-    """The tail cost at error e (3,) = (p̃x, p̃y, θ̃) in slice τ (an integer): V_τ(wrap(θ̃),
-    clip(p̃)) + κ·‖p̃ − clip(p̃)‖², clip to [−extent, extent] (a convex quadratic extension
-    off the grid)."""
+def value_spline(solution: Solution) -> tuple[ca.Function, float]:
+    """The B-spline of :func:`value_table` as a CasADi Function z (3,) -> V
+    (:func:`smooth_spline`), and the slice pitch L (m)."""
+    knots, coeffs, pitch = value_table(solution)
+    return smooth_spline("value", knots, coeffs), pitch
+
+
+def value_tail(spline: Callable[[Any], Any], pitch: float, tau: Any, e: Any, extent: float, kappa: float) -> Any:
+    """The tail cost at error e (3,) = (p̃x, p̃y, θ̃) in slice τ (an integer), SX or MX:
+    V_τ(wrap(θ̃), clip(p̃)) + κ·‖p̃ − clip(p̃)‖², clip to [−extent, extent] (a convex quadratic
+    extension off the grid); ``spline`` z (3,) -> V, the Function of :func:`value_spline` or the
+    C kernel (:mod:`~trajtrack.controllers.value_kernel`)."""
     theta = ca.atan2(ca.sin(e[2]), ca.cos(e[2]))
     p = e[:2]
     inside = ca.fmin(ca.fmax(p, -extent), extent)
