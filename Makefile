@@ -29,6 +29,7 @@ bench: $(STAMP)  # writes the results files the README cites
 	$(PY) benchmarks/hybrid_study.py --option slack_weight --values 1e4 3e4 1e5 3e5 --out benchmarks/results/hybrid_slack.md
 	$(PY) benchmarks/hybrid_study.py --option value_weight --values 0.5 1 2 4 --out benchmarks/results/hybrid_value_weight.md
 	$(PY) benchmarks/hybrid_study.py --option Q_scale --values 1 2 4 8 16 32 --out benchmarks/results/hybrid_q.md
+	$(PY) benchmarks/hybrid_study.py --option cec_weights_T --values 3 5 7 --out benchmarks/results/hybrid_cec_weights.md
 	$(PY) benchmarks/profile_hybrid.py --out benchmarks/results/hybrid_profile.md
 	sh benchmarks/run_safety.sh  # long (about an hour on 2 cores); resumable, writes benchmarks/results/safety.md
 

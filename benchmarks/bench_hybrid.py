@@ -185,8 +185,10 @@ def main() -> None:
            "| --- | --- | --- | --- | --- | --- |", *safety, ""] if safety else []),
         *(["## The hybrid compiled against CasADi's virtual machine (VM)", "",
             f"Seeds {a.seed_start}–{a.seed_start + a.compiled_seeds - 1}, the two alternating seed by seed; "
-            "compiled: the CEC stages and their derivatives by CasADi's jit (the default where a C compiler is "
-            "found, as in the tables above), the value spline on the VM. Columns as in cec.md; build s: VM / first "
+            "compiled: the whole NLP, its value by the C kernel (the default where a C compiler is found, as in "
+            "the tables above); VM: the value by CasADi's B-spline Functions. The same values to rounding; over a "
+            "run's 1,000 closed-loop steps those roundings can change an iterate and part the runs (max abs Δ "
+            "state). Columns as in cec.md; build s: VM / first "
             "compiled build with an empty cache for compiled code / compiled from that cache (GPI's policy cached "
             "in all three).", "", *COMPILED_HEADER, *compiled, ""] if compiled else []),
         "## Build time (s; one build each, this machine)", "",

@@ -97,7 +97,7 @@ def spline_us(hybrid: Hybrid) -> list[float]:
     Functions' (MX)."""
     kernel, sx, mx = hybrid.kernel, ca.SX.sym("z", 3), ca.MX.sym("z", 3)
     out = [math.nan] * 3 if kernel is None else []
-    tails = [(mx, value_tail.smooth_spline("value", hybrid._knots, hybrid._coeffs)(mx))]
+    tails = [(mx, value_tail.value_spline(hybrid.solution)[0](mx))]
     if kernel is not None:
         tails.insert(0, (sx, kernel(sx, kernel.id)))
     for z, v in tails:

@@ -20,6 +20,7 @@ import numpy as np
 
 from trajtrack import Scenario, simulate
 from trajtrack.controllers import CEC, Hybrid
+from trajtrack.controllers.value_tail import value_spline
 from trajtrack.plots import draw_robot, draw_scene, plt, save_figure
 from trajtrack.problem import obstacle_arrays
 
@@ -65,7 +66,8 @@ def main() -> None:
     tau = (k + T) % sc.period_steps
     pts = np.stack([np.full(X.size, e_th), X.ravel(),
                     Y.ravel() + tau * hybrid.pitch])
-    V = np.asarray(hybrid.value.map(X.size)(pts)).reshape(X.shape)
+    spline, _ = value_spline(hybrid.solution)         # the kernel's spline as a CasADi Function
+    V = np.asarray(spline.map(X.size)(pts)).reshape(X.shape)
     im = ax.pcolormesh(X + r_T[0], Y + r_T[1], np.log10(V), cmap="viridis", alpha=0.55, shading="auto", zorder=1)
     fig.colorbar(im, ax=ax, label=f"log10 V(t+T, p = r_(t+T) + p̃), θ̃ = {e_th:.2f} rad (the hybrid's plan's)")
     window = sc.reference_table[[(k + i) % sc.period_steps for i in range(-4, 12)]]
