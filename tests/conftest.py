@@ -8,7 +8,14 @@ import pytest
 os.environ.setdefault("RAY_AUTH_MODE", "disabled")
 
 from trajtrack import Scenario
+from trajtrack.controllers.compiled import c_compiler
 from trajtrack.references import Lissajous
+
+
+def pytest_runtest_setup(item):
+    """A test marked ``needs_cc`` is skipped where no C compiler is found."""
+    if item.get_closest_marker("needs_cc") and c_compiler() is None:
+        pytest.skip("no C compiler on this machine")
 
 
 @pytest.fixture(autouse=True)

@@ -17,7 +17,6 @@ from trajtrack.controllers.compiled import c_compiler, compile_wanted
 from trajtrack.fileio import cache_dir
 from trajtrack.references import Lissajous
 
-needs_cc = pytest.mark.skipif(c_compiler() is None, reason="no C compiler on this machine")
 
 
 @pytest.fixture
@@ -26,7 +25,7 @@ def scenario():
     return Scenario(reference=Lissajous(period=10.0))
 
 
-@needs_cc
+@pytest.mark.needs_cc
 def test_compiled_cec_gives_the_virtual_machine_run_and_is_cached(scenario, monkeypatch):
     vm = CEC(scenario, horizon=4, compiled=False)
     assert not vm.compiled
@@ -49,7 +48,7 @@ def test_compiled_cec_gives_the_virtual_machine_run_and_is_cached(scenario, monk
     np.testing.assert_array_equal(simulate(scenario, again, seed=0).states, simulate(scenario, fast, seed=0).states)
 
 
-@needs_cc
+@pytest.mark.needs_cc
 def test_a_different_nlp_gets_its_own_library(scenario):
     CEC(scenario, horizon=3, compiled=True, retry=False)
     CEC(scenario, horizon=3, compiled=True, retry=False, terminal_weight=2.0)
@@ -80,7 +79,7 @@ def test_when_auto_compiles(monkeypatch):
         compile_wanted(True)
 
 
-@needs_cc
+@pytest.mark.needs_cc
 def test_compiled_hybrid_gives_the_virtual_machine_run_and_is_cached(scenario, monkeypatch):
     vm = Hybrid(scenario, horizon=2, retry=False, compiled=False, progress=False)
     fast = Hybrid(scenario, horizon=2, retry=False, compiled=True, progress=False)

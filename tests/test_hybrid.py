@@ -24,7 +24,6 @@ from trajtrack.fileio import cache_dir
 from trajtrack.controllers.gpi.settings import SolverSettings
 from trajtrack.controllers.gpi.solve import problem_key
 from trajtrack.controllers.hybrid import HybridSettings
-from trajtrack.controllers.compiled import c_compiler
 from trajtrack.controllers.value_kernel import ValueKernel
 from trajtrack.controllers.value_tail import smooth_spline, value_spline, value_table, value_tail
 from trajtrack.dynamics import to_error
@@ -233,9 +232,6 @@ def test_integer_slice_reads_only_its_own_values(spacing):
 
 
 # ---------------------------------------------------------------- value_kernel (C) against the references
-needs_cc = pytest.mark.skipif(c_compiler() is None, reason="no C compiler on this machine")
-
-
 def kernel_derivatives(kernel: ValueKernel) -> ca.Function:
     """z (3,) -> the kernel's value, gradient (1, 3) and Hessian (3, 3), through CasADi's own
     derivatives of the external function (what the NLP's exact Hessian calls)."""
@@ -244,7 +240,7 @@ def kernel_derivatives(kernel: ValueKernel) -> ca.Function:
     return ca.Function("k", [z], [v, ca.jacobian(v, z), ca.hessian(v, z)[0]])
 
 
-@needs_cc
+@pytest.mark.needs_cc
 @pytest.mark.parametrize("spacing", ["uniform", "quadratic"])
 @pytest.mark.parametrize("shape", [(7, 6, 8), (3, 4, 3), (5, 9, 5)])
 def test_kernel_is_the_spline_with_its_derivatives(spacing, shape):
@@ -281,7 +277,7 @@ def test_kernel_is_the_spline_with_its_derivatives(spacing, shape):
                                            rtol=1e-8, atol=1e-7)
 
 
-@needs_cc
+@pytest.mark.needs_cc
 def test_kernel_tables_are_their_own_and_released():
     """Two tables side by side give their own values; a collected kernel frees its slot (the
     next table takes its id) and its id then evaluates to NaN, never to a value; a pickled

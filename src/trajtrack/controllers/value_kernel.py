@@ -30,9 +30,10 @@ NAME = "trajtrack_value"
 
 
 @functools.lru_cache(maxsize=1)
-def _library() -> tuple[ctypes.CDLL, str]:
-    """The kernel library, compiled (once; cached) and loaded with global symbols, and its
-    path; RuntimeError or OSError when it cannot be built or loaded."""
+def _library() -> tuple[ctypes.CDLL, str, ca.Function]:
+    """The kernel library, compiled (once; cached) and loaded with global symbols, its path and
+    its CasADi external function (one for every table: the id is its last input); RuntimeError
+    or OSError when it cannot be built or loaded."""
     path = libraries([SOURCE.read_text(encoding="utf-8")], "value-kernel", "the value kernel")[0]
     if isinstance(path, Exception):
         raise path
@@ -42,7 +43,7 @@ def _library() -> tuple[ctypes.CDLL, str]:
     lib.trajtrack_table_register.restype = size
     lib.trajtrack_table_release.argtypes = [size]
     lib.trajtrack_table_release.restype = None
-    return lib, str(path)
+    return lib, str(path), ca.external(NAME, str(path))
 
 
 class ValueKernel:
@@ -59,14 +60,13 @@ class ValueKernel:
         if coeffs.shape != tuple(len(k) - 4 for k in knots) or min(map(len, knots)) < 8:
             raise ValueError(f"coefficients {coeffs.shape} do not fit knots {[len(k) for k in knots]}")
         self.knots, self.coeffs = knots, coeffs
-        lib, path = _library()
+        lib, _, self.function = _library()
         array = ctypes.POINTER(ctypes.c_double)
         args = [a for k in knots for a in (k.ctypes.data_as(array), len(k))]
         self.id = int(lib.trajtrack_table_register(*args, coeffs.ctypes.data_as(array)))
         if self.id < 0:
             raise RuntimeError("the value kernel could not take another table (memory or its 4096 slots)")
         weakref.finalize(self, lib.trajtrack_table_release, self.id)
-        self.function = ca.external(NAME, path)
 
     def __getstate__(self) -> dict:
         return {"knots": self.knots, "coeffs": self.coeffs}
