@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import reprlib
 from typing import Any, Iterable, Sequence, TypeVar
 
 import numpy as np
@@ -20,15 +21,37 @@ from .errors import ConfigError
 
 T = TypeVar("T")
 
+MOST_SEED = 2**63 - 1      # the largest noise seed (or first seed) accepted
+MOST_RUNS = 100_000        # seeds of one study, trials of one search
+MOST_NAME = 200            # characters of a name (a variant's, a controller's)
+
+_SHORT = reprlib.Repr()
+_SHORT.maxlevel, _SHORT.maxstring, _SHORT.maxlong, _SHORT.maxother = 3, 60, 40, 60
+
+
+def shown(value: Any) -> str:
+    """``value`` as a message shows it: its repr, shortened (long lists, strings and
+    integers elided), cheap however large the value."""
+    if isinstance(value, np.ndarray) and value.size > 6:
+        return f"array of shape {value.shape}"
+    try:
+        return _SHORT.repr(value)
+    except ValueError:  # an integer past Python's digit limit for str()
+        return f"an integer of {value.bit_length()} bits" if isinstance(value, int) else type(value).__name__
+
 
 def _is_number(value: Any) -> bool:
     return not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating))
 
 
 def finite(field: str, value: Any) -> float:
-    """A finite real number (not a bool)."""
-    if not _is_number(value) or not math.isfinite(value):
-        raise ConfigError(field, f"must be a finite number, got {value!r}")
+    """A finite real number (not a bool); an integer too large for a float is refused."""
+    try:
+        ok = _is_number(value) and math.isfinite(float(value))
+    except OverflowError:
+        ok = False
+    if not ok:
+        raise ConfigError(field, f"must be a finite number, got {shown(value)}")
     return float(value)
 
 
@@ -44,7 +67,7 @@ def number(field: str, value: Any, low: float | None = None, high: float | None 
             lo = "" if low is None else f"{'(' if low_open else '['}{low}"
             hi = "" if high is None else f"{high}{')' if high_open else ']'}"
             what = f"in {lo or '(-inf'}, {hi or 'inf)'}"
-        raise ConfigError(field, f"must be {what}, got {value!r}")
+        raise ConfigError(field, f"must be {what}, got {shown(value)}")
     return x
 
 
@@ -58,32 +81,43 @@ def non_negative(field: str, value: Any) -> float:
     return number(field, value, low=0.0, what="a non-negative finite number")
 
 
-def integer(field: str, value: Any, least: int = 1) -> int:
-    """An integer >= ``least`` (not a bool, not a float)."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < least:
+def integer(field: str, value: Any, least: int = 1, most: int | None = None) -> int:
+    """An integer in [``least``, ``most``] (not a bool, not a float)."""
+    if (isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < least
+            or (most is not None and value > most)):
         what = "a positive integer" if least == 1 else f"an integer >= {least}"
-        raise ConfigError(field, f"must be {what}, got {value!r}")
+        if most is not None:
+            what = f"an integer from {least} to {most:,}"
+        raise ConfigError(field, f"must be {what}, got {shown(value)}")
     return int(value)
+
+
+def name(field: str, value: Any, most: int = MOST_NAME) -> str:
+    """A non-empty string of at most ``most`` printable characters (no newline, no NUL)."""
+    if not isinstance(value, str) or not value or len(value) > most or not value.isprintable():
+        raise ConfigError(field, f"must be a non-empty string of at most {most} printable characters, "
+                                 f"got {shown(value)}")
+    return value
 
 
 def boolean(field: str, value: Any) -> bool:
     """true or false (not 0/1)."""
     if not isinstance(value, (bool, np.bool_)):
-        raise ConfigError(field, f"must be true or false, got {value!r}")
+        raise ConfigError(field, f"must be true or false, got {shown(value)}")
     return bool(value)
 
 
 def one_of(field: str, value: Any, choices: Sequence[T]) -> T:
     """One of ``choices``."""
     if isinstance(value, bool) or value not in choices:
-        raise ConfigError(field, f"must be one of {', '.join(map(str, choices))}, got {value!r}")
+        raise ConfigError(field, f"must be one of {', '.join(map(str, choices))}, got {shown(value)}")
     return value
 
 
 def vector(field: str, value: Any, n: int) -> tuple[float, ...]:
     """A sequence of ``n`` finite numbers, as a tuple of floats."""
     if not isinstance(value, (list, tuple, np.ndarray)) or len(value) != n:
-        raise ConfigError(field, f"must be a list of {n} numbers, got {value!r}")
+        raise ConfigError(field, f"must be a list of {n} numbers, got {shown(value)}")
     return tuple(finite(f"{field}[{i}]", v) for i, v in enumerate(value))
 
 
