@@ -54,15 +54,34 @@ def write_json(path: str | Path, obj: Any) -> Path:
     return atomic_write(path, json.dumps(obj, indent=2, allow_nan=False) + "\n")
 
 
+MOST_TOML_BYTES = 16 * 2**20   # a configuration file larger than this is refused unread
+
+
+def loads_toml(text: str, where: str) -> dict[str, Any]:
+    """Parse TOML text; malformed text (nested too deep for the parser, integers past
+    Python's digit limit included) raises ConfigError naming ``where``."""
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(where, f"malformed TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(where, "malformed TOML: arrays or tables nested too deep") from None
+    except ValueError as exc:     # e.g. an integer of over 4300 digits
+        raise ConfigError(where, f"malformed TOML: {str(exc).split(';')[0]}") from None
+
+
 def read_toml(path: str | Path) -> dict[str, Any]:
-    """Parse a TOML file; a missing or malformed file raises ConfigError naming it."""
+    """Parse a TOML file; a missing, oversized or malformed file raises ConfigError naming it."""
     p = Path(path)
     if not p.is_file():
         raise ConfigError(str(path), "no such file")
+    if p.stat().st_size > MOST_TOML_BYTES:
+        raise ConfigError(str(path), f"larger than {MOST_TOML_BYTES // 2**20} MiB: not a configuration file")
     try:
-        return tomllib.loads(p.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        text = p.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
         raise ConfigError(str(path), f"malformed TOML: {exc}") from None
+    return loads_toml(text, str(path))
 
 
 def dumps_toml(data: dict[str, Any]) -> str:
