@@ -86,8 +86,8 @@ def test_cec_through_env_equals_simulate():
     np.testing.assert_allclose(-rewards.sum(), ref.metrics["mean_stage_cost"] * sc.steps, rtol=1e-9)
 
 
-def test_episodes_are_limited_by_gymnasium_time_limit():
-    assert gym.spec(ENV_ID).max_episode_steps == Scenario.default().steps
+def test_episodes_are_limited_by_the_scenario_steps():
+    assert gym.spec(ENV_ID).max_episode_steps is None  # the env truncates at its own scenario's steps
     sc = Scenario.default().replace(steps=7, obstacles=())
     states, _, terminated, truncated = drive(make(sc), lambda t, x: np.zeros(2), seed=0)
     assert truncated and not terminated and len(states) == 8

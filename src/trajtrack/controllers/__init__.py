@@ -7,7 +7,7 @@ import importlib
 from typing import Any
 
 from ..scenario import Scenario
-from .base import Controller, FunctionController, as_controller
+from .base import Controller, FunctionController, as_controller, check_scenario
 from .registry import REGISTRY, check_name, check_options, controller_class
 
 _LAZY = {"SimpleController": ".simple", "CEC": ".cec", "GPI": ".gpi", "Hybrid": ".hybrid"}
@@ -16,8 +16,9 @@ _LAZY = {"SimpleController": ".simple", "CEC": ".cec", "GPI": ".gpi", "Hybrid": 
 def make_controller(name: str, scenario: Scenario, /, **options: Any) -> Controller:
     """Build the registered controller ``name`` for ``scenario`` with keyword ``options``
     (or ``settings=`` a settings object). An unknown name or option raises ConfigError naming
-    it, before anything is built."""
+    it (a scenario that is not a Scenario names ``scenario``), before anything is built."""
     check_options(name, options)
+    check_scenario(scenario)
     return controller_class(name)(scenario, **options)
 
 
@@ -28,4 +29,4 @@ def __getattr__(name: str) -> Any:
 
 
 __all__ = ["CEC", "Controller", "FunctionController", "GPI", "Hybrid", "REGISTRY", "SimpleController", "as_controller",
-           "check_name", "check_options", "controller_class", "make_controller"]
+           "check_name", "check_scenario", "check_options", "controller_class", "make_controller"]

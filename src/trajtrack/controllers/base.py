@@ -9,7 +9,9 @@ scenario's unless tuned), ``build_time_s`` (one-off set-up time in s), ``compile
 ``status``. ``reset()`` is called before every run.
 
 A plain function ``f(t, state)`` is accepted where a controller is expected through
-:func:`as_controller`.
+:func:`as_controller`. :func:`control` is the one check of a control (v, ω), used on every
+controller output and every Gymnasium action; :func:`call_input` the check of a call's
+``(t, state)``, :func:`check_scenario` that of a scenario argument.
 """
 
 from __future__ import annotations
@@ -19,8 +21,41 @@ from typing import Any, Callable, ClassVar
 
 import numpy as np
 
+from .. import validation as check
 from ..errors import ConfigError
 from ..scenario import Scenario, Weights
+
+_REAL_KINDS = "iuf"  # numpy dtype kinds of real numbers: signed, unsigned, float
+
+
+def control(value: Any, field: str = "control") -> np.ndarray:
+    """``value`` as a control (v, ω) in m/s and rad/s: a float array of shape (2,), from two
+    real numbers (a sequence of two ints or floats, or an integer or float array of shape
+    (2,)); not bools, complex numbers, strings or objects. Non-finite numbers pass (the
+    caller decides what they mean); anything else is a ConfigError naming ``field``."""
+    try:
+        a = np.asarray(value)
+    except (TypeError, ValueError, OverflowError):
+        a = None
+    ok = a is not None and a.dtype.kind in _REAL_KINDS and a.shape == (2,)
+    if ok and not isinstance(value, np.ndarray):  # a bool among ints is an int to numpy
+        ok = not any(np.asarray(v).dtype.kind == "b" for v in value)
+    if not ok:
+        raise ConfigError(field, f"must be two real numbers (v, ω), e.g. a float array of shape (2,), "
+                                 f"got {check.shown(value)}")
+    return a.astype(float)
+
+
+def check_scenario(scenario: Any) -> Scenario:
+    """``scenario`` if it is a Scenario, else ConfigError naming ``scenario``."""
+    return check.instance("scenario", scenario, Scenario, "a trajtrack.Scenario")
+
+
+def call_input(t: Any, state: Any) -> tuple[int, np.ndarray]:
+    """A controller call's step index ``t`` (an integer >= 0) and ``state`` (three finite
+    numbers x, y in m and θ in rad, returned as a float array of shape (3,)); ConfigError
+    naming ``t`` or ``state`` otherwise."""
+    return check.integer("t", t, 0, check.MOST_SEED), np.array(check.vector("state", state, 3))
 
 
 class Controller(ABC):
@@ -30,8 +65,9 @@ class Controller(ABC):
     statuses: ClassVar[tuple[str, ...]] = ("ok",)
 
     def __init__(self, scenario: Scenario, weights: Weights | None = None) -> None:
-        self.scenario = scenario
-        self.weights: Weights = weights or scenario.weights
+        self.scenario = check_scenario(scenario)
+        self.weights: Weights = (scenario.weights if weights is None
+                                 else check.instance("weights", weights, Weights, "a trajtrack.Weights"))
         self.build_time_s = 0.0
         self.compiled = False
         self.status = self.statuses[0]
@@ -51,10 +87,13 @@ class Controller(ABC):
 
 
 class FunctionController(Controller):
-    """A plain function ``f(t, state) -> (v, ω)`` as a controller (status always "ok")."""
+    """A plain function ``f(t, state) -> (v, ω)`` as a controller (status always "ok"); what
+    it returns is checked by the simulator (:func:`control`)."""
 
     def __init__(self, scenario: Scenario, fn: Callable[[int, np.ndarray], Any]) -> None:
         super().__init__(scenario)
+        if not callable(fn):
+            raise ConfigError("fn", f"must be a function (t, state) -> (v, ω), got {check.shown(fn)}")
         self.fn = fn
         self.name = type(fn).__name__.lower()   # e.g. "function"
 
@@ -68,4 +107,5 @@ def as_controller(ctrl: Controller | Callable[[int, np.ndarray], Any], scenario:
         return ctrl
     if callable(ctrl):
         return FunctionController(scenario, ctrl)
-    raise ConfigError("controller", f"must be a Controller or a function (t, state) -> (v, ω), got {ctrl!r}")
+    raise ConfigError("controller", f"must be a Controller or a function (t, state) -> (v, ω), "
+                                    f"got {check.shown(ctrl)}")

@@ -6,6 +6,7 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
+from .. import validation as check
 from ..errors import ConfigError
 
 
@@ -38,7 +39,7 @@ REGISTRY: dict[str, type] = _Registry(simple=".simple:SimpleController", cec=".c
 def check_name(name: Any, field: str = "controller") -> str:
     """``name`` if it names a registered controller, else ConfigError naming ``field``."""
     if not isinstance(name, str) or name not in REGISTRY:
-        raise ConfigError(field, f"unknown controller {name!r} (choose from {', '.join(REGISTRY)})")
+        raise ConfigError(field, f"unknown controller {check.shown(name)} (choose from {', '.join(REGISTRY)})")
     return name
 
 
@@ -51,5 +52,6 @@ def check_options(name: Any, options: dict[str, Any], field: str = "controller")
     """Check keyword ``options`` of controller ``name`` against the settings its class
     declares (``settings_type``), without building it; ConfigError names a bad option."""
     settings_type = vars(controller_class(name, field)).get("settings_type")
+    check.instance("options", options, dict, "a dict of keyword options")
     if settings_type is not None:
         settings_type.make(**options)

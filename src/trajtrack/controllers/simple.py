@@ -9,7 +9,7 @@ import numpy as np
 from .. import validation as check
 from ..dynamics import wrap
 from ..scenario import Scenario
-from .base import Controller
+from .base import Controller, call_input
 from .settings import Settings
 
 
@@ -27,7 +27,8 @@ class SimpleSettings(Settings):
 
 
 class SimpleController(Controller):
-    """v = clip(k_v·‖p − r‖), ω = clip(k_ω·wrap(α − θ))."""
+    """v = clip(k_v·‖p − r‖), ω = clip(k_ω·wrap(α − θ)); a call's ``t`` and ``state`` are
+    checked (:func:`~trajtrack.controllers.base.call_input`)."""
 
     name = "simple"
     settings_type = SimpleSettings
@@ -37,6 +38,7 @@ class SimpleController(Controller):
         self.settings = SimpleSettings.make(settings, **options)
 
     def __call__(self, t: int, state: np.ndarray) -> np.ndarray:
+        t, state = call_input(t, state)
         sc, s = self.scenario, self.settings
         r = sc.ref(t)
         v = s.k_v * float(np.hypot(state[0] - r[0], state[1] - r[1]))
