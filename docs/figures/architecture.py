@@ -28,7 +28,7 @@ LAYERS = ["the problem", "measuring, services", "controllers", "running", "what 
 ROWS: list[tuple[int, list[str | None]]] = [
     (0, ["problem", "scenario", "plants.kinematic", "dynamics", "plants.params", "fileio", "references",
          "validation", "errors"]),
-    (1, ["metrics", "plants", "plants.mujoco", "progress", "interrupts", "cluster", "statistics"]),
+    (1, ["metrics", "plants", "plants.mujoco", "progress", "interrupts", "cluster", "statistics", "artefacts"]),
     (2, ["controllers.value_kernel", "controllers.compiled", "controllers.base", "controllers.settings",
          "controllers.risk", "controllers.route"]),
     (2, ["controllers.gpi", "controllers.gpi.policy", "controllers.gpi.solve", "controllers.gpi.cache",

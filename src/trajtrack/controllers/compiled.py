@@ -3,7 +3,8 @@
 CasADi writes C for the functions a solver calls (objective, rows, their derivatives, the
 Lagrangian's Hessian); the system C compiler builds it once into a shared library, cached
 as ``nlp-<hash>.so`` in :func:`~trajtrack.fileio.cache_dir` by a hash of the source, the
-compiler and its flags; the solver is then loaded from that library. It gives the same
+compiler and its flags, and trusted only with a record of that hash and of its bytes
+(:mod:`~trajtrack.artefacts`); the solver is then loaded from that library. It gives the same
 iterates as CasADi's virtual machine, 1.2–1.5 times faster a step
 (benchmarks/results/cec.md). ``"auto"`` compiles when a C compiler is found ($CC, else gcc,
 cc or clang on the PATH) and $TRAJTRACK_COMPILE is not "0"; a failed compile then warns
@@ -21,15 +22,14 @@ import hashlib
 import os
 import shutil
 import subprocess
-import tempfile
 import warnings
 from pathlib import Path
 from typing import Sequence
 
 import casadi as ca
 
+from .. import artefacts
 from ..errors import ConfigError
-from ..fileio import cache_dir, remove_stale
 from ..progress import bar
 
 ENV = "TRAJTRACK_COMPILE"
@@ -64,50 +64,57 @@ def _source(solver: ca.Function) -> str:
 
 
 def libraries(sources: Sequence[str], stem: str = "nlp", what: str = "the NLP") -> list[Path | Exception]:
-    """The shared library ``<stem>-<hash>.so`` of each C source, or the error that kept it from
-    being built (RuntimeError with the compiler's last line, or OSError). The missing ones are
-    compiled side by side into the cache (``what`` names them on the progress bar); each is
-    written whole or not at all (compiled to a temporary beside it, then os.replace)."""
-    folder, cc = cache_dir(), c_compiler()
+    """The shared library ``<stem>-<hash>.so`` of each C source (the hash of the source, the
+    compiler and its flags), or the error that kept it from being built (RuntimeError with the
+    compiler's last line, or OSError). A library is used only if :func:`~trajtrack.artefacts.trusted`
+    (its record names this hash and the SHA-256 of its bytes); the others are compiled side by
+    side in a private temporary folder (``what`` names them on the progress bar) and published
+    into the cache or, where it cannot be written, into this process's own folder
+    (:func:`~trajtrack.artefacts.store`)."""
+    cc = c_compiler()
     if cc is None:
         return [RuntimeError("no C compiler found")] * len(sources)
-    out: list[Path | Exception] = []
-    jobs: dict[Path, tuple[subprocess.Popen, Path, Path]] = {}
+    keys = [hashlib.sha256("\n".join([ca.__version__, cc, *FLAGS, source]).encode()).hexdigest() for source in sources]
+    names = [f"{stem}-{key[:24]}.so" for key in keys]
+    found: dict[str, Path | Exception | None] = {name: artefacts.find(name, key) for name, key in zip(names, keys)}
+    todo = {name: (key, source) for name, key, source in zip(names, keys, sources) if found[name] is None}
+    if todo:
+        try:
+            folder = artefacts.store(private=True)
+            with artefacts.workspace(folder) as work:
+                found.update(_compile(cc, todo, work, folder, what))
+        except OSError as exc:                 # the libraries already published stay usable
+            found.update({name: artefacts.find(name, key) or exc for name, (key, _) in todo.items()})
+    return [found[name] for name in names]
+
+
+def _compile(cc: str, todo: dict[str, tuple[str, str]], work: Path, folder: Path,
+             what: str) -> dict[str, Path | Exception]:
+    """Compile each library ``name: (key, source)`` of ``todo`` in ``work``, all at once, and
+    publish each that builds into ``folder``; its path there, or the compiler's error."""
+    jobs: dict[str, subprocess.Popen] = {}
+    out: dict[str, Path | Exception] = {}
     try:
-        folder.mkdir(parents=True, exist_ok=True)
-        remove_stale(folder, f".{stem}-*.tmp*")
-        for source in sources:
-            key = hashlib.sha256("\n".join([ca.__version__, cc, *FLAGS, source]).encode()).hexdigest()
-            path = folder / f"{stem}-{key[:24]}.so"
-            out.append(path)
-            if path.is_file() or path in jobs:
-                continue
-            fd, name = tempfile.mkstemp(dir=folder, prefix=f".{path.stem}.", suffix=".tmp.c")
-            with os.fdopen(fd, "w", encoding="utf-8") as f:
-                f.write(source)
-            c_file = Path(name)
-            so_file = c_file.with_suffix(".so")
-            jobs[path] = (subprocess.Popen([cc, *FLAGS, str(c_file), "-o", str(so_file)], stdout=subprocess.PIPE,
-                                           stderr=subprocess.STDOUT, text=True), c_file, so_file)
-        with bar(len(jobs), f"compiling {what} (once; cached)", "library", enabled=bool(jobs), delay=0.5) as done:
-            for path, (proc, _, so_file) in jobs.items():
+        for name, (key, source) in todo.items():
+            c_file = work / f"{name}.c"
+            c_file.write_text(source, encoding="utf-8")
+            jobs[name] = subprocess.Popen([cc, *FLAGS, str(c_file), "-o", str(work / name)],
+                                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        with bar(len(jobs), f"compiling {what} (once; cached)", "library", delay=0.5) as done:
+            for name, proc in jobs.items():
                 text, _ = proc.communicate()
                 done.update()
                 if proc.returncode == 0:
-                    os.chmod(so_file, 0o644)
-                    os.replace(so_file, path)
+                    artefacts.publish(work / name, folder / name, todo[name][0])
+                    out[name] = folder / name
                 else:
                     lines = text.strip().splitlines() or [f"exit status {proc.returncode}"]
-                    out = [RuntimeError(lines[-1]) if p == path else p for p in out]
-    except OSError as exc:                     # the libraries already built stay usable
-        out = [p if isinstance(p, Path) and p.is_file() else exc for p in out] + [exc] * (len(sources) - len(out))
+                    out[name] = RuntimeError(lines[-1])
     finally:
-        for proc, c_file, so_file in jobs.values():
+        for proc in jobs.values():
             if proc.poll() is None:            # interrupted: stop the compiler
                 proc.kill()
                 proc.wait()
-            c_file.unlink(missing_ok=True)
-            so_file.unlink(missing_ok=True)
     return out
 
 

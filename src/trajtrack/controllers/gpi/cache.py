@@ -1,19 +1,15 @@
-"""On-disk cache of solved policies, keyed by a hash of everything that determines them.
+"""The cache key of a solved policy: a hash of everything that determines it.
 
-Directory: $TRAJTRACK_CACHE_DIR, else ~/.cache/trajtrack. Files are written atomically
-(temporary file in the same directory, then os.replace; a temporary left by a killed
-writer is removed after an hour); a file that cannot be read, or whose stored key differs
-from the expected one, counts as a miss.
+A solution is cached as ``gpi-<key>.npz`` in $TRAJTRACK_CACHE_DIR, else ~/.cache/trajtrack,
+with the record that makes it trusted (:mod:`~trajtrack.artefacts`); a file without a
+valid record, or that cannot be read, counts as a miss.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-from pathlib import Path
 from typing import Any
-
-from ...fileio import cache_dir, remove_stale
 
 # Bump whenever the file layout, the key or the numbers a solve gives change: every older
 # file then counts as a miss.
@@ -26,8 +22,6 @@ def cache_key(parts: dict[str, Any]) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def cache_path(key: str) -> Path:
-    """Where the solution with ``key`` is stored (temporaries of killed writers are cleaned)."""
-    folder = cache_dir()
-    remove_stale(folder, ".gpi-*.tmp*")
-    return folder / f"gpi-{key[:24]}.npz"
+def file_name(key: str) -> str:
+    """The cache file name of the solution with ``key``."""
+    return f"gpi-{key[:24]}.npz"

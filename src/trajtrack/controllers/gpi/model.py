@@ -154,6 +154,17 @@ def axis_weights(mu: np.ndarray, nodes: np.ndarray, sigma: float, scheme: str, p
     return Factor(((ax.lo % n).astype(np.int32)), ax.cnt, ax.w)
 
 
+def window_bound(nodes: np.ndarray, sigma: float, scheme: str, period: float | None = None) -> int:
+    """An upper bound, for any means, on the window length K that :func:`axis_weights` gives
+    over ``nodes`` (its arguments): 3 for "gaussian"; for "interp" the most nodes within
+    2·TAIL_SIGMAS·σ above one node, plus the two that bracket the window, at most len(nodes)."""
+    if scheme == "gaussian":
+        return 3
+    ext = np.concatenate([nodes - period, nodes, nodes + period]) if period is not None else nodes
+    within = np.searchsorted(ext, ext + 2 * TAIL_SIGMAS * sigma, side="right") - np.arange(len(ext))
+    return int(min(len(nodes), within.max() + 2))
+
+
 def _pad(parts: list[Factor]) -> Factor:
     K = max(p.w.shape[-1] for p in parts)
     w = np.zeros((len(parts),) + parts[0].w.shape[:-1] + (K,))

@@ -22,7 +22,9 @@ class GPI(Controller):
     """Generalized policy iteration on a grid (docs/problem.md §4), used online by table
     lookup or a one-step lookahead. Options: :class:`GPISettings` (flat keyword options,
     e.g. ``GPI(sc, grid="fine", lookup="nearest")``); the solve happens here (or the
-    policy is loaded from the cache), see :func:`solve_policy`.
+    policy is loaded from the cache), see :func:`solve_policy`, after the memory of the
+    solve, the policy table and the lookahead is estimated (refused with a ConfigError
+    naming ``grid`` where the machine cannot hold it).
 
     ``solution`` is the solved :class:`Solution` (its ``stats`` say how it was solved);
     ``control_costs`` (lookahead_nv, lookahead_nomega) the uᵀRu of the lookahead controls.
@@ -35,7 +37,7 @@ class GPI(Controller):
     def __init__(self, scenario: Scenario, settings: GPISettings | None = None, **options: Any) -> None:
         s = self.settings = GPISettings.make(settings, **options)
         super().__init__(scenario, s.solver.weights)
-        self.solution = solve_policy(scenario, s.solver, cache=s.cache, progress=s.progress)
+        self.solution = solve_policy(scenario, s.solver, cache=s.cache, progress=s.progress, controller=self.name)
         times = self.solution.stats["time_s"]
         self.build_time_s = float(times["load"] if self.solution.stats.get("cache") == "hit" else times["solve"])
         g = self.solution.grid

@@ -13,21 +13,25 @@ exactly, and that one to within γ·tol.
 from __future__ import annotations
 
 import json
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterable
 
+import numba
 import numpy as np
 
+from ... import artefacts
 from ... import validation as check
+from ...errors import ConfigError
 from ...fileio import atomic_write
 from ...progress import bar as progress_bar
 from ...scenario import Scenario
 from . import cache as _cache
 from .grid import Grid
 from .kernels import make_kernel
-from .model import Model, build_model
+from .model import Model, build_model, window_bound
 from .settings import SolverSettings
 
 # the scenario fields a policy depends on (not steps, x0 or the scenario's weights, which
@@ -90,7 +94,8 @@ class Solution:
 
 
 def sweep(kernel, V: np.ndarray, policy: np.ndarray, improve: bool) -> tuple[float, int]:
-    """One backward Gauss–Seidel sweep over t, in place. Returns (max |ΔV|, policy changes)."""
+    """One backward Gauss–Seidel sweep over t, in place. Returns (max |ΔV|, policy changes);
+    max |ΔV| is inf or NaN where V is not finite."""
     nt, na = V.shape[:2]
     thetas = np.arange(na)
     delta, changed = 0.0, 0
@@ -102,7 +107,7 @@ def sweep(kernel, V: np.ndarray, policy: np.ndarray, improve: bool) -> tuple[flo
             policy[t] = Pt
         else:
             Vt = kernel.evaluate(t, V_next, thetas, policy[t])
-        delta = max(delta, float(np.max(np.abs(Vt - V[t]))))
+        delta = float(np.maximum(delta, np.max(np.abs(Vt - V[t]))))   # NaN stays NaN
         V[t] = Vt
     return delta, changed
 
@@ -110,9 +115,10 @@ def sweep(kernel, V: np.ndarray, policy: np.ndarray, improve: bool) -> tuple[flo
 def gpi(model: Model, settings: SolverSettings | None = None,
         progress: bool = True) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
     """Run GPI on ``model`` from V = 0 with ``settings``' backend, evaluations, tol,
-    max_iterations and workers. Returns (V, policy, stats) with stats keys sweeps
-    {improve, evaluate}, residuals [{sweep, kind, residual, changed}], converged, time_s
-    {setup (kernel; for Ray: start-up and actors), improve, evaluate}."""
+    max_iterations and workers; a sweep whose residual is not finite (V overflowed) ends it,
+    unconverged. Returns (V, policy, stats) with stats keys sweeps {improve, evaluate},
+    residuals [{sweep, kind, residual, changed}], converged, time_s {setup (kernel; for Ray:
+    start-up and actors), improve, evaluate}."""
     s = settings or SolverSettings()
     t0 = time.perf_counter()
     if s.backend == "ray":
@@ -134,29 +140,72 @@ def gpi(model: Model, settings: SolverSettings | None = None,
             history.append({"sweep": len(history), "kind": "improve", "residual": delta, "changed": changed})
             bar.set_postfix(residual=f"{delta:.3g}", changed=changed)
             bar.update(1)
-            if changed == 0 and delta < s.tol:
-                converged = True
+            if not math.isfinite(delta) or (changed == 0 and delta < s.tol):
+                converged = math.isfinite(delta)
                 break
             t0 = time.perf_counter()
             for _ in range(s.evaluations):
                 delta, _ = sweep(kernel, V, policy, improve=False)
                 history.append({"sweep": len(history), "kind": "evaluate", "residual": delta, "changed": 0})
-                if delta < s.tol:
+                if not delta >= s.tol:             # converged, or not finite
                     break
             times["evaluate"] += time.perf_counter() - t0
+            if not math.isfinite(delta):
+                break
     counts = {kind: sum(h["kind"] == kind for h in history) for kind in ("improve", "evaluate")}
     return V, policy, {"sweeps": counts, "residuals": history, "converged": converged, "time_s": times}
 
 
-def memory_estimate(scenario: Scenario, grid: Grid) -> float:
-    """Bytes a solve on ``grid`` needs at its peak, estimated before allocating: per state
-    (t, θ̃, p̃x, p̃y) the value, the policy, costs and the kernel's work arrays, and per
-    (t, θ̃, control) the three transition factors; doubled for temporaries (the measured
-    peaks of the default and fine grids lie within this bound)."""
-    nt, nu = scenario.period_steps, grid.nv * grid.nomega
-    states = nt * grid.ntheta * grid.nx * grid.ny
-    factors = nt * grid.ntheta * nu * 3 * (8 + 4 * 12)   # lo, cnt (int32) and up to 12 weights
-    return 2.0 * (48.0 * states + factors)
+def memory_estimate(scenario: Scenario, settings: SolverSettings, controller: str | None = None) -> float:
+    """Bytes at the peak of a solve with ``settings`` and of what ``controller`` ("gpi",
+    "hybrid"; None: the solve alone) builds on its solution, estimated before anything is
+    allocated from every array the grid and the scenario size: the model's tables (built
+    twice over: per-slice parts, then padded; a third copy in Ray's object store), V and the
+    policy, the kernels' work arrays (a slice per Numba thread); GPI's policy table (its
+    controls) and one lookahead step (:func:`lookahead_bytes`); the hybrid's spline of V (the
+    value, its 3 first and 6 second derivatives, in NumPy and in CasADi). A quarter on top for
+    what is not counted (temporaries, Python objects)."""
+    g, nt = settings.grid, scenario.period_steps
+    states = nt * g.ntheta * g.nx * g.ny
+    model = model_bytes(scenario, g, settings.transitions)
+    solve = (3 if settings.backend == "ray" else 2) * model + 12 * states
+    solve += 8 * g.nx * g.ny * (numba.config.NUMBA_NUM_THREADS * (g.ntheta + 8) + 12 * g.ntheta)
+    use = 0.0
+    if controller == "gpi":
+        use = 32 * states + lookahead_bytes(scenario, g)
+    elif controller == "hybrid":
+        use = 24 * 8 * (g.ntheta + 4) * g.nx * nt * (g.ny + 4)
+    return 1.25 * (solve + use)
+
+
+def _windows(scenario: Scenario, grid: Grid, scheme: str) -> tuple[int, int, int]:
+    """Bounds on the window lengths (Kx, Ky, Kθ) of the transition factors under ``scheme``."""
+    sx, sy, st = scenario.sigma
+    return (window_bound(grid.x_nodes, sx, scheme), window_bound(grid.y_nodes, sy, scheme),
+            window_bound(grid.theta_nodes, st, scheme, period=2 * np.pi))
+
+
+def model_bytes(scenario: Scenario, grid: Grid, scheme: str) -> float:
+    """Bytes of the model's tables on ``grid``: the factors' windows (lo, cnt int32, K weights
+    float64) per (t, θ̃, position factor, node) and per (t, θ̃, ω), and per (t or θ̃, p̃) the
+    costs, the collision test against each disc and their temporaries."""
+    nt, na, nx, ny = scenario.period_steps, grid.ntheta, grid.nx, grid.ny
+    npos = grid.nv if scenario.model == "euler" else grid.nv * grid.nomega
+    kx, ky, kt = _windows(scenario, grid, scheme)
+    factors = nt * na * (npos * (nx * (8 * kx + 8) + ny * (8 * ky + 8)) + grid.nomega * (8 * kt + 8))
+    return factors + (40 * na + (40 + 16 * len(scenario.obstacles)) * nt) * nx * ny
+
+
+def lookahead_bytes(scenario: Scenario, grid: Grid) -> float:
+    """Bytes of GPI's online lookahead over the (lookahead_nv × lookahead_nomega) controls:
+    its tables (position factors, control costs) and one step's arrays, per position factor
+    (lookahead_nv under "euler", every control under "exact") the successor means, factors and
+    the gathered V windows (ntheta·Kx·Ky), per control the θ̃ windows, Q and the risks."""
+    controls = grid.lookahead_nv * grid.lookahead_nomega
+    npos = grid.lookahead_nv if scenario.model == "euler" else controls
+    kx, ky, kt = _windows(scenario, grid, "interp")
+    per_position = 8 * (grid.ntheta * (kx * ky + 1) + 4 * (kx + ky) + 24 + 6 * len(scenario.obstacles))
+    return npos * per_position + controls * 8 * (kt + 12)
 
 
 def problem_key(scenario: Scenario, settings: SolverSettings) -> str:
@@ -170,30 +219,40 @@ def problem_key(scenario: Scenario, settings: SolverSettings) -> str:
 
 
 def solve_policy(scenario: Scenario, settings: SolverSettings | None = None, *, cache: bool = True,
-                 progress: bool = True, **options: Any) -> Solution:
+                 progress: bool = True, controller: str | None = None, **options: Any) -> Solution:
     """Solve the GPI problem of ``scenario`` (or load it from the cache).
 
     ``settings`` (:class:`SolverSettings`, default its defaults) with keyword ``options``
     on top; bad options raise ConfigError naming the option. ``cache``: read and write
-    the cache; ``progress``: a bar during the sweeps.
+    the cache (:mod:`~trajtrack.artefacts`; one that cannot be written is read, with a
+    warning); ``progress``: a bar during the sweeps; ``controller``: who uses the solution
+    ("gpi", "hybrid" or None), for the memory estimate (:func:`memory_estimate`), checked
+    before anything is allocated. A problem whose costs or value are not finite (a grid too
+    large for its weights) raises ConfigError naming ``grid``, and nothing is cached.
 
     ``Solution.stats``: sweeps, residuals, converged, time_s {precompute, setup, improve,
     evaluate, jit, solve (precompute + setup + improve + evaluate), load}, memory_bytes
     {tables, value, explicit_tensor}, explicit_entries, cache ("hit", "miss", "off").
     """
     s = SolverSettings.make(settings, **options)
-    check.fits_memory("grid", memory_estimate(scenario, s.grid), "this GPI grid")
+    check.fits_memory("grid", memory_estimate(scenario, s, controller), "this GPI grid")
     key = problem_key(scenario, s)
-    path = _cache.cache_path(key)
-    if cache and path.is_file():
-        sol = _load_cached(path, key)
-        if sol is not None:
-            return sol
+    name = _cache.file_name(key)
+    found = artefacts.find(name, key) if cache else None
+    sol = _load_cached(found, key) if found is not None else None
+    if sol is not None:
+        return sol
+    folder = artefacts.store(private=False) if cache else None
     jit = warm_up(s.backend)
-    t0 = time.perf_counter()
-    model = build_model(scenario, s.grid, s.transitions, s.weights, s.collision_penalty, s.margin)
-    precompute = time.perf_counter() - t0
-    V, policy, stats = gpi(model, s, progress)
+    with np.errstate(over="ignore", invalid="ignore"):      # overflow is checked for below, and refused
+        t0 = time.perf_counter()
+        model = build_model(scenario, s.grid, s.transitions, s.weights, s.collision_penalty, s.margin)
+        precompute = time.perf_counter() - t0
+        for what, costs in (("state cost", model.state_cost), ("collision penalty", model.penalty),
+                            ("control cost", model.control_cost)):
+            _finite(s.grid, what, costs)
+        V, policy, stats = gpi(model, s, progress)
+    _finite(s.grid, "value", V, [h["residual"] for h in stats["residuals"]])
     t = stats["time_s"]
     stats["time_s"] = {"precompute": precompute, **t, "jit": jit,
                        "solve": precompute + t["setup"] + t["improve"] + t["evaluate"]}
@@ -202,9 +261,27 @@ def solve_policy(scenario: Scenario, settings: SolverSettings | None = None, *, 
     stats["explicit_entries"] = model.explicit_entries
     stats["cache"] = "miss" if cache else "off"
     sol = Solution(s.grid, s.transitions, V, policy, model.v, model.omega, stats, key)
-    if cache:
-        sol.save(path)
+    if folder is not None:
+        _store(sol, folder, name)
     return sol
+
+
+def _finite(grid: Grid, what: str, values: np.ndarray, residuals: Iterable[float] = ()) -> None:
+    """ConfigError naming ``grid`` unless ``values`` and ``residuals`` are all finite."""
+    if not (np.isfinite(values).all() and all(map(math.isfinite, residuals))):
+        raise ConfigError("grid", f"the GPI {what} is not finite on this grid (extent {grid.extent:g} m): the "
+                                  "problem overflows; take a smaller grid.extent or smaller weights")
+
+
+def _store(sol: Solution, folder: Path, name: str) -> None:
+    """Publish ``sol`` as ``name`` in the cache ``folder``; a write that fails warns
+    (:func:`~trajtrack.artefacts.unwritable`), the run goes on."""
+    try:
+        with artefacts.workspace(folder) as work:
+            sol.save(work / name)
+            artefacts.publish(work / name, folder / name, sol.key)
+    except OSError as exc:
+        artefacts.unwritable(folder, exc)
 
 
 def _load_cached(path: Path, key: str) -> Solution | None:
