@@ -234,22 +234,21 @@ def _cli(argv, timeout: float) -> subprocess.CompletedProcess:
                           timeout=timeout, env=_env(), stdin=subprocess.DEVNULL)
 
 
-def _interrupt(argv, after: str | float, signals: int = 1, timeout: float = 120.0) -> tuple[int, str]:
-    """Start the CLI, wait until its stderr shows ``after`` (or ``after`` seconds), then send
-    SIGINT ``signals`` times."""
+def _interrupt(argv, after: str, signals: int = 1, timeout: float = 120.0,
+               sig: int = signal.SIGINT) -> tuple[int, str]:
+    """Start the CLI with its phase markers on (trajtrack.interrupts.phase), wait until its
+    stderr shows ``after`` (a marker such as "phase work", or progress text), then send
+    ``sig`` ``signals`` times."""
     proc = subprocess.Popen([sys.executable, "-m", "trajtrack.cli", *argv], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, env=_env(), stdin=subprocess.DEVNULL)
+                            stderr=subprocess.PIPE, env={**_env(), "TRAJTRACK_PHASES": "1"}, stdin=subprocess.DEVNULL)
     seen = b""
     deadline = time.monotonic() + timeout
     os.set_blocking(proc.stderr.fileno(), False)
-    start = time.monotonic()
-    while (time.monotonic() - start < after) if isinstance(after, float) else (after.encode() not in seen):
+    while after.encode() not in (seen := seen + (proc.stderr.read() or b"")):
         assert time.monotonic() < deadline and proc.poll() is None, seen.decode(errors="replace")
-        chunk = proc.stderr.read()
-        seen += chunk or b""
-        time.sleep(0.05)
+        time.sleep(0.05)  # polling the pipe; the signal waits for the marker, not for time
     for i in range(signals):
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(sig)
         time.sleep(0.05)
     try:
         proc.wait(timeout=30)
@@ -286,7 +285,7 @@ def test_sigint_keeps_an_earlier_result_folder_whole(tmp_path):
 def test_sigint_during_a_run_writes_no_metrics(tmp_path):
     out = tmp_path / "run"
     cfg = _write(tmp_path, "long.toml", "steps = 10000\n")
-    rc, err = _interrupt(["run", "--controller", "cec", "--config", cfg, "--out", str(out)], after=4.0)
+    rc, err = _interrupt(["run", "--controller", "cec", "--config", cfg, "--out", str(out)], after="phase work")
     assert rc == 130, err
     assert not out.exists()
 

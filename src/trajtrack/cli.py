@@ -1,18 +1,20 @@
 """The ``trajtrack`` command: a thin layer over the Python API.
 
-Bad input ends with exit status 2 and one line on stderr naming the field.
+Bad input ends with exit status 2 and one line on stderr naming the field, found before
+any work starts: arguments, files and outputs (``--out``) are checked, then Ray starts (with
+``--ray``) and the work runs. From the first import on, the command runs inside the
+interrupt guard (:mod:`trajtrack.interrupts`): a SIGINT or SIGTERM ends it with one line,
+status 130 or 143, having written nothing.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-import tomllib
 from pathlib import Path
 from typing import Any, Sequence
 
 from . import __version__, interrupts
-from .controllers import REGISTRY, check_name
 from .errors import ConfigError
 
 
@@ -27,28 +29,36 @@ class _Parser(argparse.ArgumentParser):
 
 def _parse_options(pairs: Sequence[str]) -> dict[str, Any]:
     """``KEY=VALUE`` pairs, VALUE in TOML syntax (bare words are strings)."""
+    from .fileio import loads_toml
+    from .validation import shown
+
     options: dict[str, Any] = {}
     for pair in pairs:
         key, sep, text = pair.partition("=")
         key = key.strip()
         if not sep or not key:
-            raise ConfigError("--opt", f"expected KEY=VALUE, got {pair!r}")
+            raise ConfigError("--opt", f"expected KEY=VALUE, got {shown(pair)}")
         try:
-            options[key] = tomllib.loads(f"v = {text}")["v"]
-        except tomllib.TOMLDecodeError:
+            options[key] = loads_toml(f"v = {text}", "--opt")["v"]
+        except ConfigError:
             options[key] = text
     return options
 
 
-def _seed(text: str) -> int:
-    """A noise seed: an integer >= 0."""
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}")
-    return value
+def _integer(least: int, most: int):
+    """An argparse type: an integer from ``least`` to ``most``, refused in validation's words."""
+    def parse(text: str) -> int:
+        from .validation import integer
+
+        try:
+            value: Any = int(text)
+        except ValueError:
+            value = text
+        try:
+            return integer("", value, least, most)
+        except ConfigError as exc:
+            raise argparse.ArgumentTypeError(exc.problem) from None
+    return parse
 
 
 def _load(args: argparse.Namespace):
@@ -75,31 +85,60 @@ def _add_scenario_flags(p: argparse.ArgumentParser,
                    "(mujoco needs: pip install 'trajtrack[mujoco]')")
 
 
+def _out_folder(args: argparse.Namespace, default: str) -> Path:
+    """--out (else ``default``) checked and its parent created, before any work."""
+    from .fileio import check_output_folder
+
+    return check_output_folder(default if args.out is None else args.out, "--out")
+
+
+def _out_file(args: argparse.Namespace, default: str | None) -> Path | None:
+    """--out (else ``default``; None: no file) checked and its parent created, before any work."""
+    from .fileio import check_output_file
+
+    path = default if args.out is None else args.out
+    return None if path is None else check_output_file(path, "--out")
+
+
+def _caches(controller: str) -> bool:
+    """Whether the controller's settings have a ``cache`` option (what --no-cache turns off)."""
+    from .controllers import controller_class
+    from .validation import field_names
+
+    settings = getattr(controller_class(controller, "--controller"), "settings_type", None)
+    return settings is not None and "cache" in field_names(settings)
+
+
+def _begin(args: argparse.Namespace) -> None:
+    """Everything checked: start or join Ray if --ray is given, then the work begins."""
+    if getattr(args, "ray", False):
+        from .cluster import connect
+
+        connect(args.address)
+    interrupts.phase("work")
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from . import report
     from .experiments import run, write_run
 
     scenario, defaults = _load(args)
     options = {**defaults.get(args.controller, {}), **_parse_options(args.opt)}
-    if args.no_cache:
+    if args.no_cache and _caches(args.controller):
         options["cache"] = False
+    out = _out_folder(args, f"runs/{args.controller}-{args.seed}")
+    _begin(args)
     result = run(scenario, args.controller, seed=args.seed, noise=not args.no_noise, options=options,
                  progress=sys.stderr.isatty())
-    out = Path(args.out or f"runs/{args.controller}-{args.seed}")
     paths = write_run(scenario, result, out, gif=args.gif, options=options)
     print("\n".join(report.summary_lines(result.metrics)))
     print(f"wrote {', '.join(str(p) for p in paths)}")
     return 0
 
 
-def _start_ray(args: argparse.Namespace) -> None:
-    """Start or join Ray first when --ray is given, so a bad --address fails before any work."""
+def _check_ray_flags(args: argparse.Namespace) -> None:
     if args.address and not args.ray:
         raise ConfigError("--address", "needs --ray")
-    if args.ray:
-        from .cluster import connect
-
-        connect(args.address)
 
 
 def _add_ray_flags(p: argparse.ArgumentParser, what: str) -> None:
@@ -108,35 +147,36 @@ def _add_ray_flags(p: argparse.ArgumentParser, what: str) -> None:
                    help="join this Ray cluster (default: $RAY_ADDRESS, else start a local one)")
 
 
-def _write_study(study, out: Path) -> None:
+def _run_study(args: argparse.Namespace, study, out: Path) -> int:
+    """Run a checked study (on Ray with --ray), then write it into ``out`` and print its summary."""
     from .report import summary_table, write_study
 
+    _begin(args)
+    study.run(progress=True, use_ray=args.ray)
     paths = write_study(study, out)
     print(summary_table(study.summary()))
     print(f"report: {out / 'report.md'}  ({len(paths)} files in {out})")
+    return 0
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from .experiments import compare
+    from .experiments import compare_study
 
+    _check_ray_flags(args)
     scenario, defaults = _load(args)
     names = [c.strip() for c in args.controllers.split(",") if c.strip()]
-    _start_ray(args)
-    study = compare(scenario, names, seeds=args.seeds, options=defaults, noise=not args.no_noise,
-                    progress=True, use_ray=args.ray, seed_start=args.seed_start)
-    _write_study(study, Path(args.out))
-    return 0
+    study = compare_study(scenario, names, seeds=args.seeds, options=defaults, noise=not args.no_noise,
+                          seed_start=args.seed_start)
+    return _run_study(args, study, _out_folder(args, "runs/compare"))
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from .experiments import sweep
+    from .experiments import sweep_study
 
+    _check_ray_flags(args)
     scenario, defaults = _load(args)
-    _start_ray(args)
-    study = sweep(args.file, seeds=args.seeds, scenario=scenario, defaults=defaults, progress=True, use_ray=args.ray,
-                  seed_start=args.seed_start)
-    _write_study(study, Path(args.out or f"runs/sweep-{Path(args.file).stem}"))
-    return 0
+    study = sweep_study(args.file, seeds=args.seeds, scenario=scenario, defaults=defaults, seed_start=args.seed_start)
+    return _run_study(args, study, _out_folder(args, f"runs/sweep-{Path(args.file).stem}"))
 
 
 def cmd_gpi_solve(args: argparse.Namespace) -> int:
@@ -144,21 +184,23 @@ def cmd_gpi_solve(args: argparse.Namespace) -> int:
     from .controllers.gpi import GPISettings, solve_policy
     from .experiments import load_config
 
+    _check_ray_flags(args)
     scenario, defaults = load_config(args.config)
     settings = GPISettings.make(**defaults.get("gpi", {})).solver   # the solver's part of [controller.gpi]
     chosen = {"grid": args.grid, "transitions": args.transitions, "backend": args.backend}
     if args.ray:
-        _start_ray(args)
         chosen.update(backend="ray", workers=args.workers)
     settings = settings.with_options(**{k: v for k, v in chosen.items() if v is not None})
+    out = _out_file(args, None)
+    _begin(args)
     sol = solve_policy(scenario, settings, cache=not args.no_cache, progress=sys.stderr.isatty())
     g = sol.grid
     print(f"gpi solve: grid nt={sol.V.shape[0]} ntheta={g.ntheta} nx={g.nx} ny={g.ny}, "
           f"controls {g.nv}x{g.nomega}, transitions {sol.transitions}")
     print("\n".join(report.gpi_stats_lines(sol.stats)))
-    if args.out:
-        sol.save(args.out)
-        print(f"wrote {args.out}")
+    if out is not None:
+        sol.save(out)
+        print(f"wrote {out}")
     return 0
 
 
@@ -167,6 +209,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
     from .tuning import tune_controller, write_best
 
     scenario, defaults = load_config(args.config)
+    out = _out_file(args, f"runs/tune-{args.controller}.toml")
+    interrupts.phase("work")
     result = tune_controller(scenario, args.controller, metric=args.metric, samples=args.samples, seeds=args.seeds,
                              seed=args.seed, options=defaults.get(args.controller), address=args.address,
                              progress=True)
@@ -178,31 +222,38 @@ def cmd_tune(args: argparse.Namespace) -> int:
     extra = {k: v for k, v in result.best_options.items() if k != "weights"}
     if extra:
         print("  options " + ", ".join(f"{k} = {v}" for k, v in extra.items()))
-    out = write_best(result, scenario, args.out or f"runs/tune-{args.controller}.toml")
+    write_best(result, scenario, out)
     print(f"wrote {out}  (use: trajtrack run --controller {args.controller} --config {out})")
     return 0
 
 
 def _add_run(sub) -> None:
     """The ``run`` command."""
+    from .controllers import REGISTRY
+    from .validation import MOST_SEED
+
     p = sub.add_parser("run", help="simulate one controller on a scenario and write its metrics and figures",
                        description="Simulate one closed-loop run and write metrics.json, trajectory.png, "
                                    "errors.png (and run.gif with --gif) into --out.")
     p.add_argument("--controller", default="simple", metavar="NAME",
                    help=f"controller to run: {', '.join(REGISTRY)} (default: simple)")
     _add_scenario_flags(p)
-    p.add_argument("--seed", type=_seed, default=0, help="noise seed, an integer >= 0 (default: 0)")
+    p.add_argument("--seed", type=_integer(0, MOST_SEED), default=0,
+                   help="noise seed, an integer >= 0 (default: 0)")
     p.add_argument("--no-noise", action="store_true", help="run without motion noise")
     p.add_argument("--out", metavar="DIR", help="output folder (default: runs/<controller>-<seed>/)")
     p.add_argument("--gif", action="store_true", help="also write an animation run.gif")
     p.add_argument("--opt", action="append", default=[], metavar="KEY=VALUE",
                    help="controller option, VALUE in TOML syntax, e.g. --opt horizon=15 (repeatable)")
-    p.add_argument("--no-cache", action="store_true", help="do not read or write cached solutions (gpi, hybrid)")
+    p.add_argument("--no-cache", action="store_true",
+                   help="do not read or write cached solutions (for controllers that cache them)")
     p.set_defaults(func=cmd_run)
 
 
 def _add_gpi(sub) -> None:
     """The ``gpi solve`` command."""
+    from .cluster import MOST_WORKERS
+
     gp = sub.add_parser("gpi", help="GPI tools: solve a policy ahead of time",
                         description="Generalized policy iteration tools.")
     gsub = gp.add_subparsers(dest="gpi_command", metavar="COMMAND", parser_class=_Parser)
@@ -218,25 +269,32 @@ def _add_gpi(sub) -> None:
     p.add_argument("--out", metavar="FILE", help="also save the solution to this .npz file")
     p.add_argument("--no-cache", action="store_true", help="neither read nor write the cache")
     _add_ray_flags(p, "the sweeps on Ray actors")
-    p.add_argument("--workers", type=int, default=2, metavar="N", help="Ray actors with --ray (default: 2)")
+    p.add_argument("--workers", type=_integer(1, MOST_WORKERS), default=2, metavar="N",
+                   help="Ray actors with --ray (default: 2)")
     p.set_defaults(func=cmd_gpi_solve)
 
 
-def _add_seed_start(p) -> None:
-    p.add_argument("--seed-start", type=int, default=0, metavar="K",
+def _add_seeds(p, default: int | None, default_help: str) -> None:
+    """--seeds and --seed-start: the noise seeds K..K+N-1 of a study."""
+    from .validation import MOST_RUNS, MOST_SEED
+
+    p.add_argument("--seeds", type=_integer(1, MOST_RUNS), default=default, metavar="N",
+                   help=f"number of noise seeds (default: {default_help}; at most {MOST_RUNS:,})")
+    p.add_argument("--seed-start", type=_integer(0, MOST_SEED), default=0, metavar="K",
                    help="first noise seed (default: 0; the defaults were tuned on 0-99, report held-out seeds "
                         "from 1000)")
 
 
 def _add_compare(sub) -> None:
     """The ``compare`` command."""
+    from .controllers import REGISTRY
+
     p = sub.add_parser("compare", help="run several controllers over many seeds and write a report",
                        description="Run every controller over seeds K..K+N-1 and write results.json, report.md, "
                                    "trajectories.png, errors.png and timing.png into --out.")
     p.add_argument("--controllers", default=",".join(REGISTRY),
                    metavar="A,B", help="comma-separated controllers (default: all registered)")
-    p.add_argument("--seeds", type=int, default=20, metavar="N", help="number of noise seeds (default: 20)")
-    _add_seed_start(p)
+    _add_seeds(p, 20, "20")
     _add_scenario_flags(p)
     p.add_argument("--no-noise", action="store_true", help="run without motion noise")
     p.add_argument("--out", default="runs/compare", metavar="DIR", help="output folder (default: runs/compare)")
@@ -250,8 +308,7 @@ def _add_sweep(sub) -> None:
                        description="Run the [[variant]] tables of FILE (each overrides controller options or "
                                    "the controller's cost weights) and write the compare files plus sweep.png.")
     p.add_argument("file", metavar="FILE.toml", help="sweep file, e.g. examples/sweeps/cec_tuning.toml")
-    p.add_argument("--seeds", type=int, default=None, metavar="N", help="number of noise seeds (default: the file's, else 5)")
-    _add_seed_start(p)
+    _add_seeds(p, None, "the file's, else 5")
     _add_scenario_flags(p, "scenario TOML file (the sweep file's [scenario] table goes on top of it and of --plant)")
     p.add_argument("--out", metavar="DIR", help="output folder (default: runs/sweep-<file name>)")
     _add_ray_flags(p, "each (variant, seed) as a task")
@@ -260,7 +317,8 @@ def _add_sweep(sub) -> None:
 
 def _add_tune(sub) -> None:
     """The ``tune`` command."""
-    from .tuning import TUNABLE
+    from .tuning import TUNABLE, TUNING_SEEDS
+    from .validation import MOST_RUNS, MOST_SEED
 
     p = sub.add_parser("tune", help="search a controller's cost weights with Ray Tune",
                        description="Search the cost weights (Q and R diagonals, q; for CEC also horizon and "
@@ -269,10 +327,12 @@ def _add_tune(sub) -> None:
                                    "write it as a scenario TOML.")
     p.add_argument("--controller", default="cec", choices=TUNABLE, help="controller to tune (default: cec)")
     p.add_argument("--metric", default="aligned.error_trans", help="metric to minimise (default: aligned.error_trans)")
-    p.add_argument("--samples", type=int, default=16, metavar="N", help="number of trials (default: 16)")
-    p.add_argument("--seeds", type=int, default=3, metavar="K",
-                   help="noise seeds 0..K-1 per trial (default: 3; at most 100: tuning uses seeds 0-99 only)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the search itself (default: 0)")
+    p.add_argument("--samples", type=_integer(1, MOST_RUNS), default=16, metavar="N",
+                   help=f"number of trials (default: 16; at most {MOST_RUNS:,})")
+    p.add_argument("--seeds", type=_integer(1, TUNING_SEEDS), default=3, metavar="K",
+                   help=f"noise seeds 0..K-1 per trial (default: 3; at most {TUNING_SEEDS}: tuning uses seeds "
+                        f"0-{TUNING_SEEDS - 1} only)")
+    p.add_argument("--seed", type=_integer(0, MOST_SEED), default=0, help="seed of the search itself (default: 0)")
     p.add_argument("--config", metavar="FILE", help="scenario TOML file to tune on")
     p.add_argument("--out", metavar="FILE", help="output TOML (default: runs/tune-<controller>.toml)")
     p.add_argument("--address", metavar="HOST:PORT", default=None,
@@ -302,35 +362,44 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point; returns the exit status (0 ok, 2 bad input, 130 interrupted).
+    """Entry point; returns the exit status (0 ok, 2 bad input, 130 after SIGINT, 143 after
+    SIGTERM).
 
-    An interrupted command prints one line and exits 130, having written nothing: results
-    are written only at the end, each output folder as a whole.
+    The interrupt guard is in place before the parser is built (its imports included). An
+    interrupted command prints one line, having written nothing: results are written only
+    at the end, each output folder as a whole.
     """
-    parser = build_parser()
-    with interrupts.catching_sigint(program=argv is None):
-        try:
-            args = parser.parse_args(argv)
-            if getattr(args, "controller", None) is not None:
-                check_name(args.controller, "--controller")
-            return args.func(args)
-        except KeyboardInterrupt:
-            return _interrupted()
-        except Exception as exc:
-            if interrupts.interrupted():  # whatever an interrupt left half-way, e.g. a solver
-                return _interrupted()
-            if isinstance(exc, (UsageError, ConfigError)):
-                print(f"trajtrack: error: {exc}", file=sys.stderr)
-                return 2
-            if isinstance(exc, OSError):  # e.g. an output folder that cannot be written
-                print(f"trajtrack: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
-                return 2
-            raise
+    try:
+        with interrupts.catching_sigint(program=argv is None):
+            interrupts.phase("start")
+            return _main(argv)
+    except KeyboardInterrupt:
+        return _interrupted()
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    from .controllers import check_name
+
+    try:
+        args = build_parser().parse_args(argv)
+        if getattr(args, "controller", None) is not None:
+            check_name(args.controller, "--controller")
+        return args.func(args)
+    except Exception as exc:
+        if interrupts.interrupted():  # whatever an interrupt left half-way, e.g. a solver
+            raise KeyboardInterrupt from None
+        if isinstance(exc, (UsageError, ConfigError)):
+            print(f"trajtrack: error: {exc}", file=sys.stderr)
+            return 2
+        if isinstance(exc, OSError):  # e.g. an output folder that cannot be written
+            print(f"trajtrack: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+            return 2
+        raise
 
 
 def _interrupted() -> int:
     print("trajtrack: interrupted", file=sys.stderr)
-    return 130
+    return interrupts.exit_status() if interrupts.interrupted() else 130
 
 
 if __name__ == "__main__":

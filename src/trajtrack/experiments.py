@@ -23,14 +23,29 @@ def run(scenario: Scenario, controller: str, seed: int = 0, noise: bool = True,
     return simulate(scenario, ctrl, seed=seed, noise=noise, progress=progress)
 
 
+def compare_study(scenario: Scenario, controllers: Sequence[str] = ("simple", "cec", "gpi", "hybrid"),
+                  seeds: int = 20, options: dict[str, dict[str, Any]] | None = None, noise: bool = True,
+                  seed_start: int = 0) -> Study:
+    """The study :func:`compare` runs, its arguments checked, not yet run."""
+    seed_list = check_seeds(seeds, "--seeds", seed_start)
+    return Study(scenario, compare_variants(controllers, options), seed_list, noise=noise)
+
+
 def compare(scenario: Scenario, controllers: Sequence[str] = ("simple", "cec", "gpi", "hybrid"), seeds: int = 20,
             options: dict[str, dict[str, Any]] | None = None, noise: bool = True,
             progress: bool = True, use_ray: bool = False, seed_start: int = 0) -> Study:
     """Run each controller (default options, or ``options[name]``) over seeds
     seed_start..seed_start+seeds−1 (held-out seeds: 1000 on; the defaults were tuned on 0–99)."""
-    seed_list = check_seeds(seeds, "--seeds", seed_start)
-    study = Study(scenario, compare_variants(controllers, options), seed_list, noise=noise)
+    study = compare_study(scenario, controllers, seeds, options, noise, seed_start)
     return study.run(progress=progress, use_ray=use_ray)
+
+
+def sweep_study(path: str | Path, seeds: int | None = None, scenario: Scenario | None = None,
+                defaults: dict[str, dict[str, Any]] | None = None, seed_start: int = 0) -> Study:
+    """The study :func:`sweep` runs, its file read and checked, not yet run."""
+    base, variants, settings = load_sweep(path, scenario, defaults)
+    seed_list = check_seeds(seeds if seeds is not None else settings.get("seeds", 5), "seeds", seed_start)
+    return Study(base, variants, seed_list, kind="sweep")
 
 
 def sweep(path: str | Path, seeds: int | None = None, scenario: Scenario | None = None,
@@ -38,10 +53,8 @@ def sweep(path: str | Path, seeds: int | None = None, scenario: Scenario | None 
           use_ray: bool = False, seed_start: int = 0) -> Study:
     """Run the variants of a sweep file over seeds seed_start..seed_start+seeds−1 (seeds:
     default the file's, else 5)."""
-    base, variants, settings = load_sweep(path, scenario, defaults)
-    seed_list = check_seeds(seeds if seeds is not None else settings.get("seeds", 5), "seeds", seed_start)
-    return Study(base, variants, seed_list, kind="sweep").run(progress=progress, use_ray=use_ray)
+    return sweep_study(path, seeds, scenario, defaults, seed_start).run(progress=progress, use_ray=use_ray)
 
 
-__all__ = ["SUMMARY_METRICS", "Study", "Variant", "compare", "flatten", "load_config", "load_sweep", "run",
-           "summarize", "summary_table", "sweep", "write_run", "write_study"]
+__all__ = ["SUMMARY_METRICS", "Study", "Variant", "compare", "compare_study", "flatten", "load_config", "load_sweep",
+           "run", "summarize", "summary_table", "sweep", "sweep_study", "write_run", "write_study"]

@@ -16,6 +16,64 @@ from typing import IO, Any, Callable, Iterator
 import tomli_w
 
 from .errors import ConfigError
+from .validation import shown
+
+
+def _raise_naming(exc: BaseException, tmp: Path, path: Path) -> None:
+    """Raise an OSError about the temporary ``tmp`` (or a file in it) again, naming the
+    output ``path`` instead; anything else is left to the caller to re-raise."""
+    if isinstance(exc, OSError) and isinstance(exc.filename, str) and str(tmp) in exc.filename:
+        names = [n.replace(str(tmp), str(path)) if isinstance(n, str) else n for n in (exc.filename, exc.filename2)]
+        raise type(exc)(exc.errno, exc.strerror, names[0], None, names[1]) from None
+
+
+def _cannot_write(field: str, path: Any, exc: OSError | ValueError) -> ConfigError:
+    why = (f"{exc.filename} is not a folder" if isinstance(exc, FileExistsError)   # from mkdir
+           else getattr(exc, "strerror", None) or exc)
+    return ConfigError(field, f"cannot write {path} ({why})")
+
+
+def _output_path(path: Any, field: str, folder: bool) -> Path:
+    """``path`` checked as an output (see :func:`check_output_folder`, :func:`check_output_file`)."""
+    if not isinstance(path, (str, os.PathLike)) or not os.fspath(path):
+        raise ConfigError(field, f"must name a {'folder' if folder else 'file'}, got {shown(path)}")
+    p = Path(path)
+    try:
+        there, here = p.resolve(), Path.cwd().resolve()
+        other = p.exists() and not (p.is_dir() and not p.is_symlink() if folder else p.is_file())
+    except (OSError, ValueError) as exc:     # e.g. a name too long, a NUL
+        raise _cannot_write(field, path, exc) from None
+    if there == there.parent:
+        raise ConfigError(field, f"{path} is the root folder; name a {'folder' if folder else 'file'} inside it")
+    if folder and (there == here or there in here.parents):
+        raise ConfigError(field, f"{path} holds the working folder, which cannot be replaced; name a new folder")
+    if other:
+        link = " (it is a link)" if p.is_symlink() else ""
+        raise ConfigError(field, f"{path} exists and is not {'a folder' if folder else 'a regular file'}{link}")
+    try:   # the writers' temporary goes beside ``p``: make one there and remove it
+        p.parent.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".tmp")
+        os.close(fd)
+        os.unlink(probe)
+    except (OSError, ValueError) as exc:
+        raise _cannot_write(field, path, exc) from None
+    return p
+
+
+def check_output_folder(path: Any, field: str) -> Path:
+    """``path`` as an output folder :func:`output_folder` can replace, checked before any
+    work, its parent folders created: ConfigError naming ``field`` when it is empty, the
+    root, the working folder or one holding it, an existing non-folder, or in a folder that
+    cannot be created or written."""
+    return _output_path(path, field, folder=True)
+
+
+def check_output_file(path: Any, field: str) -> Path:
+    """``path`` as an output file :func:`atomic_write` can replace, checked before any work,
+    its parent folders created: ConfigError naming ``field`` when it is empty, the root, an
+    existing folder or other non-regular file (/dev/null), or in a folder that cannot be
+    created or written."""
+    return _output_path(path, field, folder=False)
 
 
 @contextmanager
@@ -32,8 +90,9 @@ def replacing(path: str | Path) -> Iterator[Path]:
         yield tmp
         os.chmod(tmp, 0o644)  # mkstemp makes 0600; a result file is for everyone to read
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         tmp.unlink(missing_ok=True)
+        _raise_naming(exc, tmp, path)
         raise
 
 
@@ -138,6 +197,7 @@ def output_folder(path: str | Path) -> Iterator[Path]:
             shutil.rmtree(old, ignore_errors=True)
         else:
             os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         shutil.rmtree(tmp, ignore_errors=True)
+        _raise_naming(exc, tmp, path)
         raise

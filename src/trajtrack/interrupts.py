@@ -1,60 +1,90 @@
-"""Honest interrupts: a Ctrl-C ends the run even when a native solver swallows it.
+"""Honest interrupts: a Ctrl-C (SIGINT) or a SIGTERM ends the run even when a native solver
+swallows it.
 
 CasADi's solvers poll Python for signals during a solve; called through
 ``Function.call``, a SIGINT then stops the solve (which may still report success) and the
 KeyboardInterrupt is lost, so the run would go on with an altered step (CEC's buffered
 solves, :class:`~trajtrack.controllers.cec_nlp.Solver`, raise it again). Inside
-:func:`catching_sigint` a SIGINT also sets a flag, and
-:func:`check` (called by the simulator after every controller call) raises
-KeyboardInterrupt whenever the flag is set, swallowed or not.
+:func:`catching_sigint` a SIGINT (in the command's process a SIGTERM too) sets a flag
+and raises KeyboardInterrupt, and :func:`check` (called by the simulator after every
+controller call) raises KeyboardInterrupt whenever the flag is set, swallowed or not.
+:func:`exit_status` is the command's status then: 130 after SIGINT, 143 after SIGTERM
+(128 + the signal's number).
+
+:func:`phase` writes a marker line under ``TRAJTRACK_PHASES=1``, for tests that time a
+signal to a phase of a command instead of a fixed delay.
 """
 
 from __future__ import annotations
 
+import os
 import signal
+import sys
 import threading
 from contextlib import contextmanager
 from typing import Iterator
 
+PHASES_ENV = "TRAJTRACK_PHASES"
+DEFAULTS = {signal.SIGINT: signal.default_int_handler, signal.SIGTERM: signal.SIG_DFL}  # Python's own
+
 _pending = threading.Event()
+_state: dict = {"signal": signal.SIGINT, "held": ()}   # the last signal caught; the signals the guard holds
 
 
-def _on_sigint(signum, frame) -> None:
+def _on_signal(signum, frame) -> None:
+    _state["signal"] = signum
     _pending.set()
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # one interrupt is enough: let the unwinding run
+    for s in _state["held"]:   # one interrupt is enough: let the unwinding run
+        signal.signal(s, signal.SIG_IGN)
     raise KeyboardInterrupt
 
 
 @contextmanager
 def catching_sigint(program: bool = False) -> Iterator[None]:
-    """Within the block, SIGINT sets the interrupt flag and raises KeyboardInterrupt; any
-    further SIGINT is ignored until the block ends, so clean-up is not cut short.
+    """Within the block, SIGINT (and for a ``program``, the command's own process, also
+    SIGTERM) sets the interrupt flag and raises KeyboardInterrupt; any further signal is
+    ignored until the block ends, so clean-up is not cut short.
 
-    Installed only from the main thread and only over Python's default handler (a
-    handler of the caller's own is left alone); nested use is a no-op. The flag is
-    cleared on entry and kept on exit, so a caller can still ask :func:`interrupted`.
-    On exit the previous handler comes back, except for a ``program`` that was
-    interrupted: it goes on ignoring SIGINT while it exits.
+    Installed only from the main thread and only over Python's default handler of each
+    signal (a handler of the caller's own is left alone); nested use is a no-op. The flag
+    is cleared on entry and kept on exit, so a caller can still ask :func:`interrupted`.
+    On exit the previous handlers come back, except for a ``program`` that was
+    interrupted: it goes on ignoring the signals while it exits.
     """
-    if (threading.current_thread() is not threading.main_thread()
-            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
+    wanted = (signal.SIGINT, signal.SIGTERM) if program else (signal.SIGINT,)
+    held = tuple(s for s in wanted if signal.getsignal(s) is DEFAULTS[s])
+    if threading.current_thread() is not threading.main_thread() or signal.SIGINT not in held:
         yield
         return
     _pending.clear()
-    previous = signal.signal(signal.SIGINT, _on_sigint)
+    _state["held"] = held
+    previous = {s: signal.signal(s, _on_signal) for s in held}
     try:
         yield
     finally:
+        _state["held"] = ()
         if not (program and _pending.is_set()):
-            signal.signal(signal.SIGINT, previous)
+            for s, handler in previous.items():
+                signal.signal(s, handler)
 
 
 def interrupted() -> bool:
-    """Whether a SIGINT arrived inside the last :func:`catching_sigint` block."""
+    """Whether a SIGINT or SIGTERM arrived inside the last :func:`catching_sigint` block."""
     return _pending.is_set()
 
 
+def exit_status() -> int:
+    """The exit status of a command ended by the last signal caught: 128 + its number."""
+    return 128 + int(_state["signal"])
+
+
 def check() -> None:
-    """Raise KeyboardInterrupt if a SIGINT arrived (even one a native solver swallowed)."""
+    """Raise KeyboardInterrupt if a signal arrived (even one a native solver swallowed)."""
     if _pending.is_set():
         raise KeyboardInterrupt
+
+
+def phase(name: str) -> None:
+    """Write ``trajtrack: phase NAME`` to stderr when $TRAJTRACK_PHASES is set (tests only)."""
+    if os.environ.get(PHASES_ENV):
+        print(f"trajtrack: phase {name}", file=sys.stderr, flush=True)

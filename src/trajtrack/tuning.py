@@ -14,17 +14,15 @@ from __future__ import annotations
 import math
 import os
 import shutil
-import signal
 import tempfile
-import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
-from .controllers import make_controller
-from . import validation as check
+from . import interrupts, validation as check
+from .controllers import check_options, make_controller
 from .cluster import connect
 from .errors import ConfigError
 from .fileio import atomic_write, dumps_toml
@@ -113,28 +111,32 @@ def tune_controller(scenario: Scenario, controller: str = "cec", metric: str = "
 
     ``samples`` trials drawn reproducibly from ``seed``, each scored on ``seeds`` noise
     seeds; lower ``metric`` (a summary metric such as "aligned.error_trans") is better.
-    ``options`` are fixed controller options under the sampled ones.
+    ``options`` are fixed controller options under the sampled ones. Every argument is
+    checked before Ray starts. A SIGINT or SIGTERM is not Tune's to take (it would stop
+    the trials and return what they had): it raises KeyboardInterrupt, as elsewhere.
     """
     if controller not in TUNABLE:
-        raise ConfigError("--controller", f"tuning supports {', '.join(TUNABLE)}, got {controller!r}")
+        raise ConfigError("--controller", f"tuning supports {', '.join(TUNABLE)}, got {check.shown(controller)}")
     if metric not in SUMMARY_METRICS:
-        raise ConfigError("--metric", f"unknown metric {metric!r} (choose from {', '.join(SUMMARY_METRICS)})")
-    for name, value in (("--samples", samples), ("--seeds", seeds)):
-        check.integer(name, value)
-    if seeds > TUNING_SEEDS:
+        raise ConfigError("--metric", f"unknown metric {check.shown(metric)} "
+                                      f"(choose from {', '.join(SUMMARY_METRICS)})")
+    check.integer("--samples", samples, 1, check.MOST_RUNS)
+    check.integer("--seed", seed, 0, check.MOST_SEED)
+    if check.integer("--seeds", seeds) > TUNING_SEEDS:
         raise ConfigError("--seeds", f"tuning uses seeds 0–{TUNING_SEEDS - 1} only (seeds from 1000 are held out "
                                      f"for reports), got {seeds}")
     base = dict(options or {})
     if controller in ("gpi", "hybrid"):              # a GPI solve per trial's weights
         base.update(cache=False, progress=False)
+    check_options(controller, base)
     connect(address)
     from ray import tune
     from ray.tune.search.basic_variant import BasicVariantGenerator
 
     os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")  # quiet at verbose=0: our bar reports progress
+    os.environ["TUNE_DISABLE_SIGINT_HANDLER"] = "1"   # read by fit()
     storage = tempfile.mkdtemp(prefix="trajtrack-tune-")
     callbacks = [_progress_callback(samples)] if progress else []
-    sigint = signal.getsignal(signal.SIGINT)   # Tune leaves its own handler behind after fit()
     try:
         tuner = tune.Tuner(
             tune.with_resources(tune.with_parameters(_trial, scenario=scenario, controller=controller,
@@ -146,13 +148,14 @@ def tune_controller(scenario: Scenario, controller: str = "cec", metric: str = "
                                       callbacks=callbacks),
         )
         grid = tuner.fit()
+        interrupts.check()                            # a signal Tune's loop caught and dropped
     finally:
         shutil.rmtree(storage, ignore_errors=True)
-        if threading.current_thread() is threading.main_thread() and sigint is not None:
-            signal.signal(signal.SIGINT, sigint)  # else a later run's Ctrl-C would be swallowed
+        for callback in callbacks:
+            callback.close()
     trials = []
     for r in grid:
-        if r.error is not None or not r.metrics:
+        if r.error is not None or "score" not in (r.metrics or {}):
             trials.append({"config": r.config, "score": REJECTED, "value": math.nan, "unsafe": -1,
                            "error": str(r.error).splitlines()[0] if r.error else "no result"})
         else:
@@ -166,13 +169,17 @@ def tune_controller(scenario: Scenario, controller: str = "cec", metric: str = "
 
 
 def _progress_callback(total: int):
-    """A ray.tune.Callback drawing a tqdm bar over finished trials, with the best score."""
+    """A ray.tune.Callback drawing a tqdm bar over finished trials, with the best score
+    (and the phase marker "trial" as each trial starts, see :func:`interrupts.phase`)."""
     from ray import tune
 
     class Bar(tune.Callback):
         def setup(self, **info) -> None:  # not in __init__: Ray pickles callbacks before the run
             self.bar = progress_bar(total, "tune", "trial")
             self.best = math.inf
+
+        def on_trial_start(self, iteration, trials, trial, **info):
+            interrupts.phase("trial")
 
         def on_trial_result(self, iteration, trials, trial, result, **info):
             if math.isfinite(result["score"]) and result["score"] < self.best:
@@ -183,7 +190,12 @@ def _progress_callback(total: int):
             self.bar.update(1)
 
         def on_experiment_end(self, trials, **info):
-            self.bar.close()
+            self.close()
+
+        def close(self) -> None:
+            """Close the bar, also when the search ends early (an interrupt)."""
+            if getattr(self, "bar", None) is not None:
+                self.bar.close()
 
     return Bar()
 
