@@ -44,7 +44,6 @@ def main() -> None:
     a = ap.parse_args()
     from trajtrack import simulate
     from trajtrack.controllers import make_controller
-    from trajtrack.controllers.settings import Settings
     from trajtrack.metrics import is_unsafe
     from trajtrack.statistics import mean_ci, rate_upper
 
@@ -65,7 +64,7 @@ def main() -> None:
         for label, js in settings:
             t0 = time.perf_counter()
             quiet = {} if a.controller == "cec" else {"progress": False}
-            opts = Settings.options_from_table(json.loads(js), sc, label)   # a "weights" table over the scenario's
+            opts = json.loads(js)   # a "weights" table is read over the scenario's by the controller
             ctrl = make_controller(a.controller, sc, **file_options(name, a.controller, **quiet, **opts))
             unsafe, err, cost, clear, over, seeds = 0, [], [], [], 0, []
             for s in range(a.seed_start, a.seed_start + a.seeds):

@@ -13,11 +13,14 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from trajtrack import ConfigError, Scenario, Weights, simulate
-from trajtrack.controllers import Controller, FunctionController, SimpleController, as_controller, make_controller
+from trajtrack.controllers import (CEC, GPI, Controller, FunctionController, Hybrid, SimpleController, as_controller,
+                                   make_controller)
 from trajtrack.controllers.registry import check_name, check_options
 from trajtrack.dynamics import step as euler_step
 from trajtrack.envs import ENV_ID, TrackingEnv, make
+from trajtrack.report import summary_lines
 from trajtrack.simulate import noise_sequence
+from trajtrack.study import summarize
 
 SC = Scenario.default()
 OPEN = SC.replace(obstacles=())
@@ -91,6 +94,11 @@ class Plain(Controller):
     ('make_controller("nope", SC)', 'controller'),
     ('make_controller("simple", None)', 'scenario'),
     ('make_controller("cec", {"dt": 0.5})', 'scenario'),
+    ('CEC(None)', 'scenario'),
+    ('CEC({"dt": 0.5}, horizon=3)', 'scenario'),
+    ('GPI(None)', 'scenario'),
+    ('Hybrid(None)', 'scenario'),
+    ('Hybrid("default", weights={"q": 1.0})', 'scenario'),
     ('check_name(["simple"])', 'controller'),
     ('check_options("simple", "k_v=1")', 'options'),
     ('TrackingEnv(scenario=5)', 'scenario'),
@@ -171,6 +179,16 @@ def test_a_non_finite_output_stops_the_robot_is_counted_and_warned_once(bad):
         expected = np.zeros(2) if t in nan_steps else np.array([0.4, 0.2])
         np.testing.assert_array_equal(r.controls[t], expected)
         np.testing.assert_allclose(r.states[t + 1], euler_step(r.states[t], expected, sc.dt), atol=1e-15)
+
+
+def test_non_finite_controls_reach_the_summary_and_the_run_table():
+    sc = OPEN.replace(steps=6)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        runs = [simulate(sc, lambda t, x, k=k: (np.nan, 0.0) if t < k else (0.3, 0.0), seed=k) for k in (1, 3)]
+    stats = summarize(runs)["metrics"]["non_finite_controls"]
+    assert (stats["mean"], stats["min"], stats["max"]) == (2.0, 1.0, 3.0)
+    assert "non-finite controls 3" in "\n".join(summary_lines(runs[1].metrics))
 
 
 def test_a_clean_run_counts_no_non_finite_control_and_warns_nothing():

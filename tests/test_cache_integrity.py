@@ -307,3 +307,15 @@ def test_a_killed_writers_temporaries_are_cleaned_by_the_next_writer(tmp_path):
     finally:
         proc.kill()
         proc.wait()
+
+
+def test_the_command_shows_the_cache_warning_on_one_line(tmp_path, blocked):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[reference]\nperiod = 5.0\n[controller.gpi]\nbackend = \"numpy\"\n[controller.gpi.grid]\nnx = 5\nny = 5\nntheta = 6\nnv = 2\nnomega = 3\n")
+    proc = subprocess.run([sys.executable, "-c", "import sys; from trajtrack.cli import main; sys.exit(main())",
+                           "run", "--controller", "gpi", "--config", str(cfg), "--out", str(tmp_path / "o")],
+                          capture_output=True, text=True, timeout=300, env={**os.environ, "TQDM_DISABLE": "1"})
+    assert proc.returncode == 0, proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if "cache" in ln]
+    assert len(lines) == 1 and lines[0].startswith("trajtrack: warning: ") and "cannot write the cache" in lines[0]
+    assert "RuntimeWarning" not in proc.stderr and "warnings.warn" not in proc.stderr

@@ -166,7 +166,7 @@ def test_weights(sc):
 
 
 @pytest.mark.parametrize("option, value", [
-    ("horizon", 0), ("horizon", 2.5), ("horizon", True), ("solver", "snopt"), ("weights", {"q": 1}),
+    ("horizon", 0), ("horizon", 2.5), ("horizon", True), ("solver", "snopt"), ("weights", "heavy"),
     ("margin", -0.1), ("margin", math.nan), ("max_iter", 0), ("retry_max_iter", -3), ("retry", "yes"),
     ("terminal_weight", -1.0), ("nose", -0.2), ("lag", -0.5), ("slack_weight", 0.0), ("soft", 1), ("rebuild_every_step", None),
     ("obstacle_form", "cubic"), ("restart", 0),

@@ -159,7 +159,7 @@ def test_sweep_with_a_non_string_controller_names_the_field(tmp_path, capsys):
     bad = tmp_path / "s.toml"
     bad.write_text('controller = []\n[[variant]]\nname = "a"\n')      # found by test_config_fuzz
     code, _, err = _run(capsys, "sweep", str(bad), "--out", str(tmp_path / "o"))
-    assert code == 2 and len(err.strip().splitlines()) == 1 and "variant[0].controller" in err
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "error: controller: " in err
 
 
 @pytest.mark.parametrize("n, text", [(0, "0.0 B"), (999, "999.0 B"), (1000, "1.0 KB"), (2.5e6, "2.5 MB"),

@@ -81,7 +81,7 @@ def test_sweep_file_variants(tmp_path):
     ('controller = "nope"\n[[variant]]\nname = "a"', "controller"),
     ('[[variant]]\nname = "a"', "variant[0].controller"),
     ('controller = "simple"\n[[variant]]\nname = "a"\ncolour = 1', "variant[0].colour"),
-    ('controller = "simple"\n[[variant]]\nname = "a"\n[[variant]]\nname = "a"', "variant.name"),
+    ('controller = "simple"\n[[variant]]\nname = "a"\n[[variant]]\nname = "a"', "variant[1].name"),
     ('controller = "simple"\n[[variant]]\nname = "a"\n[variant.weights]\nQx = 1', "variant[0].weights"),
 ])
 def test_bad_sweep_files(tmp_path, text, field):

@@ -290,7 +290,7 @@ def test_risk_filter_waits_rather_than_clip_a_disc():
 @pytest.mark.parametrize("option, value", [
     ("lookup", "greedy"), ("transitions", "exact"), ("backend", "cuda"), ("grid", "huge"),
     ("evaluations", -1), ("tol", 0.0), ("max_iterations", 0), ("cache", "yes"), ("progress", 1),
-    ("weights", {"q": 1}), ("margin", -0.1), ("collision_penalty", float("nan")), ("risk", 0.7), ("risk", "low"),
+    ("weights", "heavy"), ("margin", -0.1), ("collision_penalty", float("nan")), ("risk", 0.7), ("risk", "low"),
 ])
 def test_bad_options_name_the_option(short, option, value):
     with pytest.raises(ConfigError) as err:

@@ -477,14 +477,18 @@ def test_gpi_is_solved_with_the_hybrids_weights(sc, hyb):
     assert hyb.solution.key != problem_key(sc, GPI0.with_options(grid=GRID))       # the scenario's weights
     assert hyb.kappa == pytest.approx(max(W.Q) / (1.0 - W.gamma))
     assert hyb.solution.stats["cache"] == "off" and hyb.solution.grid == GRID
-    # the gpi table's own weights never win over the hybrid's
+    # the value is solved in the hybrid's weights: a gpi table or object with its own is refused
     other = Weights(Q=(1.0, 1.0), q=0.5, R=(0.3, 0.3), gamma=0.8)
-    h = Hybrid(sc, weights=W, gpi=SolverSettings(weights=other, evaluations=2), transitions="gaussian", **FAST)
+    for gpi in (SolverSettings(weights=other, evaluations=2), {"weights": other, "evaluations": 2}):
+        with pytest.raises(ConfigError) as exc:
+            Hybrid(sc, weights=W, gpi=gpi, **FAST)
+        assert exc.value.field == "gpi.weights"
+    h = Hybrid(sc, weights=W, gpi=SolverSettings(evaluations=2), transitions="gaussian", **FAST)
     assert h.solution.transitions == "gaussian"
     assert h.solution.key == problem_key(sc, SolverSettings(grid=GRID, transitions="gaussian", evaluations=2,
                                                             weights=W))
-    # a table goes over the hybrid's default (margin 0), its weights ignored too
-    h = Hybrid(sc, weights=W, gpi={"weights": other, "evaluations": 2}, **FAST)
+    # a table goes over the hybrid's default (margin 0)
+    h = Hybrid(sc, weights=W, gpi={"evaluations": 2}, **FAST)
     assert h.solution.key == problem_key(sc, GPI0.with_options(grid=GRID, evaluations=2, weights=W))
 
 
@@ -544,7 +548,7 @@ def test_gpi_as_a_table():
     assert exc.value.field == "gpi"
     with pytest.raises(ConfigError) as exc:
         HybridSettings(gpi={"grid": {"nx": 1}})
-    assert exc.value.field == "grid.nx"
+    assert exc.value.field == "gpi.grid.nx"
 
 
 @pytest.mark.parametrize("option,value,field", [

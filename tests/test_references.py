@@ -62,9 +62,9 @@ def test_line_reverses_at_the_ends():
 
 
 def test_waypoints_refuse_a_segment_lost_to_rounding():
-    # found by the config fuzz: one point 9e15 m out leaves the short segments' share of the
-    # chord length at zero, and the spline's parameter would not increase
-    pts = ((2.0, 0.0), (1.0, 2.0), (9007199254740988.0, 1.5), (-2.0, -0.5), (-0.5, -2.0), (1.5, -1.5))
+    # found by the config fuzz: a segment of 1e-16 m is lost to rounding beside the whole
+    # chord length, and the spline's parameter would not increase
+    pts = ((2.0, 0.0), (0.0, 2.0), (1e-16, 2.0), (-2.0, -0.5), (-0.5, -2.0), (1.5, -1.5))
     with pytest.raises(ConfigError) as exc:
         Waypoints(period=80.0, points=pts)
     assert exc.value.field == "reference.points"

@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from pathlib import Path
 from typing import Any, Sequence
 
 from . import __version__, interrupts
-from .errors import ConfigError
+from .errors import MOST_PROBLEM, ConfigError, one_line
 
 
 class UsageError(Exception):
@@ -43,6 +44,15 @@ def _parse_options(pairs: Sequence[str]) -> dict[str, Any]:
         except ConfigError:
             options[key] = text
     return options
+
+
+def _address(text: str) -> str:
+    """An argparse type: a Ray address, not blank (its form is checked by cluster.connect)."""
+    from .validation import shown
+
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"expected HOST:PORT, ray://HOST:PORT or auto, got {shown(text)}")
+    return text
 
 
 def _integer(least: int, most: int):
@@ -143,7 +153,7 @@ def _check_ray_flags(args: argparse.Namespace) -> None:
 
 def _add_ray_flags(p: argparse.ArgumentParser, what: str) -> None:
     p.add_argument("--ray", action="store_true", help=f"run {what} on Ray (a local instance unless --address)")
-    p.add_argument("--address", metavar="HOST:PORT", default=None,
+    p.add_argument("--address", metavar="HOST:PORT", default=None, type=_address,
                    help="join this Ray cluster (default: $RAY_ADDRESS, else start a local one)")
 
 
@@ -335,7 +345,7 @@ def _add_tune(sub) -> None:
     p.add_argument("--seed", type=_integer(0, MOST_SEED), default=0, help="seed of the search itself (default: 0)")
     p.add_argument("--config", metavar="FILE", help="scenario TOML file to tune on")
     p.add_argument("--out", metavar="FILE", help="output TOML (default: runs/tune-<controller>.toml)")
-    p.add_argument("--address", metavar="HOST:PORT", default=None,
+    p.add_argument("--address", metavar="HOST:PORT", default=None, type=_address,
                    help="join this Ray cluster (default: $RAY_ADDRESS, else start a local one)")
     p.set_defaults(func=cmd_tune)
 
@@ -367,8 +377,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     The interrupt guard is in place before the parser is built (its imports included). An
     interrupted command prints one line, having written nothing: results are written only
-    at the end, each output folder as a whole.
+    at the end, each output folder as a whole. Run as the program (no ``argv``), a warning
+    is one line on stderr (``trajtrack: warning: ...``).
     """
+    if argv is None:
+        warnings.showwarning = _show_warning
     try:
         with interrupts.catching_sigint(program=argv is None):
             interrupts.phase("start")
@@ -395,6 +408,12 @@ def _main(argv: Sequence[str] | None) -> int:
             print(f"trajtrack: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
             return 2
         raise
+
+
+def _show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                  file: Any = None, line: str | None = None) -> None:
+    """A warning as one line, without the source location and line Python adds."""
+    print(f"trajtrack: warning: {one_line(message, MOST_PROBLEM)}", file=file or sys.stderr)
 
 
 def _interrupted() -> int:

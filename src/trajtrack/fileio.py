@@ -133,7 +133,8 @@ def read_toml(path: str | Path) -> dict[str, Any]:
     """Parse a TOML file; a missing, oversized or malformed file raises ConfigError naming it."""
     p = Path(path)
     if not p.is_file():
-        raise ConfigError(str(path), "no such file")
+        raise ConfigError(str(path), "is a folder, not a file" if p.is_dir() else
+                          "is not a regular file" if p.exists() else "no such file")
     if p.stat().st_size > MOST_TOML_BYTES:
         raise ConfigError(str(path), f"larger than {MOST_TOML_BYTES // 2**20} MiB: not a configuration file")
     try:

@@ -19,14 +19,34 @@ from . import validation as check
 from .errors import ConfigError
 
 
+MOST_TIME = 1e9      # s: a reference's period or phase
+MAX_RATIO = 1_000    # a Lissajous curve's frequency ratio
+MAX_POINTS = 10_000  # waypoints of a curve
+
+
 def _pair(field: str, value: Any) -> tuple[float, float]:
-    return check.vector(field, value, 2)  # type: ignore[return-value]
+    """A point [x, y] in m."""
+    return check.vector(field, value, 2, check.coordinate)  # type: ignore[return-value]
 
 
 def _points(field: str, value: Any) -> tuple[tuple[float, float], ...]:
-    if not isinstance(value, (list, tuple, np.ndarray)) or len(value) < 3:
-        raise ConfigError(field, "must be a list of at least 3 [x, y] points")
-    return tuple(_pair(f"{field}[{i}]", p) for i, p in enumerate(value))  # type: ignore[misc]
+    """3 to MAX_POINTS points [x, y] in m."""
+    if isinstance(value, np.ndarray) and value.ndim and len(value) <= MAX_POINTS:
+        value = list(value)
+    points = check.sequence(field, value, 3, MAX_POINTS, "[x, y] points")
+    return tuple(_pair(f"{field}[{i}]", p) for i, p in enumerate(points))  # type: ignore[misc]
+
+
+def _period(field: str, value: Any) -> float:
+    return check.number(field, value, 0.0, MOST_TIME, low_open=True, what=f"a time in (0, {MOST_TIME:g}] s")
+
+
+def _phase(field: str, value: Any) -> float:
+    return check.number(field, value, -MOST_TIME, MOST_TIME, what=f"a time in [-{MOST_TIME:g}, {MOST_TIME:g}] s")
+
+
+def _ratio(field: str, value: Any) -> int:
+    return check.integer(field, value, 1, MAX_RATIO)
 
 
 @dataclass(frozen=True)
@@ -36,7 +56,7 @@ class Reference:
 
     kind: ClassVar[str] = ""
     # the check of each field: a function (field name, value) -> canonical value
-    checks: ClassVar[dict[str, Callable[[str, Any], Any]]] = {"period": check.positive, "phase": check.finite}
+    checks: ClassVar[dict[str, Callable[[str, Any], Any]]] = {"period": _period, "phase": _phase}
     period: float = 50.0
     phase: float = 0.0
 
@@ -79,8 +99,8 @@ class Lissajous(Reference):
     """r(t) = (A sin(a t + δ), B sin(b t)) with a = 2π/period and b = ratio·a (docs/problem.md §1)."""
 
     kind: ClassVar[str] = "lissajous"
-    checks = {**Reference.checks, "A": check.finite, "B": check.finite, "ratio": check.integer,
-              "delta": check.finite}
+    checks = {**Reference.checks, "A": check.coordinate, "B": check.coordinate, "ratio": _ratio,
+              "delta": check.angle}
     A: float = 2.0
     B: float = 2.0
     ratio: int = 3
@@ -104,7 +124,7 @@ class Circle(Reference):
     """A circle of ``radius`` m about ``center``, counter-clockwise, starting at angle 0."""
 
     kind: ClassVar[str] = "circle"
-    checks = {**Reference.checks, "radius": check.positive, "center": _pair}
+    checks = {**Reference.checks, "radius": check.length, "center": _pair}
     radius: float = 1.5
     center: tuple[float, float] = (0.0, 0.0)
 
@@ -123,7 +143,7 @@ class FigureEight(Reference):
     """Gerono lemniscate r(t) = (A sin(w t), B sin(2 w t)/2), w = 2π/period."""
 
     kind: ClassVar[str] = "figure_eight"
-    checks = {**Reference.checks, "A": check.finite, "B": check.finite}
+    checks = {**Reference.checks, "A": check.coordinate, "B": check.coordinate}
     A: float = 2.0
     B: float = 2.0
 
@@ -208,7 +228,8 @@ def reference_from_dict(data: dict[str, Any]) -> Reference:
     data = dict(data)
     kind = data.pop("kind", "lissajous")
     if not isinstance(kind, str) or kind not in REFERENCES:
-        raise ConfigError("reference.kind", f"unknown reference {kind!r} (choose from {', '.join(REFERENCES)})")
+        raise ConfigError("reference.kind", f"unknown reference {check.shown(kind)} (choose from "
+                                            f"{', '.join(REFERENCES)})")
     cls = REFERENCES[kind]
-    check.known_keys("reference", data, check.field_names(cls), f"unknown key for reference {kind!r}")
+    check.known_keys("reference", data, check.field_names(cls), f"unknown key for reference {check.shown(kind)}")
     return cls(**data)

@@ -77,7 +77,8 @@ def summary_lines(m: dict[str, Any]) -> list[str]:
         f"   avg iteration {m['official']['avg_iter_ms']:.3f} ms",
         f"  {'aligned':10s}{_fmt(m['aligned']['error_trans']):>14s}{_fmt(m['aligned']['error_rot']):>12s}",
         f"  cost {_fmt(m['cost'])}   mean stage cost {_fmt(m['mean_stage_cost'])}",
-        f"  collisions {m['collisions']}   out of bounds {m['out_of_bounds']}   clipped controls {m['clipped_controls']}",
+        f"  collisions {m['collisions']}   out of bounds {m['out_of_bounds']}   clipped controls {m['clipped_controls']}"
+        f"   non-finite controls {m['non_finite_controls']}",
         f"  step time median {st['median']:.3f} ms   p99 {st['p99']:.3f} ms   max {st['max']:.3f} ms"
         f"   build {m['build_time_s']:.2f} s",
         "  status " + ", ".join(f"{k} {v}" for k, v in m["solver"].items()),

@@ -29,6 +29,10 @@ PLANT_KEYS = ("kind", "mujoco")
 # rows of the reference table, each at most a million (minutes of CPU, megabytes of memory).
 MAX_STEPS = 1_000_000
 MAX_PERIOD_STEPS = 1_000_000
+MAX_OBSTACLES = 200          # discs of a scenario (each adds rows to every NLP stage and a GPI mask)
+DT_RANGE = (1e-3, 1e3)       # s: the control step
+LEAST_WIDTH = 1e-3           # m: the workspace's least width
+MAX_SUBSTEPS = 10_000        # MuJoCo physics steps per control step dt
 
 
 @dataclass(frozen=True)
@@ -39,8 +43,8 @@ class Obstacle:
     radius: float
 
     def __post_init__(self) -> None:
-        check.set_fields(self, center=check.vector("obstacle.center", self.center, 2),
-                         radius=check.positive("obstacle.radius", self.radius))
+        check.set_fields(self, center=check.vector("obstacle.center", self.center, 2, check.coordinate),
+                         radius=check.length("obstacle.radius", self.radius))
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], where: str) -> "Obstacle":
@@ -68,11 +72,8 @@ class Weights:
     heading_cost: str = "1-cos"
 
     def __post_init__(self) -> None:
-        Q, R = check.vector("weights.Q", self.Q, 2), check.vector("weights.R", self.R, 2)
-        for name, value in (("Q", Q), ("R", R)):
-            if min(value) < 0:
-                raise ConfigError(f"weights.{name}", "entries must be non-negative")
-        check.set_fields(self, Q=Q, R=R, q=check.non_negative("weights.q", self.q),
+        Q, R = check.vector("weights.Q", self.Q, 2, check.weight), check.vector("weights.R", self.R, 2, check.weight)
+        check.set_fields(self, Q=Q, R=R, q=check.weight("weights.q", self.q),
                          gamma=check.number("weights.gamma", self.gamma, 0.0, 1.0, True, True),
                          heading_cost=check.one_of("weights.heading_cost", self.heading_cost, HEADING_COSTS))
 
@@ -116,58 +117,70 @@ class Scenario:
     mujoco: MujocoParams = field(default_factory=MujocoParams)
 
     def __post_init__(self) -> None:
-        dt = check.positive("dt", self.dt)
-        check.set_fields(self, robot_radius=check.non_negative("robot_radius", self.robot_radius),
-                         plant=check.one_of("plant.kind", self.plant, PLANTS),
+        dt = check.number("dt", self.dt, *DT_RANGE, what=f"a time step in [{DT_RANGE[0]:g}, {DT_RANGE[1]:g}] s")
+        check.set_fields(self, plant=check.one_of("plant.kind", self.plant, PLANTS),
                          mujoco=check.instance("plant.mujoco", self.mujoco, MujocoParams))
-        steps = check.integer("steps", self.steps)
-        if steps > MAX_STEPS:
-            raise ConfigError("steps", f"must be at most {MAX_STEPS:,}, got {steps:,}")
-        check.set_fields(self, dt=dt, steps=steps, x0=check.vector("x0", self.x0, 3),
+        check.set_fields(self, dt=dt, steps=check.integer("steps", self.steps, 1, MAX_STEPS),
+                         x0=check.vector("x0", self.x0, 3, (check.coordinate, check.coordinate, check.angle)),
                          **{k: check.finite(f"controls.{k}", getattr(self, k)) for k in CONTROL_KEYS})
-        ws = check.vector("workspace", self.workspace, 4)
-        if not (ws[0] < ws[1] and ws[2] < ws[3]):
-            raise ConfigError("workspace", "must satisfy x_min < x_max and y_min < y_max")
+        ws = check.vector("workspace", self.workspace, 4, check.coordinate)
+        if not (ws[1] - ws[0] >= LEAST_WIDTH and ws[3] - ws[2] >= LEAST_WIDTH):
+            raise ConfigError("workspace", f"must satisfy x_min < x_max and y_min < y_max, each at least "
+                                           f"{LEAST_WIDTH:g} m apart, got x = [{ws[0]:g}, {ws[1]:g}], "
+                                           f"y = [{ws[2]:g}, {ws[3]:g}]")
+        rr = check.length("robot_radius", self.robot_radius, zero=True)
+        if 2 * rr >= min(ws[1] - ws[0], ws[3] - ws[2]):
+            raise ConfigError("robot_radius", f"must leave the robot room in the workspace ({ws[1] - ws[0]:g} × "
+                                              f"{ws[3] - ws[2]:g} m), got {rr:g} m")
         self._check_controls(ws)
         sigma = check.vector("sigma", self.sigma, 3)
         size = max(ws[1] - ws[0], ws[3] - ws[2])
         for i, (value, high) in enumerate(zip(sigma, (size, size, math.pi))):
             if not 0 <= value <= high:
                 raise ConfigError(f"sigma[{i}]", f"must lie in [0, {high:g}] (the workspace's size, or π for "
-                                                 f"the heading), got {value!r}")
-        if not isinstance(self.obstacles, (list, tuple)):
-            raise ConfigError("obstacles", f"must be a list of Obstacle, got {type(self.obstacles).__name__}")
-        check.set_fields(self, sigma=sigma, workspace=ws, obstacles=tuple(
-            check.instance(f"obstacles[{i}]", o, Obstacle) for i, o in enumerate(self.obstacles)))
+                                                 f"the heading), got {value:g}")
+        obstacles = check.sequence("obstacles", self.obstacles, most=MAX_OBSTACLES, what="Obstacle")
+        check.set_fields(self, robot_radius=rr, sigma=sigma, workspace=ws, obstacles=tuple(
+            check.instance(f"obstacles[{i}]", o, Obstacle) for i, o in enumerate(obstacles)))
         check.instance("reference", self.reference, Reference, "a Reference")
         check.instance("weights", self.weights, Weights, "a trajtrack.Weights")
         n = self.reference.period / dt
         if abs(n - round(n)) > 1e-9 * max(1.0, n) or round(n) < 2:
-            raise ConfigError("reference.period", f"must be a multiple (>= 2) of dt = {dt} s, got {self.reference.period} s")
+            raise ConfigError("reference.period", f"must be a multiple (>= 2) of dt = {dt:g} s, "
+                                                  f"got {self.reference.period:g} s")
         if round(n) > MAX_PERIOD_STEPS:
-            raise ConfigError("reference.period", f"must be at most {MAX_PERIOD_STEPS:,} steps of dt = {dt} s, "
+            raise ConfigError("reference.period", f"must be at most {MAX_PERIOD_STEPS:,} steps of dt = {dt:g} s, "
                                                   f"got {self.reference.period:g} s")
         self._check_geometry()
         self._check_start()
         if self.plant == "mujoco":
-            n = dt / self.mujoco.timestep
-            if abs(n - round(n)) > 1e-9 * max(1.0, n):
-                raise ConfigError("plant.mujoco.timestep", f"must divide dt = {dt} s, got {self.mujoco.timestep} s")
+            self._check_substeps()
+
+    def _check_substeps(self) -> None:
+        """The MuJoCo physics step divides dt into at most MAX_SUBSTEPS steps."""
+        dt, h = self.dt, self.mujoco.timestep
+        n = dt / h
+        if abs(n - round(n)) > 1e-9 * max(1.0, n):
+            raise ConfigError("plant.mujoco.timestep", f"must divide dt = {dt:g} s, got {h:g} s")
+        if round(n) > MAX_SUBSTEPS:
+            raise ConfigError("plant.mujoco.timestep", f"must be at least dt / {MAX_SUBSTEPS:,} = "
+                                                       f"{dt / MAX_SUBSTEPS:g} s (at most {MAX_SUBSTEPS:,} "
+                                                       f"physics steps a control step), got {h:g} s")
 
     def _check_controls(self, ws: tuple[float, ...]) -> None:
         """Ordered bounds, and finite in a physical sense: a step at full speed may not cross
         the workspace's diagonal ten times over, nor turn more than half a circle."""
         for lo, hi in (("v_min", "v_max"), ("omega_min", "omega_max")):
             if getattr(self, hi) < getattr(self, lo):
-                raise ConfigError(f"controls.{hi}", f"must be >= controls.{lo} ({getattr(self, lo)}), "
-                                                    f"got {getattr(self, hi)}")
+                raise ConfigError(f"controls.{hi}", f"must be >= controls.{lo} ({getattr(self, lo):g}), "
+                                                    f"got {getattr(self, hi):g}")
         limits = {"v": 10 * math.hypot(ws[1] - ws[0], ws[3] - ws[2]) / self.dt, "omega": math.pi / self.dt}
         for name in CONTROL_KEYS:
             value, high = getattr(self, name), limits[name.split("_")[0]]
             if abs(value) > high:
-                raise ConfigError(f"controls.{name}", f"must lie within ±{high:.3g} (a step of dt = {self.dt} s "
+                raise ConfigError(f"controls.{name}", f"must lie within ±{high:.3g} (a step of dt = {self.dt:g} s "
                                                       f"may not cross the workspace ten times or turn half a "
-                                                      f"circle), got {value!r}")
+                                                      f"circle), got {value:g}")
 
     def _check_geometry(self) -> None:
         """Every disc meets the workspace; the reference stays inside it."""
@@ -175,7 +188,8 @@ class Scenario:
         for i, ob in enumerate(self.obstacles):
             (cx, cy), r = ob.center, ob.radius
             if math.hypot(cx - min(max(cx, x0), x1), cy - min(max(cy, y0), y1)) >= r:
-                raise ConfigError(f"obstacles[{i}]", f"the disc at {ob.center} lies entirely outside the workspace")
+                raise ConfigError(f"obstacles[{i}]", f"the disc at ({cx:g}, {cy:g}) lies entirely outside the "
+                                                     f"workspace")
         p = self.reference_table[:, :2]
         out = (p[:, 0] < x0) | (p[:, 0] > x1) | (p[:, 1] < y0) | (p[:, 1] > y1)
         if not np.all(np.isfinite(p)):
@@ -189,12 +203,12 @@ class Scenario:
         """The start lies in the workspace and outside every disc grown by the robot's radius."""
         (x, y), ws, rr = self.x0[:2], self.workspace, self.robot_radius
         if not (ws[0] <= x <= ws[1] and ws[2] <= y <= ws[3]):
-            raise ConfigError("x0", f"start ({x}, {y}) lies outside the workspace")
+            raise ConfigError("x0", f"start ({x:g}, {y:g}) lies outside the workspace")
         for i, ob in enumerate(self.obstacles):
             if math.hypot(x - ob.center[0], y - ob.center[1]) <= ob.radius + rr:
-                body = f" grown by robot_radius {rr}" if rr else ""
-                raise ConfigError("x0", f"start ({x}, {y}) lies inside obstacles[{i}] (centre {ob.center}, "
-                                        f"radius {ob.radius}){body}")
+                body = f" grown by robot_radius {rr:g}" if rr else ""
+                raise ConfigError("x0", f"start ({x:g}, {y:g}) lies inside obstacles[{i}] (centre "
+                                        f"({ob.center[0]:g}, {ob.center[1]:g}), radius {ob.radius:g}){body}")
 
     # ---------------------------------------------------------------- derived
     @property
@@ -249,17 +263,17 @@ class Scenario:
         if "workspace" in data:
             wsd = check.table("workspace", data["workspace"])
             check.known_keys("workspace", wsd, ("x", "y"))
-            x = check.vector("workspace.x", wsd.get("x", base.workspace[:2]), 2)
-            changes["workspace"] = x + check.vector("workspace.y", wsd.get("y", base.workspace[2:]), 2)
+            x, y = (check.vector(f"workspace.{k}", wsd.get(k, old), 2, check.coordinate)
+                    for k, old in (("x", base.workspace[:2]), ("y", base.workspace[2:])))
+            changes["workspace"] = x + y
         if "obstacles" in data:
-            if not isinstance(data["obstacles"], list):
-                raise ConfigError("obstacles", "must be an array of tables ([[obstacles]])")
-            changes["obstacles"] = tuple(Obstacle.from_dict(ob, f"obstacles[{i}]")
-                                         for i, ob in enumerate(data["obstacles"]))
+            obstacles = check.sequence("obstacles", data["obstacles"], most=MAX_OBSTACLES,
+                                       what="tables ([[obstacles]])")
+            changes["obstacles"] = tuple(Obstacle.from_dict(ob, f"obstacles[{i}]") for i, ob in enumerate(obstacles))
         if "reference" in data:
             changes["reference"] = reference_from_dict(check.table("reference", data["reference"]))
         if "weights" in data:
-            changes["weights"] = Weights.from_dict(data["weights"], base.weights)
+            changes["weights"] = Weights.from_dict(check.table("weights", data["weights"]), base.weights)
         if "plant" in data:
             changes.update(_plant_from(data["plant"]))
         return dataclasses.replace(base, **changes)

@@ -29,7 +29,7 @@ SUMMARY_METRICS = (
     "official.error_trans", "official.error_rot", "official.avg_iter_ms",
     "aligned.error_trans", "aligned.error_rot", "cost", "mean_stage_cost",
     "collisions", "out_of_bounds", "path_collisions", "min_clearance", "clipped_controls",
-    "step_time_ms.median", "step_time_ms.p99", "step_time_ms.max", "build_time_s",
+    "non_finite_controls", "step_time_ms.median", "step_time_ms.p99", "step_time_ms.max", "build_time_s",
 )
 
 
@@ -43,9 +43,8 @@ class Variant:
     options: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.name, str) or not self.name:
-            raise ConfigError("variant.name", "must be a non-empty string")
-        check_options(self.controller, self.options, f"variant {self.name!r}.controller")
+        check.name("variant.name", self.name)
+        check_options(self.controller, self.options, f"variant {check.shown(self.name)}.controller")
 
     def build(self, scenario: Scenario):
         """The controller, built once (solver set-up or GPI solve happen here)."""
@@ -111,10 +110,13 @@ def paired_differences(results: dict[str, Sequence[SimResult]],
 
 
 def check_seeds(n: Any, field: str = "seeds", start: Any = 0) -> list[int]:
-    """Seeds start..start+n−1 for a positive integer n and an integer start ≥ 0, else
-    ConfigError naming ``field`` (or --seed-start)."""
-    k = check.integer("--seed-start", start, least=0)
-    return list(range(k, k + check.integer(field, n)))
+    """Seeds start..start+n−1 for an integer n in [1, MOST_RUNS] and an integer start ≥ 0
+    whose last seed is at most MOST_SEED, else ConfigError naming ``field`` (or --seed-start)."""
+    k = check.integer("--seed-start", start, 0, check.MOST_SEED)
+    n = check.integer(field, n, 1, check.MOST_RUNS)
+    if k + n - 1 > check.MOST_SEED:
+        raise ConfigError("--seed-start", f"must leave room for {n:,} seeds below {check.MOST_SEED:,}, got {k:,}")
+    return list(range(k, k + n))
 
 
 @dataclass
@@ -164,7 +166,9 @@ def compare_variants(controllers: Sequence[str], options: dict[str, dict[str, An
     """One variant per controller, named after it, with ``options[name]`` (default: none)."""
     if not controllers:
         raise ConfigError("--controllers", "name at least one controller")
-    twice = sorted({c for c in controllers if list(controllers).count(c) > 1})
-    if twice:
-        raise ConfigError("--controllers", f"{twice[0]!r} is named twice (each controller runs once)")
-    return [Variant(c, check_name(c, "--controllers"), dict((options or {}).get(c, {}))) for c in controllers]
+    seen: set[str] = set()
+    for c in controllers:
+        if check_name(c, "--controllers") in seen:
+            raise ConfigError("--controllers", f"{check.shown(c)} is named twice (each controller runs once)")
+        seen.add(c)
+    return [Variant(c, c, dict((options or {}).get(c, {}))) for c in controllers]

@@ -124,7 +124,7 @@ def tune_controller(scenario: Scenario, controller: str = "cec", metric: str = "
     check.integer("--seed", seed, 0, check.MOST_SEED)
     if check.integer("--seeds", seeds) > TUNING_SEEDS:
         raise ConfigError("--seeds", f"tuning uses seeds 0–{TUNING_SEEDS - 1} only (seeds from 1000 are held out "
-                                     f"for reports), got {seeds}")
+                                     f"for reports), got {seeds:,}")
     base = dict(options or {})
     if controller in ("gpi", "hybrid"):              # a GPI solve per trial's weights
         base.update(cache=False, progress=False)

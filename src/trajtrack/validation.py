@@ -10,10 +10,13 @@ wherever the field comes from.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import os
+import re
 import reprlib
-from typing import Any, Iterable, Sequence, TypeVar
+from contextlib import contextmanager
+from typing import Any, Callable, Iterable, Iterator, Sequence, TypeVar
 
 import numpy as np
 
@@ -24,6 +27,11 @@ T = TypeVar("T")
 MOST_SEED = 2**63 - 1      # the largest noise seed (or first seed) accepted
 MOST_RUNS = 100_000        # seeds of one study, trials of one search
 MOST_NAME = 200            # characters of a name (a variant's, a controller's)
+MOST_TEXT = 2_000          # characters of a free text (a sweep's description)
+MOST_LENGTH = 1e6          # m: any coordinate or length (float steps stay below 1e-9 m)
+MOST_ANGLE = 1e4           # rad: any angle or angular phase
+MOST_WEIGHT = 1e12         # any cost weight or penalty (costs stay far below float overflow)
+MOST_ITEMS = 10_000        # entries of a list whose entries are checked one by one
 
 _SHORT = reprlib.Repr()
 _SHORT.maxlevel, _SHORT.maxstring, _SHORT.maxlong, _SHORT.maxother = 3, 60, 40, 60
@@ -49,7 +57,8 @@ def finite(field: str, value: Any) -> float:
     try:
         ok = _is_number(value) and math.isfinite(float(value))
     except OverflowError:
-        ok = False
+        raise ConfigError(field, f"must be a finite number (this one is too large for a float), "
+                                 f"got {shown(value)}") from None
     if not ok:
         raise ConfigError(field, f"must be a finite number, got {shown(value)}")
     return float(value)
@@ -64,8 +73,8 @@ def number(field: str, value: Any, low: float | None = None, high: float | None 
     above = high is not None and (x >= high if high_open else x > high)
     if below or above:
         if not what:
-            lo = "" if low is None else f"{'(' if low_open else '['}{low}"
-            hi = "" if high is None else f"{high}{')' if high_open else ']'}"
+            lo = "" if low is None else f"{'(' if low_open else '['}{low:g}"
+            hi = "" if high is None else f"{high:g}{')' if high_open else ']'}"
             what = f"in {lo or '(-inf'}, {hi or 'inf)'}"
         raise ConfigError(field, f"must be {what}, got {shown(value)}")
     return x
@@ -79,6 +88,28 @@ def positive(field: str, value: Any) -> float:
 def non_negative(field: str, value: Any) -> float:
     """A finite number >= 0."""
     return number(field, value, low=0.0, what="a non-negative finite number")
+
+
+def coordinate(field: str, value: Any) -> float:
+    """A position in m, within ±MOST_LENGTH."""
+    return number(field, value, -MOST_LENGTH, MOST_LENGTH,
+                  what=f"a coordinate in [-{MOST_LENGTH:g}, {MOST_LENGTH:g}] m")
+
+
+def length(field: str, value: Any, zero: bool = False) -> float:
+    """A length in m: positive (or, with ``zero``, non-negative) and at most MOST_LENGTH."""
+    return number(field, value, 0.0, MOST_LENGTH, low_open=not zero,
+                  what=f"a length in {'[' if zero else '('}0, {MOST_LENGTH:g}] m")
+
+
+def angle(field: str, value: Any) -> float:
+    """An angle in rad, within ±MOST_ANGLE."""
+    return number(field, value, -MOST_ANGLE, MOST_ANGLE, what=f"an angle in [-{MOST_ANGLE:g}, {MOST_ANGLE:g}] rad")
+
+
+def weight(field: str, value: Any) -> float:
+    """A cost weight or penalty: non-negative and at most MOST_WEIGHT."""
+    return number(field, value, 0.0, MOST_WEIGHT, what=f"a weight in [0, {MOST_WEIGHT:g}]")
 
 
 def integer(field: str, value: Any, least: int = 1, most: int | None = None) -> int:
@@ -100,6 +131,15 @@ def name(field: str, value: Any, most: int = MOST_NAME) -> str:
     return value
 
 
+def text(field: str, value: Any, most: int = MOST_TEXT) -> str:
+    """A string of at most ``most`` characters, none a control character but newline and tab."""
+    if (not isinstance(value, str) or len(value) > most
+            or not all(c.isprintable() or c in "\n\t" for c in value)):
+        raise ConfigError(field, f"must be a text of at most {most:,} characters (no control characters but "
+                                 f"newline and tab), got {shown(value)}")
+    return value
+
+
 def boolean(field: str, value: Any) -> bool:
     """true or false (not 0/1)."""
     if not isinstance(value, (bool, np.bool_)):
@@ -108,17 +148,29 @@ def boolean(field: str, value: Any) -> bool:
 
 
 def one_of(field: str, value: Any, choices: Sequence[T]) -> T:
-    """One of ``choices``."""
-    if isinstance(value, bool) or value not in choices:
+    """One of ``choices`` (strings or numbers)."""
+    if isinstance(value, bool) or not isinstance(value, (str, int, float)) or value not in choices:
         raise ConfigError(field, f"must be one of {', '.join(map(str, choices))}, got {shown(value)}")
     return value
 
 
-def vector(field: str, value: Any, n: int) -> tuple[float, ...]:
-    """A sequence of ``n`` finite numbers, as a tuple of floats."""
-    if not isinstance(value, (list, tuple, np.ndarray)) or len(value) != n:
+def vector(field: str, value: Any, n: int,
+           each: Callable[[str, Any], float] | Sequence[Callable[[str, Any], float]] = finite) -> tuple[float, ...]:
+    """A sequence of ``n`` numbers, as a tuple of floats, entry i checked by ``each`` (one
+    check for all, or one per entry; default :func:`finite`) as ``field[i]``."""
+    if not isinstance(value, (list, tuple, np.ndarray)) or getattr(value, "ndim", 1) != 1 or len(value) != n:
         raise ConfigError(field, f"must be a list of {n} numbers, got {shown(value)}")
-    return tuple(finite(f"{field}[{i}]", v) for i, v in enumerate(value))
+    rules = each if isinstance(each, (list, tuple)) else (each,) * n
+    return tuple(rule(f"{field}[{i}]", v) for i, (rule, v) in enumerate(zip(rules, value)))
+
+
+def sequence(field: str, value: Any, least: int = 0, most: int = MOST_ITEMS, what: str = "entries") -> list[Any]:
+    """A list (or tuple) of ``least`` to ``most`` entries, its length checked before any entry."""
+    if not isinstance(value, (list, tuple)) or not least <= len(value) <= most:
+        size = f"{least:,} to {most:,}" if least else f"at most {most:,}"
+        got = f"{len(value):,} entries" if isinstance(value, (list, tuple)) else shown(value)
+        raise ConfigError(field, f"must be a list of {size} {what}, got {got}")
+    return list(value)
 
 
 def instance(field: str, value: Any, cls: type[T], what: str = "") -> T:
@@ -131,8 +183,33 @@ def instance(field: str, value: Any, cls: type[T], what: str = "") -> T:
 def table(field: str, value: Any) -> dict[str, Any]:
     """A TOML table (dict)."""
     if not isinstance(value, dict):
-        raise ConfigError(field, "must be a table")
+        raise ConfigError(field, f"must be a table, got {shown(value)}")
     return value
+
+
+OPTION = "option "   # how a settings object names a keyword option of no table (see ``under``)
+
+
+def under(prefix: str, exc: ConfigError) -> ConfigError:
+    """``exc`` with its field named inside table ``prefix`` (a field ``option KEY``, a keyword
+    option named as no table has it, becomes ``prefix.KEY``)."""
+    inner = exc.field.removeprefix(OPTION)
+    return ConfigError(f"{prefix}.{inner}" if prefix else inner, exc.problem)
+
+
+@contextmanager
+def within(prefix: str) -> Iterator[None]:
+    """A ConfigError raised inside the block names its field inside table ``prefix`` (e.g.
+    ``controller.cec``): the table path is prepended once, where a table is read."""
+    try:
+        yield
+    except ConfigError as exc:
+        raise under(prefix, exc) from None
+
+
+def key_name(key: str) -> str:
+    """A table key as TOML writes it in a dotted path: bare, or quoted (e.g. ``"my key"``)."""
+    return key if re.fullmatch(r"[A-Za-z0-9_-]+", key) else json.dumps(key, ensure_ascii=False)
 
 
 def known_keys(prefix: str, data: dict[str, Any], allowed: Iterable[str], what: str = "unknown key") -> None:
@@ -140,7 +217,7 @@ def known_keys(prefix: str, data: dict[str, Any], allowed: Iterable[str], what: 
     allowed = list(allowed)
     for key in data:
         if key not in allowed:
-            name = f"{prefix}.{key}" if prefix else key
+            name = f"{prefix}.{key_name(key)}" if prefix else key_name(key)
             raise ConfigError(name, f"{what} (allowed: {', '.join(sorted(allowed)) or 'none'})")
 
 

@@ -23,7 +23,7 @@ from ..dynamics import MODELS, advance, branch_offset
 from ..errors import ConfigError
 from ..problem import control_cost, segment_is_clear, segment_risk, state_cost
 from ..scenario import Scenario
-from .base import Controller
+from .base import Controller, check_scenario
 from .cec_nlp import Solver, safe_control, solver_options, stage_rows, variable_bounds
 from .cec_settings import CAP_STEPS, SOLVERS, CECSettings, check_fits, tuned_weights
 from .compiled import compile_wanted, compiled_solvers
@@ -81,7 +81,8 @@ class CEC(Controller):
     settings_type = CECSettings
 
     def __init__(self, scenario: Scenario, settings: CECSettings | None = None, **options: Any) -> None:
-        s = self.settings = CECSettings.make(settings, **options)
+        scenario = check_scenario(scenario)
+        s = self.settings = CECSettings.make(settings, scenario, **options)
         check_fits(scenario, s)
         super().__init__(scenario, s.weights or tuned_weights(scenario.weights))
         T = s.horizon

@@ -14,6 +14,9 @@ from .settings import Settings, auto_or, check_risk, check_weights
 SOLVERS = ("fatrop", "ipopt")
 OBSTACLE_FORMS = ("distance", "squared")
 MAX_HORIZON = 200             # stages of the NLP (its build grows with T, a solve about as T)
+MAX_ITER = 10_000             # iterations of one solve
+MAX_CAP_STEPS = 10_000        # steps of uncorrected noise in a margin (beyond the horizon, no cap)
+MAX_LAG = 1e6                 # steps (the reference period's most)
 MAX_STAGE_SOLVES = 20_000_000  # steps × horizon of one run: about half an hour at 0.1 ms a stage
 CAP_STEPS = 2                  # cap_steps "auto" off a route: the tube of two uncorrected steps
 
@@ -100,33 +103,40 @@ class CECSettings(Settings):
     compiled: bool | str = "auto"
 
     def __post_init__(self) -> None:
-        if check.integer("horizon", self.horizon) > MAX_HORIZON:
-            raise ConfigError("horizon", f"must be at most {MAX_HORIZON} steps, got {self.horizon:,}")
         check.set_fields(
-            self, horizon=self.horizon, solver=check.one_of("solver", self.solver, SOLVERS),
+            self, horizon=check.integer("horizon", self.horizon, 1, MAX_HORIZON),
+            solver=check.one_of("solver", self.solver, SOLVERS),
             weights=check_weights(self.weights), risk=auto_or(self.risk, "risk", check_risk, none=True),
-            nose=auto_or(self.nose, "nose", check.non_negative),
+            nose=auto_or(self.nose, "nose", lambda f, v: check.length(f, v, zero=True)),
             nose_speed=auto_or(self.nose_speed, "nose_speed", check.non_negative),
-            cap_steps=auto_or(self.cap_steps, "cap_steps", lambda f, v: check.integer(f, v, least=0), none=True),
+            cap_steps=auto_or(self.cap_steps, "cap_steps", lambda f, v: check.integer(f, v, 0, MAX_CAP_STEPS),
+                              none=True),
             route_speed=auto_or(self.route_speed, "route_speed", check.positive),
-            **{k: check.non_negative(k, getattr(self, k))
-               for k in ("margin", "lag", "terminal_weight", "margin_base", "risk_weight", "slack_quad")},
+            margin=check.length("margin", self.margin, zero=True),
+            margin_base=check.length("margin_base", self.margin_base, zero=True),
+            lag=check.number("lag", self.lag, 0.0, MAX_LAG, what=f"a number of steps in [0, {MAX_LAG:g}]"),
+            **{k: check.weight(k, getattr(self, k)) for k in ("terminal_weight", "risk_weight", "slack_quad")},
             guard=_guard_factor(self.guard), compiled=auto_or(self.compiled, "compiled", check.boolean),
             route=auto_or(self.route, "route", check.boolean),
-            max_iter=check.integer("max_iter", self.max_iter),
-            retry_max_iter=check.integer("retry_max_iter", self.retry_max_iter),
+            max_iter=check.integer("max_iter", self.max_iter, 1, MAX_ITER),
+            retry_max_iter=check.integer("retry_max_iter", self.retry_max_iter, 1, MAX_ITER),
             obstacle_form=check.one_of("obstacle_form", self.obstacle_form, OBSTACLE_FORMS),
-            slack_weight=check.positive("slack_weight", self.slack_weight),
+            slack_weight=check.number("slack_weight", self.slack_weight, 0.0, check.MOST_WEIGHT, low_open=True,
+                                      what=f"a weight in (0, {check.MOST_WEIGHT:g}]"),
             **{k: check.boolean(k, getattr(self, k)) for k in ("retry", "restart", "soft", "rebuild_every_step",
                                                                "gap_cap", "midpoint", "accept_clear", "resume")})
+
+    def fits(self, scenario: Scenario) -> None:
+        """:func:`check_fits`."""
+        check_fits(scenario, self)
 
 
 def _guard_factor(value: float) -> float:
     """The guard's κ: 0 (off) or a number ≥ 1 (below 1 no speed could pass where the least
     risky is above ε)."""
-    kappa = check.non_negative("guard", value)
+    kappa = check.weight("guard", value)
     if 0.0 < kappa < 1.0:
-        raise ConfigError("guard", f"must be 0 (off) or at least 1, got {value!r}")
+        raise ConfigError("guard", f"must be 0 (off) or at least 1, got {kappa:g}")
     return kappa
 
 
@@ -138,8 +148,8 @@ def check_fits(scenario: Scenario, s: CECSettings) -> None:
                                      f"{MAX_STAGE_SOLVES:,} stage solves for one run")
     if s.route_speed != "auto" and not scenario.v_min <= s.route_speed <= scenario.v_max:
         raise ConfigError("route_speed", f"must be within the speed limits [{scenario.v_min:g}, "
-                                         f"{scenario.v_max:g}] m/s, got {s.route_speed!r}")
+                                         f"{scenario.v_max:g}] m/s, got {s.route_speed:g}")
     x0, x1, y0, y1 = scenario.workspace
     if 2 * s.margin >= min(x1 - x0, y1 - y0):
-        raise ConfigError("margin", f"{s.margin} m from every wall leaves no room in the workspace "
+        raise ConfigError("margin", f"{s.margin:g} m from every wall leaves no room in the workspace "
                                     f"({x1 - x0:g} × {y1 - y0:g} m)")

@@ -17,6 +17,7 @@ import numpy as np
 from .. import validation as check
 from ..errors import ConfigError
 from ..scenario import Scenario
+from .base import check_scenario
 from .cec import CEC
 from .cec_settings import CECSettings
 from .gpi.settings import SolverSettings
@@ -34,10 +35,11 @@ class HybridSettings(CECSettings):
     5, and ``terminal_weight`` w_T, now added to the value tail, to 0), plus:
 
     - ``gpi``: the solve of the value (:class:`SolverSettings`, or a table of its fields over
-      the default; its weights are always the hybrid's). Default: GPI's but ``margin`` 0,
-      since the NLP keeps CEC's noise-aware margins; GPI's own margin on top made the value
-      shun the discs' surroundings (figure8_discs, seeds 0–9: mean stage cost 0.39 against
-      0.16). Its ``grid`` and ``transitions`` are also flat options.
+      the default; its weights are always the hybrid's, so it may not set any). Default:
+      GPI's but ``margin`` 0, since the NLP keeps CEC's noise-aware margins; GPI's own margin
+      on top made the value shun the discs' surroundings (figure8_discs, seeds 0–9: mean
+      stage cost 0.39 against 0.16). Its ``grid`` and ``transitions`` are also flat options
+      (one place at a time: a flat one beside the same key in a ``gpi`` table is refused).
     - ``value_weight``: scales the value tail.
     - ``cache``, ``progress``: as for GPI.
     - ``compiled``: as CEC's; the value is then evaluated by a C kernel
@@ -69,8 +71,13 @@ class HybridSettings(CECSettings):
                                        "reference, and its stages track that too")
         gpi = self.gpi
         if not isinstance(gpi, SolverSettings):
-            gpi = DEFAULT_GPI.with_options(**check.table("gpi", gpi))
-        check.set_fields(self, gpi=gpi, value_weight=check.non_negative("value_weight", self.value_weight),
+            table = check.table("gpi", gpi)
+            with check.within("gpi"):
+                gpi = DEFAULT_GPI.with_options(**table)
+        if gpi.weights is not None:
+            raise ConfigError("gpi.weights", "must be left out: the value is solved in the hybrid's own weights "
+                                             "(set weights)")
+        check.set_fields(self, gpi=gpi, value_weight=check.weight("value_weight", self.value_weight),
                          cache=check.boolean("cache", self.cache), progress=check.boolean("progress", self.progress))
 
     @classmethod
@@ -79,8 +86,13 @@ class HybridSettings(CECSettings):
         return check.field_names(cls) + list(cls.GPI_OPTIONS)
 
     def with_options(self, **options: Any) -> "HybridSettings":
-        """A copy with keyword ``options`` changed; ``grid`` and ``transitions`` go to ``gpi``."""
+        """A copy with keyword ``options`` changed; ``grid`` and ``transitions`` go to ``gpi``
+        (given both flat and in a ``gpi`` table, they are refused: one value for one thing)."""
         gpi = {k: options.pop(k) for k in self.GPI_OPTIONS if k in options}
+        table = options.get("gpi")
+        twice = [k for k in gpi if isinstance(table, dict) and k in table]
+        if twice:
+            raise ConfigError(twice[0], f"is also given as gpi.{twice[0]}: set one of them")
         out = super().with_options(**options) if options else self
         return dataclasses.replace(out, gpi=out.gpi.with_options(**gpi)) if gpi else out
 
@@ -106,11 +118,12 @@ class Hybrid(CEC):
     settings_type = HybridSettings
 
     def __init__(self, scenario: Scenario, settings: HybridSettings | None = None, **options: Any) -> None:
-        s = HybridSettings.make(settings, **options)
+        scenario = check_scenario(scenario)
+        s = HybridSettings.make(settings, scenario, **options)
         s = dataclasses.replace(s, weights=s.weights or scenario.weights)
         t0 = time.perf_counter()
         self.solution = solve_policy(scenario, dataclasses.replace(s.gpi, weights=s.weights), cache=s.cache,
-                                     progress=s.progress)
+                                     progress=s.progress, controller=self.name)
         self._knots, self._coeffs, self.pitch = value_table(self.solution)
         self.kappa = max(s.weights.Q) / (1.0 - s.weights.gamma)
         self.kernel: ValueKernel | None = None

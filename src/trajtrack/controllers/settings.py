@@ -27,8 +27,9 @@ class Settings:
         return check.field_names(cls)
 
     def _unknown(self, key: str) -> ConfigError:
-        return ConfigError(f"option {key}", f"unknown option for controller {self.controller!r} "
-                                            f"(allowed: {', '.join(self.option_names()) or 'none'})")
+        return ConfigError(f"{check.OPTION}{check.key_name(key)}",
+                           f"unknown option for controller {check.shown(self.controller)} "
+                           f"(allowed: {', '.join(self.option_names()) or 'none'})")
 
     def with_options(self: S, **options: Any) -> S:
         """A copy with keyword ``options`` changed (validated again); an unknown one raises
@@ -40,19 +41,19 @@ class Settings:
         return dataclasses.replace(self, **options)
 
     @classmethod
-    def make(cls: type[S], settings: S | None = None, **options: Any) -> S:
-        """``settings`` (default: the defaults) with keyword ``options`` on top."""
+    def make(cls: type[S], settings: S | None = None, scenario: Scenario | None = None, **options: Any) -> S:
+        """``settings`` (default: the defaults) with keyword ``options`` on top; a ``weights``
+        table is read over ``scenario``'s weights (see :func:`read_weights`)."""
         base = cls() if settings is None else check.instance("settings", settings, cls)
+        if scenario is not None:
+            weights = check.instance("scenario", scenario, Scenario).weights
+            if isinstance(options.get("weights"), dict):
+                options["weights"] = read_weights(options["weights"], weights)
         return base.with_options(**options) if options else base
 
-    @staticmethod
-    def options_from_table(data: dict[str, Any], scenario: Scenario, where: str) -> dict[str, Any]:
-        """Keyword options from a TOML table ``where``: a ``weights`` table becomes Weights
-        over the scenario's."""
-        options = dict(check.table(where, data))
-        if "weights" in options and not isinstance(options["weights"], Weights):
-            options["weights"] = Weights.from_dict(options["weights"], scenario.weights, f"{where}.weights")
-        return options
+    def fits(self, scenario: Scenario) -> None:
+        """ConfigError naming the option where these settings do not fit ``scenario`` (here:
+        none; a controller whose options depend on the scenario checks them)."""
 
     def to_dict(self) -> dict[str, Any]:
         """The settings as plain data (for reports, TOML and cache keys)."""
@@ -67,9 +68,19 @@ def _plain(value: Any) -> Any:
     return value
 
 
+def read_weights(value: Any, base: Weights) -> Weights | None:
+    """None (the controller's default weights), a Weights, or a table (dict) of Weights
+    fields over ``base``, each key checked (errors name ``weights.KEY``)."""
+    if isinstance(value, dict):
+        return Weights.from_dict(value, base)
+    return None if value is None else check.instance("weights", value, Weights,
+                                                     "a trajtrack.Weights or a table of its fields")
+
+
 def check_weights(value: Any) -> Weights | None:
-    """None (the controller's default weights) or a Weights."""
-    return None if value is None else check.instance("weights", value, Weights, "a trajtrack.Weights")
+    """:func:`read_weights` over the default weights: where settings are made with no
+    scenario, a table of weights changes the defaults."""
+    return read_weights(value, Weights())
 
 
 ACCEPTANCE_RUNS = 1000
@@ -98,7 +109,7 @@ def check_risk(field: str, value: Any) -> float:
 def auto_or(value: Any, field: str, rule, none: bool = False) -> Any:
     """"auto", (with ``none``) None, or a value checked by ``rule(field, value)``; its
     ConfigError names "auto" (and None) among what the field takes."""
-    if value == "auto" or (none and value is None):
+    if (isinstance(value, str) and value == "auto") or (none and value is None):
         return value
     try:
         return rule(field, value)

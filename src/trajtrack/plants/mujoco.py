@@ -64,7 +64,7 @@ def _obstacle_triples(obstacles: Iterable[Any]) -> tuple[tuple[float, float, flo
             triple = tuple(ob)
         if len(triple) != 3 or not all(isinstance(t, (int, float, np.floating)) and math.isfinite(t) for t in triple) \
                 or triple[2] <= 0:
-            raise ConfigError(f"obstacles[{i}]", f"must be (cx, cy, r) with r > 0, got {ob!r}")
+            raise ConfigError(f"obstacles[{i}]", f"must be (cx, cy, r) with r > 0, got {check.shown(ob)}")
         out.append(tuple(float(t) for t in triple))
     return tuple(out)
 

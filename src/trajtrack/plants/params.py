@@ -14,6 +14,14 @@ from .. import validation as check
 from ..errors import ConfigError
 
 PREFIX = "plant.mujoco"
+# Where each field makes a robot MuJoCo can step at its timestep (low, high; SI units):
+# outside, contacts explode or one control step takes minutes.
+RANGES: dict[str, tuple[float, float]] = {
+    "chassis_mass": (0.1, 1000.0), "chassis_size": (0.01, 10.0), "wheel_radius": (0.005, 5.0),
+    "wheel_width": (0.001, 5.0), "track_width": (0.01, 10.0), "wheel_mass": (0.001, 1000.0),
+    "friction": (0.01, 10.0), "caster_radius": (0.001, 5.0), "caster_friction": (0.0001, 10.0),
+    "kv": (1e-4, 1e4), "torque_limit": (1e-3, 1e5), "wheel_speed_limit": (0.01, 1e4), "timestep": (1e-5, 0.02),
+}
 
 
 def _f(name: str) -> str:
@@ -21,12 +29,18 @@ def _f(name: str) -> str:
     return f"{PREFIX}.{name}"
 
 
+def _in_range(name: str, field: str, value: Any) -> float:
+    """``value`` of field ``name`` within its RANGES."""
+    low, high = RANGES[name]
+    return check.number(field, value, low, high)
+
+
 @dataclass(frozen=True)
 class MujocoParams:
     """The robot's model, SI units; validated at construction (ConfigError naming
-    ``plant.mujoco.<field>``). Defaults: a Pioneer 3-DX–sized robot, whose 1.2 m/s top
-    speed covers the scenarios' v ≤ 1 m/s, ω ≤ 1 rad/s. Each field's unit and default
-    are in its own docstring below."""
+    ``plant.mujoco.<field>``; each field within its RANGES). Defaults: a Pioneer 3-DX–sized
+    robot, whose 1.2 m/s top speed covers the scenarios' v ≤ 1 m/s, ω ≤ 1 rad/s. Each
+    field's unit and default are in its own docstring below."""
 
     chassis_mass: float = 9.0
     """kg: the box's mass (P3-DX: 9 kg)."""
@@ -61,30 +75,31 @@ class MujocoParams:
     """rad/s: 1.22 m/s at the rim, the P3-DX's top speed (the command (1, 1) needs 11.9 rad/s
     on the outer wheel)."""
     timestep: float = 0.005
-    """s: the physics step; it must divide the scenario's Δ (100 steps per Δ = 0.5 s). Poses
+    """s: the physics step, in [1e-5, 0.02]; it must divide the scenario's Δ into at most 10,000
+    steps (100 steps per Δ = 0.5 s). Poses
     differ from those at 1 ms by < 1 mm a step, at 2.5× less wall time than 2 ms."""
 
     def __post_init__(self) -> None:
-        size = check.vector(_f("chassis_size"), self.chassis_size, 3)
-        check.set_fields(self, chassis_size=tuple(check.positive(_f(f"chassis_size[{i}]"), s) for i, s in enumerate(size)),
-                         axle_offset=check.finite(_f("axle_offset"), self.axle_offset),
-                         **{n: check.positive(_f(n), getattr(self, n)) for n in check.field_names(type(self))
+        size = check.vector(_f("chassis_size"), self.chassis_size, 3, lambda f, v: _in_range("chassis_size", f, v))
+        check.set_fields(self, chassis_size=size, axle_offset=check.finite(_f("axle_offset"), self.axle_offset),
+                         **{n: _in_range(n, _f(n), getattr(self, n)) for n in check.field_names(type(self))
                             if n not in ("chassis_size", "axle_offset")})
         length, _width, height = self.chassis_size
         if self.track_width <= self.wheel_width:
-            raise ConfigError(_f("track_width"), f"must exceed wheel_width ({self.wheel_width} m), got {self.track_width}")
+            raise ConfigError(_f("track_width"), f"must exceed wheel_width ({self.wheel_width:g} m), "
+                                                 f"got {self.track_width:g}")
         if height / 2 >= self.wheel_radius:
-            raise ConfigError(_f("chassis_size"), f"height {height} m must be below 2·wheel_radius "
-                              f"({2 * self.wheel_radius} m) so that the box clears the floor")
+            raise ConfigError(_f("chassis_size"), f"height {height:g} m must be below 2·wheel_radius "
+                              f"({2 * self.wheel_radius:g} m) so that the box clears the floor")
         if self.caster_radius > self.wheel_radius:
-            raise ConfigError(_f("caster_radius"), f"must not exceed wheel_radius ({self.wheel_radius} m), got {self.caster_radius}")
+            raise ConfigError(_f("caster_radius"), f"must not exceed wheel_radius ({self.wheel_radius:g} m), "
+                                                   f"got {self.caster_radius:g}")
         if not 0 <= self.axle_offset < length / 2 - self.caster_radius:
             raise ConfigError(_f("axle_offset"), "must lie in [0, chassis length/2 − caster_radius) "
-                              f"= [0, {length / 2 - self.caster_radius:g}) m, got {self.axle_offset}")
+                              f"= [0, {length / 2 - self.caster_radius:g}) m, got {self.axle_offset:g}")
         if self.caster_friction > self.friction:
-            raise ConfigError(_f("caster_friction"), f"must not exceed friction ({self.friction}), got {self.caster_friction}")
-        if self.timestep > 0.02:
-            raise ConfigError(_f("timestep"), f"must be at most 0.02 s (a few ms; contacts need it), got {self.timestep}")
+            raise ConfigError(_f("caster_friction"), f"must not exceed friction ({self.friction:g}), "
+                                                     f"got {self.caster_friction:g}")
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "MujocoParams":

@@ -17,11 +17,12 @@ from typing import Any
 import numpy as np
 
 from ... import validation as check
-from ...errors import ConfigError
+from ...errors import MOST_FIELD, ConfigError, one_line
 from ...fileio import read_toml
 from ...scenario import Scenario
 
 SPACINGS = ("uniform", "quadratic")
+MAX_NODES = 100_000   # nodes along any one axis of a grid (the product is checked against memory)
 
 
 @dataclass(frozen=True)
@@ -39,9 +40,10 @@ class Grid:
     lookahead_nomega: int = 21
 
     def __post_init__(self) -> None:
-        check.set_fields(self, **{name: check.integer(f"grid.{name}", getattr(self, name), least) for name, least in (
-            ("nx", 3), ("ny", 3), ("ntheta", 3), ("nv", 1), ("nomega", 1), ("lookahead_nv", 1), ("lookahead_nomega", 1))})
-        check.set_fields(self, extent=check.positive("grid.extent", self.extent),
+        check.set_fields(self, **{name: check.integer(f"grid.{name}", getattr(self, name), least, MAX_NODES)
+                                  for name, least in (("nx", 3), ("ny", 3), ("ntheta", 3), ("nv", 1), ("nomega", 1),
+                                                      ("lookahead_nv", 1), ("lookahead_nomega", 1))})
+        check.set_fields(self, extent=check.length("grid.extent", self.extent),
                          spacing=check.one_of("grid.spacing", self.spacing, SPACINGS))
 
     # ------------------------------------------------------------------ nodes
@@ -91,15 +93,19 @@ class Grid:
 
     @classmethod
     def from_toml(cls, path: str | Path) -> "Grid":
-        """Read a grid file: its keys at top level or under a [grid] table."""
+        """Read a grid file: its keys at top level, or under a [grid] table and nothing beside it."""
         data = read_toml(path)
-        return cls.from_dict(data.get("grid", data))
+        if "grid" not in data:
+            return cls.from_dict(data)
+        check.known_keys("", data, ("grid",), "unknown key beside the [grid] table")
+        return cls.from_dict(data["grid"])
 
     @classmethod
     def preset(cls, name: str) -> "Grid":
         """``default`` (docs/problem.md §4: 21 × 21 × 40, controls 6 × 11) or ``fine`` (41 × 41 × 64, 11 × 21)."""
         if name not in PRESETS:
-            raise ConfigError("grid", f"unknown grid preset {name!r} (choose from {', '.join(PRESETS)}, a Grid or a .toml path)")
+            raise ConfigError("grid", f"unknown grid preset {check.shown(name)} (choose from {', '.join(PRESETS)}, "
+                                      "a Grid, a grid table or a .toml path)")
         return PRESETS[name]
 
 
@@ -117,13 +123,19 @@ PRESETS: dict[str, Grid] = {
 
 def resolve_grid(grid: "Grid | str | Path | dict") -> Grid:
     """A Grid from a Grid, a preset name, a path to a TOML grid file, or a grid table
-    (a dict of Grid fields, e.g. an inline table of a sweep file)."""
+    (a dict of Grid fields, e.g. an inline table of a sweep file). A file's errors name the
+    field ``grid`` and, in the message, the file and its key."""
     if isinstance(grid, Grid):
         return grid
     if isinstance(grid, dict):
         return Grid.from_dict(grid)
     if isinstance(grid, Path) or (isinstance(grid, str) and grid.endswith(".toml")):
-        return Grid.from_toml(grid)
+        try:
+            return Grid.from_toml(grid)
+        except ConfigError as exc:
+            where = "" if exc.field == one_line(str(grid), MOST_FIELD) else f"{exc.field}: "  # the file's own
+            raise ConfigError("grid", f"{check.shown(str(grid))}: {where}{exc.problem}") from None
     if isinstance(grid, str):
         return Grid.preset(grid)
-    raise ConfigError("grid", f"must be 'default', 'fine', a Grid, a .toml path or a grid table, got {grid!r}")
+    raise ConfigError("grid", f"must be 'default', 'fine', a Grid, a .toml path or a grid table, "
+                              f"got {check.shown(grid)}")

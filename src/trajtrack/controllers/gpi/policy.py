@@ -35,7 +35,7 @@ class GPI(Controller):
     settings_type = GPISettings
 
     def __init__(self, scenario: Scenario, settings: GPISettings | None = None, **options: Any) -> None:
-        s = self.settings = GPISettings.make(settings, **options)
+        s = self.settings = GPISettings.make(settings, scenario, **options)
         super().__init__(scenario, s.solver.weights)
         self.solution = solve_policy(scenario, s.solver, cache=s.cache, progress=s.progress, controller=self.name)
         times = self.solution.stats["time_s"]

@@ -23,6 +23,9 @@ SOLVER_BACKENDS = (*BACKENDS, "ray")  # "ray": the numba kernel on θ̃-sharded 
 LOOKUPS = ("lookahead", "nearest")
 # how a policy is computed, not what it is: left out of the cache key
 RUNTIME_FIELDS = ("backend", "workers")
+MAX_EVALUATIONS = 1_000     # evaluation sweeps per improvement
+MAX_ITERATIONS = 100_000    # improvement sweeps
+MAX_WORKERS = 1_024         # Ray actors
 
 
 @dataclass(frozen=True)
@@ -61,14 +64,14 @@ class SolverSettings(Settings):
     def __post_init__(self) -> None:
         check.set_fields(
             self, grid=resolve_grid(self.grid), transitions=check.one_of("transitions", self.transitions, SCHEMES),
-            evaluations=check.integer("evaluations", self.evaluations, 0),
-            tol=check.positive("tol", self.tol), max_iterations=check.integer("max_iterations", self.max_iterations),
-            collision_penalty=(self.collision_penalty if self.collision_penalty == "auto"
-                               else check.non_negative("collision_penalty", self.collision_penalty)),
-            margin=self.margin if self.margin == "auto" else check.non_negative("margin", self.margin),
+            evaluations=check.integer("evaluations", self.evaluations, 0, MAX_EVALUATIONS),
+            tol=check.positive("tol", self.tol),
+            max_iterations=check.integer("max_iterations", self.max_iterations, 1, MAX_ITERATIONS),
+            collision_penalty=auto_or(self.collision_penalty, "collision_penalty", check.weight),
+            margin=auto_or(self.margin, "margin", lambda f, v: check.length(f, v, zero=True)),
             weights=check_weights(self.weights),
             backend=check.one_of("backend", self.backend, SOLVER_BACKENDS),
-            workers=check.integer("workers", self.workers))
+            workers=check.integer("workers", self.workers, 1, MAX_WORKERS))
         if self.backend == "ray" and importlib.util.find_spec("ray") is None:
             raise ConfigError("backend", "ray needs Ray: pip install 'trajtrack[ray]'")
 

@@ -234,7 +234,7 @@ def solve_policy(scenario: Scenario, settings: SolverSettings | None = None, *, 
     evaluate, jit, solve (precompute + setup + improve + evaluate), load}, memory_bytes
     {tables, value, explicit_tensor}, explicit_entries, cache ("hit", "miss", "off").
     """
-    s = SolverSettings.make(settings, **options)
+    s = SolverSettings.make(settings, scenario, **options)
     check.fits_memory("grid", memory_estimate(scenario, s, controller), "this GPI grid")
     key = problem_key(scenario, s)
     name = _cache.file_name(key)
