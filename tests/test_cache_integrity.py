@@ -317,5 +317,5 @@ def test_the_command_shows_the_cache_warning_on_one_line(tmp_path, blocked):
                           capture_output=True, text=True, timeout=300, env={**os.environ, "TQDM_DISABLE": "1"})
     assert proc.returncode == 0, proc.stderr
     lines = [ln for ln in proc.stderr.splitlines() if "cache" in ln]
-    assert len(lines) == 1 and lines[0].startswith("trajtrack: warning: ") and "cannot write the cache" in lines[0]
+    assert len(lines) == 1 and lines[0].startswith("trajtrack: warning: cannot write the cache "), lines
     assert "RuntimeWarning" not in proc.stderr and "warnings.warn" not in proc.stderr

@@ -196,6 +196,7 @@ SWEEP_FIELDS = [  # (sweep file text after the controller line, field named)
     ("options = {margin = 5.0}\n[[variant]]\nname = 'a'\n", "options.margin"),
     ("[[variant]]\nname = 'a'\noptions = {route_speed = 5.0}\n", "variant[0].options.route_speed"),
     ("[[variant]]\nname = 'a'\noptions = {horizon = 0}\n", "variant[0].options.horizon"),
+    ("[[variant]]\nname = 'a'\nweights = {q = 1.0}\noptions = {weights = {q = 2.0}}\n", "variant[0].weights"),
 ]
 
 

@@ -68,8 +68,9 @@ def test_controls_are_clipped_and_counted_and_status_recorded():
 
 def test_non_finite_control_becomes_a_stop_and_is_counted():
     sc = Scenario.default().replace(steps=5)
-    r = simulate(sc, lambda t, x: (float("nan"), 0.0), seed=0, noise=False)
-    assert r.metrics["clipped_controls"] == 5
+    with pytest.warns(RuntimeWarning, match="non-finite control at 5 of 5 steps"):
+        r = simulate(sc, lambda t, x: (float("nan"), 0.0), seed=0, noise=False)
+    assert r.metrics["clipped_controls"] == 5 and r.metrics["non_finite_controls"] == 5
     np.testing.assert_array_equal(r.states[-1], r.states[0])
 
 

@@ -150,7 +150,7 @@ def unwritable(folder: Path, exc: OSError) -> None:
     """Warn, once a process for each folder, that the cache ``folder`` cannot be written."""
     if folder not in _WARNED:
         _WARNED.add(folder)
-        warnings.warn(f"trajtrack: cannot write the cache {one_line(folder, 200)} "
+        warnings.warn(f"cannot write the cache {one_line(folder, 200)} "
                       f"({exc.strerror or type(exc).__name__}); "
                       "running without it (nothing solved or compiled is kept past this process)",
                       RuntimeWarning, stacklevel=2)

@@ -107,6 +107,9 @@ def _variant(i: int, item: Any, controller: str | None, common: dict[str, Any], 
     if ctrl is None:
         raise ConfigError(f"{where}.controller", "no controller given (set controller at the top or per variant)")
     check_name(ctrl, f"{where}.controller")
+    own = check.table(f"{where}.options", item.get("options", {}))
+    if "weights" in item and "weights" in own:
+        raise ConfigError(f"{where}.weights", f"also given as {where}.options.weights: give it once")
     layers = [(f"controller.{ctrl}", defaults.get(ctrl, {})), ("options", common),
-              (f"{where}.options", item.get("options", {})), (where, {k: item[k] for k in ("weights",) if k in item})]
+              (f"{where}.options", own), (where, {k: item[k] for k in ("weights",) if k in item})]
     return Variant(name, ctrl, controller_options(ctrl, layers, scenario, f"{where}.controller"))

@@ -100,7 +100,8 @@ def _compile(cc: str, todo: dict[str, tuple[str, str]], work: Path, folder: Path
             c_file.write_text(source, encoding="utf-8")
             jobs[name] = subprocess.Popen([cc, *FLAGS, str(c_file), "-o", str(work / name)],
                                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        with bar(len(jobs), f"compiling {what} (once; cached)", "library", delay=0.5) as done:
+        kept = "once; cached" if folder == artefacts.cache_dir() else "for this process: the cache cannot be written"
+        with bar(len(jobs), f"compiling {what} ({kept})", "library", delay=0.5) as done:
             for name, proc in jobs.items():
                 text, _ = proc.communicate()
                 done.update()
@@ -128,7 +129,7 @@ def compiled_solvers(solvers: Sequence[ca.Function], plugins: Sequence[str], opt
         if isinstance(path, Exception):
             if strict:
                 raise ConfigError("compiled", f"could not compile the NLP: {path}") from None
-            warnings.warn(f"trajtrack: could not compile the NLP ({path}); solving without compiled code",
+            warnings.warn(f"could not compile the NLP ({path}); solving without compiled code",
                           RuntimeWarning, stacklevel=3)
             out.append(solver)
         else:

@@ -144,7 +144,7 @@ class Hybrid(CEC):
                 reason = next((line for line in reversed(str(exc).splitlines()) if line.strip()), "failed")
                 if s.compiled is True:
                     raise ConfigError("compiled", f"could not compile the value kernel: {reason}") from None
-                warnings.warn(f"trajtrack: could not compile the value kernel ({reason}); solving without "
+                warnings.warn(f"could not compile the value kernel ({reason}); solving without "
                               "compiled code", RuntimeWarning, stacklevel=3)
         if self.kernel is None and self.value is None:
             self.value = smooth_spline("value", self._knots, self._coeffs)
