@@ -329,3 +329,22 @@ def test_config_tables_are_checked_against_the_scenario(tmp_path):
     with pytest.raises(ConfigError) as exc:
         load_config(cfg)
     assert exc.value.field == "controller.cec.margin"
+
+
+# ---------------------------------------------------------------- malformed beyond the parser
+@pytest.mark.parametrize("text, says", [
+    ("x0 = " + "[" * 5000 + "]" * 5000 + "\n", "nested too deep"),
+    ("a = " + "{b = " * 3000 + "1" + "}" * 3000 + "\n", "nested too deep"),
+    ("steps = " + "9" * 5000 + "\n", "malformed TOML"),
+], ids=["5000-deep arrays", "3000-deep inline tables", "5000-digit integer"])
+def test_toml_past_the_parsers_limits_is_malformed_naming_the_file(tmp_path, capsys, text, says):
+    cfg = _write(tmp_path, "c.toml", text)
+    assert says in _refused(capsys, ["run", "--config", cfg, "--out", str(tmp_path / "o")], cfg)
+
+
+def test_a_file_over_16_mib_is_refused_unread(tmp_path, capsys):
+    cfg = tmp_path / "big.toml"
+    with open(cfg, "wb") as f:
+        f.truncate(16 * 2**20 + 1)         # sparse: nothing to read if it were read
+    assert "larger than 16 MiB" in _refused(capsys, ["run", "--config", str(cfg), "--out", str(tmp_path / "o")],
+                                            str(cfg))

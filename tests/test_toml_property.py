@@ -138,11 +138,15 @@ def _short_run(doc):
     return doc
 
 
+def _case_id(case: object) -> str | None:
+    """A test id: the example file's stem and the table's path in it."""
+    return f"{case[0].stem}:{'.'.join(map(str, case[1]))}" if isinstance(case, tuple) else None
+
+
 LOAD = settings(max_examples=6, deadline=None, suppress_health_check=list(HealthCheck))
 
 
-@pytest.mark.parametrize("case", _every_table("scenarios"), ids=lambda c: f"{c[0].stem}:{'.'.join(map(str, c[1]))}"
-                         if isinstance(c, tuple) else None)
+@pytest.mark.parametrize("case", _every_table("scenarios"), ids=_case_id)
 @LOAD
 @given(data=st.data())
 def test_every_scenario_table_loads_or_names_the_field(tmp_path_factory, case, data):
@@ -158,8 +162,7 @@ def test_every_scenario_table_loads_or_names_the_field(tmp_path_factory, case, d
         assert isinstance(scenario, Scenario) and isinstance(options, dict)
 
 
-@pytest.mark.parametrize("case", _every_table("sweeps"), ids=lambda c: f"{c[0].stem}:{'.'.join(map(str, c[1]))}"
-                         if isinstance(c, tuple) else None)
+@pytest.mark.parametrize("case", _every_table("sweeps"), ids=_case_id)
 @LOAD
 @given(data=st.data())
 def test_every_sweep_table_loads_or_names_the_field(tmp_path_factory, case, data):
@@ -176,8 +179,7 @@ def test_every_sweep_table_loads_or_names_the_field(tmp_path_factory, case, data
         assert len({v.name for v in variants}) == len(variants) and set(extra) <= {"seeds", "description"}
 
 
-@pytest.mark.parametrize("case", _every_table("grids"), ids=lambda c: f"{c[0].stem}:{'.'.join(map(str, c[1]))}"
-                         if isinstance(c, tuple) else None)
+@pytest.mark.parametrize("case", _every_table("grids"), ids=_case_id)
 @settings(max_examples=30, deadline=None, suppress_health_check=list(HealthCheck))
 @given(data=st.data())
 def test_every_grid_table_loads_or_names_the_field(tmp_path_factory, case, data):
