@@ -112,10 +112,10 @@ def _out_file(args: argparse.Namespace, default: str | None) -> Path | None:
 
 def _caches(controller: str) -> bool:
     """Whether the controller's settings have a ``cache`` option (what --no-cache turns off)."""
-    from .controllers import controller_class
+    from .controllers import settings_of
     from .validation import field_names
 
-    settings = getattr(controller_class(controller, "--controller"), "settings_type", None)
+    settings = settings_of(controller, "--controller")
     return settings is not None and "cache" in field_names(settings)
 
 
@@ -246,7 +246,8 @@ def _add_run(sub) -> None:
                        description="Simulate one closed-loop run and write metrics.json, trajectory.png, "
                                    "errors.png (and run.gif with --gif) into --out.")
     p.add_argument("--controller", default="simple", metavar="NAME",
-                   help=f"controller to run: {', '.join(REGISTRY)} (default: simple)")
+                   help=f"controller to run: {', '.join(REGISTRY)}, or your own as module:Class or "
+                        "path/to/file.py:Class (default: simple)")
     _add_scenario_flags(p)
     p.add_argument("--seed", type=_integer(0, MOST_SEED), default=0,
                    help="noise seed, an integer >= 0 (default: 0)")
@@ -303,7 +304,8 @@ def _add_compare(sub) -> None:
                        description="Run every controller over seeds K..K+N-1 and write results.json, report.md, "
                                    "trajectories.png, errors.png and timing.png into --out.")
     p.add_argument("--controllers", default=",".join(REGISTRY),
-                   metavar="A,B", help="comma-separated controllers (default: all registered)")
+                   metavar="A,B", help="comma-separated controllers, each a name, module:Class or "
+                                       "path/to/file.py:Class (default: all registered)")
     _add_seeds(p, 20, "20")
     _add_scenario_flags(p)
     p.add_argument("--no-noise", action="store_true", help="run without motion noise")

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from . import validation as check
-from .controllers import check_name, controller_class
+from .controllers import check_name, check_options, settings_of
 from .controllers.settings import read_weights
 from .errors import ConfigError
 from .fileio import read_toml
@@ -36,9 +36,11 @@ def controller_options(name: str, layers: Sequence[tuple[str, Any]], scenario: S
     try:
         if isinstance(options.get("weights"), dict):
             options["weights"] = read_weights(options["weights"], scenario.weights)
-        settings_type = getattr(controller_class(name), "settings_type", None)
+        settings_type = settings_of(name)
         if settings_type is not None:
             settings_type.make(None, scenario, **options).fits(scenario)
+        else:
+            check_options(name, options)
     except ConfigError as exc:
         key = re.split(r"[.\[]", exc.field.removeprefix(check.OPTION), maxsplit=1)[0]
         path = next((p for p, table in reversed(layers) if key in table), layers[-1][0])

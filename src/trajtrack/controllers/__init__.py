@@ -1,5 +1,6 @@
-"""Controllers: the contract (base), the registry the command line reads (name -> class)
-and the four controllers, imported on first use (CEC needs CasADi, GPI Numba)."""
+"""Controllers: the contract (base), the registry the command line reads (name -> class;
+:func:`register` adds one) and the four controllers, imported on first use (CEC needs
+CasADi, GPI Numba)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ from typing import Any
 
 from ..scenario import Scenario
 from .base import Controller, FunctionController, as_controller, check_scenario
-from .registry import REGISTRY, check_name, check_options, controller_class
+from .registry import REGISTRY, check_name, check_options, controller_class, register, settings_of
 
 _LAZY = {"SimpleController": ".simple", "CEC": ".cec", "GPI": ".gpi", "Hybrid": ".hybrid"}
 
@@ -29,4 +30,5 @@ def __getattr__(name: str) -> Any:
 
 
 __all__ = ["CEC", "Controller", "FunctionController", "GPI", "Hybrid", "REGISTRY", "SimpleController", "as_controller",
-           "check_name", "check_scenario", "check_options", "controller_class", "make_controller"]
+           "check_name", "check_scenario", "check_options", "controller_class", "make_controller", "register",
+           "settings_of"]

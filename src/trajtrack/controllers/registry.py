@@ -1,26 +1,132 @@
 """The registered controllers (name -> class), loaded on first use, and the one check of a
-controller name."""
+controller name.
+
+Three ways in besides the four built-in controllers: :func:`register` (from Python), the
+entry-point group ``trajtrack.controllers`` of an installed package (``name =
+"module:Class"``, read on first lookup), and a name that is itself a spec,
+``module:Class`` (an importable module) or ``path/to/file.py:Class`` (a file, relative to
+the working folder), accepted wherever a controller name is (``--controller``, sweep files,
+``[controller."spec"]`` tables). The class must be a
+:class:`~trajtrack.controllers.base.Controller`; its options are checked against its
+``settings_type`` when it declares one, else against its constructor's signature.
+"""
 
 from __future__ import annotations
 
+import hashlib
 import importlib
+import importlib.metadata
+import importlib.util
+import inspect
+import re
+import sys
+import warnings
+from pathlib import Path
 from typing import Any
 
 from .. import validation as check
-from ..errors import ConfigError
+from ..errors import ConfigError, one_line
+from .base import Controller
+
+GROUP = "trajtrack.controllers"   # entry-point group of installed packages' controllers
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_.-]*")
+FILE_MODULES: set[str] = set()    # the module names of controllers loaded from files (see distributed)
+
+
+def load_class(spec: str, field: str = "controller") -> type:
+    """The Controller subclass that ``spec`` names: "module:Class" (a module relative to
+    this package when it starts with a dot) or "path/to/file.py:Class"; ConfigError naming
+    ``field`` when it cannot be imported or is not a Controller class."""
+    where, sep, attr = spec.rpartition(":")
+    if not (sep and where and attr.isidentifier()):
+        raise ConfigError(field, f"expected module:Class or path/to/file.py:Class, got {check.shown(spec)}")
+    try:
+        module = _file_module(where, field) if where.endswith(".py") else importlib.import_module(where, __package__)
+    except ConfigError:
+        raise
+    except Exception as exc:   # whatever the module raises on import
+        raise ConfigError(field, f"cannot import {check.shown(where)} "
+                                 f"({one_line(f'{type(exc).__name__}: {exc}', 200)})") from None
+    cls = getattr(module, attr, None)
+    if not (isinstance(cls, type) and issubclass(cls, Controller)):
+        raise ConfigError(field, f"{check.shown(spec)} is not a trajtrack Controller class, got {check.shown(cls)}")
+    return cls
+
+
+def _file_module(path: str, field: str) -> Any:
+    """The module of the Python file ``path``, executed once a process."""
+    try:
+        p = Path(path).resolve()
+        found = p.is_file()
+    except (OSError, ValueError):   # a NUL, a name too long
+        found = False
+    if not found:
+        raise ConfigError(field, f"{check.shown(path)}: no such file")
+    stem, tag = re.sub(r"\W", "_", p.stem), hashlib.sha256(str(p).encode()).hexdigest()[:12]
+    name = f"trajtrack_user_{stem}_{tag}"
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, p)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module           # dataclasses and pickling look a class's module up
+        try:
+            spec.loader.exec_module(module)
+        except BaseException:
+            del sys.modules[name]
+            raise
+        FILE_MODULES.add(name)
+    return sys.modules[name]
+
+
+def _canonical(spec: str) -> str:
+    """``spec`` with a file's path made absolute (the same file from any working folder)."""
+    where, _, attr = spec.rpartition(":")
+    try:
+        return f"{Path(where).resolve()}:{attr}" if where.endswith(".py") else spec
+    except (OSError, ValueError):   # no such path can exist: load_class says so
+        return spec
 
 
 class _Registry(dict):
-    """A dict of name -> controller class whose entries may be given as "module:Class"
-    (relative to this package) and are imported on first access."""
+    """A dict of name -> controller class whose entries may be "module:Class" strings,
+    imported on first access; the entry points of :data:`GROUP` join it on first lookup."""
+
+    def __init__(self, **entries: str) -> None:
+        super().__init__(**entries)
+        self.plugins_read = False
+
+    def _plugins(self) -> None:
+        if self.plugins_read:
+            return
+        self.plugins_read = True
+        for ep in importlib.metadata.entry_points(group=GROUP):
+            if dict.__contains__(self, ep.name) or not _NAME.fullmatch(ep.name):
+                warnings.warn(f"controller {ep.name!r} of entry point group {GROUP} ignored: "
+                              "the name is taken or not a plain name", RuntimeWarning, stacklevel=3)
+            else:
+                dict.__setitem__(self, ep.name, ep.value)
 
     def __getitem__(self, name: str) -> type:
+        self._plugins()
         value = super().__getitem__(name)
         if isinstance(value, str):
-            module, cls = value.split(":")
-            value = getattr(importlib.import_module(module, __package__), cls)
+            value = load_class(value, f"controller {name}")
             super().__setitem__(name, value)
         return value
+
+    def __contains__(self, name: object) -> bool:
+        self._plugins()
+        return super().__contains__(name)
+
+    def __iter__(self):
+        self._plugins()
+        return super().__iter__()
+
+    def __len__(self) -> int:
+        self._plugins()
+        return super().__len__()
+
+    def keys(self):
+        return list(iter(self))
 
     def get(self, name: str, default: Any = None) -> Any:
         return self[name] if name in self else default
@@ -36,11 +142,32 @@ REGISTRY: dict[str, type] = _Registry(simple=".simple:SimpleController", cec=".c
                                      hybrid=".hybrid:Hybrid")
 
 
+def register(name: str, cls: type | str, replace: bool = False) -> None:
+    """Register controller ``cls`` (a Controller subclass, or "module:Class" imported on first
+    use) under ``name`` (letters, digits, ``_ . -``), for every command, study and file that
+    names controllers; a name already taken is refused unless ``replace``."""
+    if not isinstance(name, str) or not _NAME.fullmatch(name) or len(name) > check.MOST_NAME:
+        raise ConfigError("name", f"must be a plain name (letters, digits, _ . -), got {check.shown(name)}")
+    if name in REGISTRY and not replace:
+        raise ConfigError("name", f"controller {name!r} is registered already (give replace=True to replace it)")
+    if not (isinstance(cls, str) or (isinstance(cls, type) and issubclass(cls, Controller))):
+        raise ConfigError("cls", f"must be a Controller subclass or 'module:Class', got {check.shown(cls)}")
+    dict.__setitem__(REGISTRY, name, cls)
+
+
 def check_name(name: Any, field: str = "controller") -> str:
-    """``name`` if it names a registered controller, else ConfigError naming ``field``."""
-    if not isinstance(name, str) or name not in REGISTRY:
-        raise ConfigError(field, f"unknown controller {check.shown(name)} (choose from {', '.join(REGISTRY)})")
-    return name
+    """``name`` if it names a registered controller, or the name under which the spec
+    ``module:Class`` / ``path/to/file.py:Class`` it is was registered; else ConfigError
+    naming ``field``."""
+    if isinstance(name, str) and name in REGISTRY:
+        return name
+    if isinstance(name, str) and ":" in name and len(name) <= 4 * check.MOST_NAME:
+        canonical = _canonical(name)
+        if canonical not in REGISTRY:
+            dict.__setitem__(REGISTRY, canonical, load_class(canonical, field))
+        return canonical
+    raise ConfigError(field, f"unknown controller {check.shown(name)} (choose from {', '.join(REGISTRY)}, "
+                             "or give module:Class or path/to/file.py:Class)")
 
 
 def controller_class(name: Any, field: str = "controller") -> type:
@@ -48,10 +175,27 @@ def controller_class(name: Any, field: str = "controller") -> type:
     return REGISTRY[check_name(name, field)]
 
 
+def settings_of(name: Any, field: str = "controller") -> type | None:
+    """The settings class controller ``name``'s own class declares (``settings_type``; a
+    subclass that declares none takes its constructor's keywords), or None."""
+    return vars(controller_class(name, field)).get("settings_type")
+
+
 def check_options(name: Any, options: dict[str, Any], field: str = "controller") -> None:
-    """Check keyword ``options`` of controller ``name`` against the settings its class
-    declares (``settings_type``), without building it; ConfigError names a bad option."""
-    settings_type = vars(controller_class(name, field)).get("settings_type")
+    """Check keyword ``options`` of controller ``name`` without building it: against the
+    settings its class declares (:func:`settings_of`), else against its constructor's
+    parameters; ConfigError names a bad option."""
+    cls = controller_class(name, field)
+    settings_type = settings_of(name, field)
     check.instance("options", options, dict, "a dict of keyword options")
     if settings_type is not None:
         settings_type.make(**options)
+    elif options:
+        params = list(inspect.signature(cls).parameters.values())[1:]      # after the scenario
+        if not any(p.kind is p.VAR_KEYWORD for p in params):
+            allowed = [p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+            for key in options:
+                if key not in allowed:
+                    raise ConfigError(f"{check.OPTION}{check.key_name(str(key))}",
+                                      f"unknown option for controller {check.shown(name)} "
+                                      f"(allowed: {', '.join(allowed) or 'none'})")
