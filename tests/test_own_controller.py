@@ -182,3 +182,11 @@ def test_a_spec_no_file_system_can_hold_is_one_line(tmp_path, capsys, spec):
     assert main(["run", "--controller", spec, "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("trajtrack: error: --controller: ") and len(err[0]) < 500, err
+
+
+def test_one_file_spec_written_two_ways_is_named_twice(tmp_path, capsys, greedy_file, monkeypatch):
+    monkeypatch.chdir(greedy_file.parent)
+    twice = f"greedy.py:Greedy,{greedy_file}:Greedy"
+    assert main(["compare", "--controllers", twice, "--seeds", "1", "--out", str(tmp_path / "c")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("trajtrack: error: --controllers: ") and "named twice" in err[0], err

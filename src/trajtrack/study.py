@@ -168,7 +168,8 @@ def compare_variants(controllers: Sequence[str], options: dict[str, dict[str, An
         raise ConfigError("--controllers", "name at least one controller")
     seen: set[str] = set()
     for c in controllers:
-        if check_name(c, "--controllers") in seen:
+        key = check_name(c, "--controllers")       # one file spec, however its path is written
+        if key in seen:
             raise ConfigError("--controllers", f"{check.shown(c)} is named twice (each controller runs once)")
-        seen.add(c)
+        seen.add(key)
     return [Variant(c, c, dict((options or {}).get(c, {}))) for c in controllers]
