@@ -138,6 +138,14 @@ def _short_run(doc):
     return doc
 
 
+def _mutated_file(tmp_path_factory, data, case, prepare=lambda doc: doc) -> Path | None:
+    """A mutated document of ``case`` (``prepare``-d) written to a file; None where TOML
+    cannot hold it."""
+    _, _, doc = data.draw(mutated(case))
+    f = tmp_path_factory.mktemp("doc") / "m.toml"
+    return f if _dump(prepare(doc), f) else None
+
+
 def _case_id(case: object) -> str | None:
     """A test id: the example file's stem and the table's path in it."""
     return f"{case[0].stem}:{'.'.join(map(str, case[1]))}" if isinstance(case, tuple) else None
@@ -150,9 +158,8 @@ LOAD = settings(max_examples=6, deadline=None, suppress_health_check=list(Health
 @LOAD
 @given(data=st.data())
 def test_every_scenario_table_loads_or_names_the_field(tmp_path_factory, case, data):
-    _, _, doc = data.draw(mutated(case))
-    f = tmp_path_factory.mktemp("sc") / "m.toml"
-    if not _dump(_short_run(doc), f):
+    f = _mutated_file(tmp_path_factory, data, case, _short_run)
+    if f is None:
         return
     try:
         scenario, options = load_config(f)
@@ -166,9 +173,8 @@ def test_every_scenario_table_loads_or_names_the_field(tmp_path_factory, case, d
 @LOAD
 @given(data=st.data())
 def test_every_sweep_table_loads_or_names_the_field(tmp_path_factory, case, data):
-    _, _, doc = data.draw(mutated(case))
-    f = tmp_path_factory.mktemp("sw") / "m.toml"
-    if not _dump(doc, f):
+    f = _mutated_file(tmp_path_factory, data, case)
+    if f is None:
         return
     try:
         scenario, variants, extra = load_sweep(f)
@@ -183,9 +189,8 @@ def test_every_sweep_table_loads_or_names_the_field(tmp_path_factory, case, data
 @settings(max_examples=30, deadline=None, suppress_health_check=list(HealthCheck))
 @given(data=st.data())
 def test_every_grid_table_loads_or_names_the_field(tmp_path_factory, case, data):
-    _, _, doc = data.draw(mutated(case))
-    f = tmp_path_factory.mktemp("g") / "m.toml"
-    if not _dump(doc, f):
+    f = _mutated_file(tmp_path_factory, data, case)
+    if f is None:
         return
     try:
         grid = resolve_grid(f)

@@ -30,6 +30,7 @@ from .base import Controller
 
 GROUP = "trajtrack.controllers"   # entry-point group of installed packages' controllers
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_.-]*")
+MOST_SPEC = 4 * check.MOST_NAME   # characters of a module:Class or path/to/file.py:Class name
 FILE_MODULES: set[str] = set()    # the module names of controllers loaded from files (see distributed)
 
 
@@ -161,7 +162,7 @@ def check_name(name: Any, field: str = "controller") -> str:
     naming ``field``."""
     if isinstance(name, str) and name in REGISTRY:
         return name
-    if isinstance(name, str) and ":" in name and len(name) <= 4 * check.MOST_NAME:
+    if isinstance(name, str) and ":" in name and len(name) <= MOST_SPEC:
         canonical = _canonical(name)
         if canonical not in REGISTRY:
             dict.__setitem__(REGISTRY, canonical, load_class(canonical, field))
@@ -185,13 +186,12 @@ def check_options(name: Any, options: dict[str, Any], field: str = "controller")
     """Check keyword ``options`` of controller ``name`` without building it: against the
     settings its class declares (:func:`settings_of`), else against its constructor's
     parameters; ConfigError names a bad option."""
-    cls = controller_class(name, field)
     settings_type = settings_of(name, field)
     check.instance("options", options, dict, "a dict of keyword options")
     if settings_type is not None:
         settings_type.make(**options)
     elif options:
-        params = list(inspect.signature(cls).parameters.values())[1:]      # after the scenario
+        params = list(inspect.signature(controller_class(name, field)).parameters.values())[1:]  # after the scenario
         if not any(p.kind is p.VAR_KEYWORD for p in params):
             allowed = [p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
             for key in options:

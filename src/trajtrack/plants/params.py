@@ -76,8 +76,8 @@ class MujocoParams:
     on the outer wheel)."""
     timestep: float = 0.005
     """s: the physics step, in [1e-5, 0.02]; it must divide the scenario's Δ into at most 10,000
-    steps (100 steps per Δ = 0.5 s). Poses
-    differ from those at 1 ms by < 1 mm a step, at 2.5× less wall time than 2 ms."""
+    steps (100 steps per Δ = 0.5 s). Poses differ from those at 1 ms by < 1 mm a step, at
+    2.5× less wall time than 2 ms."""
 
     def __post_init__(self) -> None:
         size = check.vector(_f("chassis_size"), self.chassis_size, 3, lambda f, v: _in_range("chassis_size", f, v))
