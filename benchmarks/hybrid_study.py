@@ -10,7 +10,7 @@
   collisions under the noise;
 - ``Q_scale``: the scenario's Q × s for the hybrid and its value (CEC's default weights
   have Q × 8): how much tracking a heavier position weight buys, at what stage cost;
-- ``cec_weights_T``: the hybrid in CEC's default weights (tuned_weights: Q × 8, q × ¼,
+- ``cec_weights_T``: the hybrid in CEC's default weights (default_weights: Q × 8, q × ¼,
   R × ⅒; the value solved in them too) at horizon T: like for like with CEC at T = 10,
   what the value tail gives a shorter plan.
 
@@ -38,7 +38,7 @@ import numpy as np
 
 from provenance import provenance
 from safety_runs import ROOT, SCENARIOS, cell, column, load_scenario, mean_cell
-from trajtrack.controllers.cec_settings import tuned_weights
+from trajtrack.controllers.cec_settings import default_weights
 from trajtrack.fileio import atomic_write
 
 
@@ -50,7 +50,7 @@ def _q_scale(scenario: str, value: float) -> dict:
 
 def cec_weights(scenario: str, value: float) -> dict:
     """CEC's default weights of the scenario (the value is solved in them too) at horizon T = value."""
-    return {"weights": tuned_weights(load_scenario(scenario).weights), "horizon": int(value)}
+    return {"weights": default_weights(load_scenario(scenario).weights), "horizon": int(value)}
 
 
 # option: (symbol, cell label, the hybrid's options for (scenario, value))

@@ -42,20 +42,20 @@ def test_spread_reaction_steps_and_nose(sc):
 def test_risk_margins_and_their_report(sc):
     c = CEC(sc, horizon=6)
     z = norm.isf(default_risk(sc))
-    assert c.z == pytest.approx(z) and c.risk == pytest.approx(default_risk(sc))
-    assert c.margins.shape == (len(sc.obstacles) + 4, 6) and c.mid_margins.shape == (2, 6)
-    assert c.margins[:, 0] == pytest.approx(z * 0.04, rel=1e-4)        # first stage: one step of noise
-    assert c.mid_margins[:, 0] == pytest.approx(z * 0.02, rel=1e-3)    # its midpoint: half of it
+    assert c.design.z == pytest.approx(z) and c.design.risk == pytest.approx(default_risk(sc))
+    assert c.design.margins.shape == (len(sc.obstacles) + 4, 6) and c.design.mid_margins.shape == (2, 6)
+    assert c.design.margins[:, 0] == pytest.approx(z * 0.04, rel=1e-4)        # first stage: one step of noise
+    assert c.design.mid_margins[:, 0] == pytest.approx(z * 0.02, rel=1e-3)    # its midpoint: half of it
     two = z * position_spread(sc, np.array([2]))[0]
     # later stages: two steps, capped halfway between the first stage's margin and half the
     # narrowest gap (the discs are 0.5 m from the walls)
     assert two > 0.25
-    assert c.margins[0, 1:] == pytest.approx(0.5 * (z * 0.04 + 0.25), rel=1e-4)
-    assert c.nose_length == pytest.approx(reaction_nose(sc, z))
-    assert c.nose_speed == pytest.approx(z * 0.04 / sc.dt)            # moving z·σ per step outruns the noise
+    assert c.design.margins[0, 1:] == pytest.approx(0.5 * (z * 0.04 + 0.25), rel=1e-4)
+    assert c.design.nose_length == pytest.approx(reaction_nose(sc, z))
+    assert c.design.nose_speed == pytest.approx(z * 0.04 / sc.dt)            # moving z·σ per step outruns the noise
     fixed = CEC(sc, horizon=3, **FIXED)
-    assert fixed.margins == pytest.approx(np.full((6, 3), 0.12)) and fixed.nose_length == 0.03
-    assert fixed.nose_speed == 0.0
+    assert fixed.design.margins == pytest.approx(np.full((6, 3), 0.12)) and fixed.design.nose_length == 0.03
+    assert fixed.design.nose_speed == 0.0
 
 
 def test_gap_cap_keeps_a_narrow_gap_open():
@@ -63,8 +63,8 @@ def test_gap_cap_keeps_a_narrow_gap_open():
     g = gaps(sc)
     assert g[0] == pytest.approx(0.4) and g[1] == pytest.approx(0.4)
     c = CEC(sc, horizon=4)
-    assert np.all(c.margins[:2, 1:] < 0.2) and np.all(c.margins[:2, 0] < 0.2)   # the gap stays open
-    assert np.all(CEC(sc, horizon=4, gap_cap=False).margins[:2, 1:] > 0.2)
+    assert np.all(c.design.margins[:2, 1:] < 0.2) and np.all(c.design.margins[:2, 0] < 0.2)   # the gap stays open
+    assert np.all(CEC(sc, horizon=4, gap_cap=False).design.margins[:2, 1:] > 0.2)
 
 
 def test_gap_cap_ignores_a_gap_the_first_stage_closes():
@@ -79,10 +79,10 @@ def test_gap_cap_ignores_a_gap_the_first_stage_closes():
     g_open = gaps(sc, wider_than=2 * m1)
     assert g_open[2] == pytest.approx(0.4) and g_open[3] == pytest.approx(0.4) and g_open[0] > 1.0
     c = CEC(sc, horizon=3, route=False)
-    assert c.margins[:, 0] == pytest.approx(np.full(8, m1), abs=1e-3)
-    two = c.z * position_spread(sc, np.array([2]))[0]
-    assert c.margins[:2, 1:] == pytest.approx(np.full((2, 2), two))
-    assert c.margins[2:4, 1:] == pytest.approx(np.full((2, 2), 0.5 * (c.margins[2, 0] + 0.2)))
+    assert c.design.margins[:, 0] == pytest.approx(np.full(8, m1), abs=1e-3)
+    two = c.design.z * position_spread(sc, np.array([2]))[0]
+    assert c.design.margins[:2, 1:] == pytest.approx(np.full((2, 2), two))
+    assert c.design.margins[2:4, 1:] == pytest.approx(np.full((2, 2), 0.5 * (c.design.margins[2, 0] + 0.2)))
 
 
 def test_figure8_scenario_is_trackable():

@@ -494,7 +494,7 @@ def test_gpi_is_solved_with_the_hybrids_weights(sc, hyb):
 
 def test_default_weights_are_the_scenarios_and_share_gpis_cache(sc):
     h = Hybrid(sc, grid=GRID, progress=False)            # cache on: this test's own folder
-    assert h.weights == sc.weights and h.settings.weights == sc.weights and h.tuned_weights is None
+    assert h.weights == sc.weights and h.settings.weights == sc.weights and h.own_weights is None
     assert h.kappa == pytest.approx(max(sc.weights.Q) / (1.0 - sc.weights.gamma))
     assert h.solution.stats["cache"] == "miss"
     assert h.solution.key == problem_key(sc, GPI0.with_options(grid=GRID))

@@ -29,7 +29,7 @@ def course() -> Scenario:
 
 
 def test_the_route_engages_only_where_a_closed_gap_is_crossed(course):
-    margin = float(CEC(course, horizon=2).margins[:, 0].max())
+    margin = float(CEC(course, horizon=2).design.margins[:, 0].max())
     assert margin == pytest.approx(0.178, abs=1e-3)
     # course2026: the 5 cm gaps between (±1, 0) and (±2.35, ±0.95), and those discs to the
     # side walls (past them), are closed; the figure-eight crosses the first two
@@ -45,7 +45,7 @@ def test_the_route_engages_only_where_a_closed_gap_is_crossed(course):
 
 def test_course2026_route_keeps_the_margin_and_goes_around(course):
     ctrl = CEC(course, horizon=2)
-    route, margin, tube = ctrl.route, float(ctrl.margins[:, 0].max()), ctrl.margins.max(axis=1)
+    route, margin, tube = ctrl.route, float(ctrl.design.margins[:, 0].max()), ctrl.design.margins.max(axis=1)
     P = course.period_steps
     assert route.shape == (P, 3)
     ref = ctrl.reference_window(0)[:1]      # the table starts from the route
@@ -61,7 +61,7 @@ def test_course2026_route_keeps_the_margin_and_goes_around(course):
         disc = np.linalg.norm(pts[:, None] - centers, axis=-1) - radii
         assert np.all(disc >= tube[:4] - 1e-6)
         assert segment_clearance(course, pts, pts).min() >= margin - 1e-6
-    assert np.linalg.norm(q - p, axis=1).max() <= ctrl.route_speed * course.dt + 1e-6
+    assert np.linalg.norm(q - p, axis=1).max() <= ctrl.design.route_speed * course.dt + 1e-6
     assert not crosses_closed_gap(course, p, margin)
     # a metre from every disc the route is the reference (a detour's ends spread over a few
     # steps, the route slower than the reference can be there); at the closed gaps it leaves it by metres
@@ -162,18 +162,18 @@ def test_a_route_keeps_speed_in_hand_and_a_reaction_time_tube(course):
     from trajtrack.controllers.risk import reaction_steps
 
     ctrl = CEC(course, horizon=6)
-    assert ctrl.routed and ctrl.cap_steps == reaction_steps(course) == 5
-    z_sigma = float(ctrl.margins[:, 0].max())                  # z·σ_1 (no margin_base)
-    assert ctrl.route_speed == pytest.approx(course.v_max - z_sigma / course.dt)
-    assert ctrl.route_speed == pytest.approx(0.643, abs=1e-3)
-    assert ctrl.margins[0, 4] > ctrl.margins[0, 1]             # the tube grows past two steps
+    assert ctrl.design.routed and ctrl.design.cap_steps == reaction_steps(course) == 5
+    z_sigma = float(ctrl.design.margins[:, 0].max())                  # z·σ_1 (no margin_base)
+    assert ctrl.design.route_speed == pytest.approx(course.v_max - z_sigma / course.dt)
+    assert ctrl.design.route_speed == pytest.approx(0.643, abs=1e-3)
+    assert ctrl.design.margins[0, 4] > ctrl.design.margins[0, 1]             # the tube grows past two steps
     plain = CEC(course, horizon=6, route=False)
-    assert not plain.routed and plain.cap_steps == CAP_STEPS and plain.route is None
-    assert CEC(course, horizon=6, route=False, cap_steps=None).cap_steps == 5
-    assert CEC(Scenario.default(), horizon=2).cap_steps == CAP_STEPS
+    assert not plain.design.routed and plain.design.cap_steps == CAP_STEPS and plain.route is None
+    assert CEC(course, horizon=6, route=False, cap_steps=None).design.cap_steps == 5
+    assert CEC(Scenario.default(), horizon=2).design.cap_steps == CAP_STEPS
     # an explicit top speed is used as given, and must lie within the speed limits
     fast = CEC(course, horizon=2, route_speed=1.0)
-    assert np.linalg.norm(np.diff(fast.route[:, :2], axis=0), axis=1).max() > ctrl.route_speed * course.dt
+    assert np.linalg.norm(np.diff(fast.route[:, :2], axis=0), axis=1).max() > ctrl.design.route_speed * course.dt
     for bad in (1.5, 0.05):
         with pytest.raises(ConfigError, match=r"route_speed: must be within the speed limits \[0.1, 1\]"):
             CEC(course, horizon=2, route_speed=bad)
@@ -221,8 +221,8 @@ def test_a_route_whose_nlp_fails_falls_back_to_the_grid_path(course, monkeypatch
     monkeypatch.setattr(route_module, "_trajectory", lambda *args: None)
     with pytest.warns(UserWarning, match="grid's path"):
         ctrl = CEC(course, horizon=2)
-    tube, p = ctrl.margins.max(axis=1), ctrl.route[:, :2]
+    tube, p = ctrl.design.margins.max(axis=1), ctrl.route[:, :2]
     centers, radii = obstacle_arrays(course)
     assert np.all(np.linalg.norm(p[:, None] - centers, axis=-1) - radii >= tube[:4] - 1e-9)
-    assert not crosses_closed_gap(course, p, float(ctrl.margins[:, 0].max()))
+    assert not crosses_closed_gap(course, p, float(ctrl.design.margins[:, 0].max()))
     assert np.all(np.abs(ctrl.route[:, 2]) <= np.pi)

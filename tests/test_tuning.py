@@ -12,7 +12,8 @@ from trajtrack.cli import main  # noqa: E402
 from trajtrack.controllers import SimpleController  # noqa: E402
 from trajtrack.experiments import load_config  # noqa: E402
 from trajtrack.simulate import simulate  # noqa: E402
-from trajtrack.tuning import REJECTED, evaluate, score, trial_options, tune_controller  # noqa: E402
+from trajtrack.tuning import (REJECTED, WEIGHT_SPACE, evaluate, score, trial_options, tune_controller,  # noqa: E402
+                              tuning_space)
 
 
 def test_score_rejects_any_collision():
@@ -28,9 +29,20 @@ def test_score_rejects_any_collision():
 
 def test_trial_options_map_to_weights():
     sc = Scenario.default()
-    opts = trial_options({"Qx": 1.0, "Qy": 2.0, "q": 0.5, "Rv": 0.1, "Rw": 0.2, "horizon": 7.0, "margin": 0.1}, sc)
+    config = {"Qx": 1.0, "Qy": 2.0, "q": 0.5, "Rv": 0.1, "Rw": 0.2, "horizon": 7.0, "value_weight": 2}
+    opts = trial_options(config, sc, tuning_space("hybrid"))
     assert opts["weights"] == Weights(Q=(1.0, 2.0), q=0.5, R=(0.1, 0.2), gamma=sc.weights.gamma)
     assert opts["horizon"] == 7 and isinstance(opts["horizon"], int)
+    assert opts["value_weight"] == 2.0 and isinstance(opts["value_weight"], float)
+    assert set(opts) == {"weights", "horizon", "value_weight"}
+
+
+def test_the_search_is_what_the_controller_declares():
+    assert set(tuning_space("cec")) == set(WEIGHT_SPACE) | {"horizon"}   # margin: no effect under the risk tube
+    assert set(tuning_space("gpi")) == set(WEIGHT_SPACE)
+    assert tuning_space("hybrid")["value_weight"] == ("loguniform", 0.3, 3.0)
+    with pytest.raises(ConfigError, match="--controller: 'simple' declares no tuning space"):
+        tuning_space("simple")
 
 
 def test_bad_tune_arguments():

@@ -34,8 +34,8 @@ ROWS: list[tuple[int, list[str | None]]] = [
     (2, ["controllers.gpi", "controllers.gpi.policy", "controllers.gpi.solve", "controllers.gpi.cache",
          "controllers.gpi.settings", "controllers.gpi.distributed", "controllers.gpi.kernels",
          "controllers.gpi.model", "controllers.gpi.grid"]),
-    (2, ["controllers", "controllers.registry", "controllers.simple", "controllers.hybrid", "controllers.value_tail",
-         "controllers.cec", "controllers.cec_nlp", "controllers.cec_settings"]),
+    (2, ["controllers", "controllers.options", "controllers.registry", "controllers.simple", "controllers.hybrid", "controllers.value_tail",
+         "controllers.cec", "controllers.cec_design", "controllers.cec_nlp", "controllers.cec_settings"]),
     (3, [None, "distributed", "simulate", None, None, None]),
     (4, ["cli", "tuning", "envs", "experiments", "config", "report", "plots", "study", "trajtrack"]),
 ]

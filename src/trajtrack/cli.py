@@ -237,6 +237,60 @@ def cmd_tune(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_options(args: argparse.Namespace) -> int:
+    import json
+    import re
+    import textwrap
+
+    from .controllers.options import describe
+    from .fileio import jsonable
+
+    scenario, defaults = _load(args)
+    rows = describe(args.controller, scenario, {**defaults.get(args.controller, {}), **_parse_options(args.opt)},
+                    "--controller")
+    if args.json:
+        print(json.dumps([jsonable(vars(r)) for r in rows], indent=2, ensure_ascii=False))
+        return 0
+
+    def shown(value: Any) -> str:
+        return json.dumps(_rounded(jsonable(value)), ensure_ascii=False)
+
+    print(f"options of {args.controller} on {args.config or 'the default scenario'} "
+          "(value, → what it resolves to here, default if other):")
+    for r in rows:
+        resolved = f" → {shown(r.resolved)}" if shown(r.resolved) != shown(r.value) else ""
+        default = f"   (default {shown(r.default)})" if shown(r.default) != shown(r.value) else ""
+        print(f"  {r.name} = {shown(r.value)}{resolved}{default}")
+        if r.doc:
+            doc = re.sub(r":\w+:`~?(?:[\w.]*\.)?([^`.]+)`", r"\1", r.doc).replace("``", "")
+            print(textwrap.fill(doc, 100, initial_indent=" " * 6, subsequent_indent=" " * 6))
+    return 0
+
+
+def _rounded(value: Any) -> Any:
+    """Plain data with its floats to 6 significant digits."""
+    if isinstance(value, float):
+        return float(f"{value:.6g}")
+    if isinstance(value, dict):
+        return {k: _rounded(v) for k, v in value.items()}
+    return [_rounded(v) for v in value] if isinstance(value, list) else value
+
+
+def _add_options(sub) -> None:
+    """The ``options`` command."""
+    p = sub.add_parser("options", help="list a controller's options: defaults, values on a scenario, docs",
+                       description="List every option of controller NAME with its value (the scenario file's "
+                                   "[controller.NAME] table and --opt over the defaults), what its \"auto\" "
+                                   "resolves to on the scenario, its default and its description.")
+    p.add_argument("controller", metavar="NAME", help="a registered controller, module:Class or "
+                                                      "path/to/file.py:Class")
+    _add_scenario_flags(p)
+    p.add_argument("--opt", action="append", default=[], metavar="KEY=VALUE",
+                   help="controller option, VALUE in TOML syntax (repeatable)")
+    p.add_argument("--json", action="store_true", help="print the options as JSON")
+    p.set_defaults(func=cmd_options)
+
+
 def _add_run(sub) -> None:
     """The ``run`` command."""
     from .controllers import REGISTRY
@@ -329,15 +383,18 @@ def _add_sweep(sub) -> None:
 
 def _add_tune(sub) -> None:
     """The ``tune`` command."""
-    from .tuning import TUNABLE, TUNING_SEEDS
+    from .tuning import TUNING_SEEDS
     from .validation import MOST_RUNS, MOST_SEED
 
     p = sub.add_parser("tune", help="search a controller's cost weights with Ray Tune",
-                       description="Search the cost weights (Q and R diagonals, q; for CEC also horizon and "
-                                   "margin, for the hybrid horizon and value weight) with Ray Tune, score each "
+                       description="Search the cost weights (Q and R diagonals, q) and what the controller "
+                                   "declares (CEC: horizon; the hybrid: horizon and value weight) with Ray Tune, "
+                                   "score each "
                                    "trial on K seeds, reject any trial with an unsafe run, print the best and "
                                    "write it as a scenario TOML.")
-    p.add_argument("--controller", default="cec", choices=TUNABLE, help="controller to tune (default: cec)")
+    p.add_argument("--controller", default="cec", metavar="NAME",
+                   help="controller to tune, one that declares a tuning space: cec, gpi, hybrid, or your own "
+                        "(default: cec)")
     p.add_argument("--metric", default="aligned.error_trans", help="metric to minimise (default: aligned.error_trans)")
     p.add_argument("--samples", type=_integer(1, MOST_RUNS), default=16, metavar="N",
                    help=f"number of trials (default: 16; at most {MOST_RUNS:,})")
@@ -363,12 +420,13 @@ def build_parser() -> argparse.ArgumentParser:
         "  trajtrack sweep examples/sweeps/cec_tuning.toml\n"
         "  trajtrack gpi solve --grid fine                solve and cache a GPI policy\n"
         "  trajtrack tune --controller cec --samples 32   Ray Tune search of the cost weights\n"
+        "  trajtrack options cec                          CEC's options, defaults and resolved values\n"
         "Each COMMAND has its own --help."))
     parser.add_argument("--version", action="version", version=f"trajtrack {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
 
-    for add in (_add_run, _add_gpi, _add_compare, _add_sweep, _add_tune):
+    for add in (_add_run, _add_gpi, _add_compare, _add_sweep, _add_tune, _add_options):
         add(sub)
     return parser
 

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from .config import load_config, load_sweep
-from .controllers import make_controller
+from .controllers import REGISTRY, make_controller
 from .report import summary_table, write_run, write_study
 from .scenario import Scenario
 from .simulate import SimResult, simulate
@@ -23,19 +23,21 @@ def run(scenario: Scenario, controller: str, seed: int = 0, noise: bool = True,
     return simulate(scenario, ctrl, seed=seed, noise=noise, progress=progress)
 
 
-def compare_study(scenario: Scenario, controllers: Sequence[str] = ("simple", "cec", "gpi", "hybrid"),
+def compare_study(scenario: Scenario, controllers: Sequence[str] | None = None,
                   seeds: int = 20, options: dict[str, dict[str, Any]] | None = None, noise: bool = True,
                   seed_start: int = 0) -> Study:
     """The study :func:`compare` runs, its arguments checked, not yet run."""
     seed_list = check_seeds(seeds, "--seeds", seed_start)
-    return Study(scenario, compare_variants(controllers, options), seed_list, noise=noise)
+    names = list(REGISTRY) if controllers is None else controllers
+    return Study(scenario, compare_variants(names, options), seed_list, noise=noise)
 
 
-def compare(scenario: Scenario, controllers: Sequence[str] = ("simple", "cec", "gpi", "hybrid"), seeds: int = 20,
+def compare(scenario: Scenario, controllers: Sequence[str] | None = None, seeds: int = 20,
             options: dict[str, dict[str, Any]] | None = None, noise: bool = True,
             progress: bool = True, use_ray: bool = False, seed_start: int = 0) -> Study:
-    """Run each controller (default options, or ``options[name]``) over seeds
-    seed_start..seed_start+seeds−1 (held-out seeds: 1000 on; the defaults were tuned on 0–99)."""
+    """Run each controller (default: every registered one; its default options, or
+    ``options[name]``) over seeds seed_start..seed_start+seeds−1 (held-out seeds: 1000 on;
+    the defaults were tuned on 0–99)."""
     study = compare_study(scenario, controllers, seeds, options, noise, seed_start)
     return study.run(progress=progress, use_ray=use_ray)
 

@@ -3,6 +3,7 @@ written with tomli-w."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import shutil
@@ -106,6 +107,22 @@ def atomic_write(path: str | Path, data: bytes | str | Callable[[IO[bytes]], Any
         else:
             f.write(data.encode("utf-8") if isinstance(data, str) else data)
     return Path(path)
+
+
+def jsonable(value: Any) -> Any:
+    """Options as JSON: objects with ``to_dict`` (Weights, Grid, settings) and other
+    dataclasses become dicts, other objects their repr."""
+    if hasattr(value, "to_dict") and not isinstance(value, type):
+        return jsonable(value.to_dict())
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return dataclasses.asdict(value)
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    return repr(value)
 
 
 def write_json(path: str | Path, obj: Any) -> Path:

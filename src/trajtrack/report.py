@@ -3,7 +3,6 @@ and figures, the summary table, and the environment a report was made in."""
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import platform
 from importlib import metadata
@@ -11,7 +10,7 @@ from pathlib import Path
 from typing import Any, Iterable
 
 from . import plots
-from .fileio import atomic_write, output_folder, write_json
+from .fileio import atomic_write, jsonable, output_folder, write_json
 from .scenario import Scenario
 from .simulate import SimResult
 from .study import Study, paired_differences, summarize
@@ -83,6 +82,9 @@ def summary_lines(m: dict[str, Any]) -> list[str]:
         f"   build {m['build_time_s']:.2f} s",
         "  status " + ", ".join(f"{k} {v}" for k, v in m["solver"].items()),
     ]
+    if m.get("design"):
+        lines.append("  design " + ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
+                                             for k, v in m["design"].items()))
     return lines
 
 
@@ -189,6 +191,10 @@ def study_report(study: Study, summary: dict[str, Any], figures: Iterable[str],
     lines += [f"![{f}]({f})" for f in figures] + [""]
     lines += ["## Set-up", "", "| variant | controller | options |", "| --- | --- | --- |"]
     lines += [f"| {v.name} | {v.controller} | `{jsonable(v.options)}` |" for v in study.variants]
+    designs = {name: runs[0].metrics.get("design") for name, runs in study.results.items() if runs}
+    if any(designs.values()):
+        lines += ["", "Resolved design (the options' \"auto\" values for this scenario):", ""]
+        lines += [f"- {name}: `{d}`" for name, d in designs.items() if d]
     lines += ["", "Environment: " + ", ".join(f"{k} {v}" for k, v in environment().items()), "",
               "Scenario:", "", "```toml", sc.to_toml().rstrip(), "```", ""]
     return "\n".join(lines)
@@ -210,19 +216,3 @@ def _version(pkg: str) -> str:
         return metadata.version(pkg)
     except metadata.PackageNotFoundError:
         return "absent"
-
-
-def jsonable(value: Any) -> Any:
-    """Options as JSON: objects with ``to_dict`` (Weights, Grid, settings) and other
-    dataclasses become dicts, other objects their repr."""
-    if hasattr(value, "to_dict") and not isinstance(value, type):
-        return jsonable(value.to_dict())
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return dataclasses.asdict(value)
-    if isinstance(value, dict):
-        return {str(k): jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [jsonable(v) for v in value]
-    if value is None or isinstance(value, (bool, int, float, str)):
-        return value
-    return repr(value)

@@ -81,17 +81,18 @@ def simulate(scenario: Scenario, controller: Controller | Callable[[int, np.ndar
                       f"counted in metrics['non_finite_controls']", RuntimeWarning, stacklevel=2)
     refs = scenario.ref(np.arange(n + 1))
     counts = Counter(status)
-    tuned = ctrl.tuned_weights
+    own, report = ctrl.own_weights, ctrl.report()
     metrics = {
         "controller": ctrl.name, "seed": seed, "noise": noise,
         **compute_metrics(scenario, states, refs, controls, step_time, iter_time),
         "build_time_s": float(ctrl.build_time_s),
-        "compiled": bool(ctrl.compiled),
+        "compiled": bool(report["compiled"]),
         "clipped_controls": int(clipped.sum()),
         "non_finite_controls": int(bad.sum()),
         # every declared status (zeros kept) first, then any other it reported
         "solver": {s: int(counts.get(s, 0)) for s in dict.fromkeys(ctrl.statuses + tuple(counts))},
-        "controller_weights": None if tuned is None else tuned.to_dict(),
+        "controller_weights": None if own is None else own.to_dict(),
+        "design": report.get("design"),
     }
     return SimResult(ctrl.name, seed, noise, states, refs, controls, step_time, iter_time,
                      tuple(status), clipped, bad, metrics)

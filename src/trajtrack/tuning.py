@@ -1,6 +1,5 @@
-"""Automatic tuning of a controller's cost weights (and CEC's horizon and margin, the
-hybrid's horizon and value weight) with
-Ray Tune, replacing the original report's hand tuning.
+"""Automatic tuning of a controller's cost weights, and of the options its class declares
+in ``tuning_space`` (CEC's horizon, the hybrid's horizon and value weight), with Ray Tune.
 
 Each trial builds the controller with sampled options, runs it on seeds 0..K−1 and
 scores the mean of one metric (K ≤ 100: tuning sees seeds 0–99 only, so that reports on
@@ -22,44 +21,55 @@ from typing import Any, Sequence
 import numpy as np
 
 from . import interrupts, validation as check
-from .controllers import check_options, make_controller
+from .controllers import REGISTRY, check_options, controller_class, make_controller, option_names
 from .cluster import connect
 from .errors import ConfigError
-from .fileio import atomic_write, dumps_toml
+from .fileio import atomic_write, dumps_toml, jsonable
 from .metrics import is_unsafe, unsafe_steps
 from .progress import bar as progress_bar
-from .report import jsonable
 from .scenario import Scenario, Weights
 from .simulate import SimResult, simulate
 from .study import SUMMARY_METRICS, flatten
 
-TUNABLE = ("cec", "gpi", "hybrid")
 REJECTED = math.inf  # the score of a trial with an unsafe run
 TUNING_SEEDS = 100   # tuning sees seeds 0–99 only; reports use held-out seeds from 1000
 
 
-def search_space(controller: str) -> dict[str, Any]:
-    """Ray Tune search space: Q and R diagonals and q (log-uniform), plus CEC's horizon and
-    margin (m), or the hybrid's horizon and value weight."""
+WEIGHT_SPACE = {"Qx": ("loguniform", 0.5, 40.0), "Qy": ("loguniform", 0.5, 40.0), "q": ("loguniform", 0.05, 10.0),
+                "Rv": ("loguniform", 0.003, 1.0), "Rw": ("loguniform", 0.003, 1.0)}   # the Q, R diagonals and q
+RUNTIME_OPTIONS = ("cache", "progress")   # off in trials: each trial solves for its own weights, quietly
+
+
+def tuning_space(controller: str, field: str = "--controller") -> dict[str, tuple[str, float, float]]:
+    """The search of ``controller``: :data:`WEIGHT_SPACE` and its class's ``tuning_space``;
+    ConfigError naming ``field`` where the class declares none."""
+    own = controller_class(controller, field).tuning_space
+    if own is None:
+        tunable = [name for name, cls in REGISTRY.items() if cls.tuning_space is not None]
+        raise ConfigError(field, f"{check.shown(controller)} declares no tuning space (tunable: {', '.join(tunable)})")
+    names = option_names(controller, field)
+    if names is not None and "weights" not in names:
+        raise ConfigError(field, f"{check.shown(controller)} declares a tuning space but takes no weights option")
+    return {**WEIGHT_SPACE, **own}
+
+
+def search_space(space: dict[str, tuple[str, float, float]]) -> dict[str, Any]:
+    """The Ray Tune search space of a :func:`tuning_space`."""
     from ray import tune
 
-    space = {"Qx": tune.loguniform(0.5, 40.0), "Qy": tune.loguniform(0.5, 40.0), "q": tune.loguniform(0.05, 10.0),
-             "Rv": tune.loguniform(0.003, 1.0), "Rw": tune.loguniform(0.003, 1.0)}
-    if controller == "cec":
-        space.update(horizon=tune.randint(5, 21), margin=tune.uniform(0.05, 0.25))
-    if controller == "hybrid":
-        space.update(horizon=tune.randint(3, 11), value_weight=tune.loguniform(0.3, 3.0))
-    return space
+    return {key: getattr(tune, kind)(low, high) for key, (kind, low, high) in space.items()}
 
 
-def trial_options(config: dict[str, Any], scenario: Scenario) -> dict[str, Any]:
-    """Controller options of one sampled configuration."""
+def trial_options(config: dict[str, Any], scenario: Scenario,
+                  space: dict[str, tuple[str, float, float]]) -> dict[str, Any]:
+    """Controller options of one configuration sampled from ``space``: the weights, and each
+    other key of ``space`` as an option (an int where it is a randint)."""
     options: dict[str, Any] = {"weights": Weights(Q=(config["Qx"], config["Qy"]), q=config["q"],
                                                   R=(config["Rv"], config["Rw"]), gamma=scenario.weights.gamma,
                                                   heading_cost=scenario.weights.heading_cost)}
-    for key in ("horizon", "margin", "value_weight"):
-        if key in config:
-            options[key] = int(config[key]) if key == "horizon" else float(config[key])
+    for key, (kind, _, _) in space.items():
+        if key not in WEIGHT_SPACE:
+            options[key] = int(config[key]) if kind == "randint" else float(config[key])
     return options
 
 
@@ -79,10 +89,11 @@ def evaluate(scenario: Scenario, controller: str, options: dict[str, Any], metri
 
 
 def _trial(config: dict[str, Any], scenario: Scenario, controller: str, metric: str, seeds: int,
-           base: dict[str, Any]) -> None:
+           base: dict[str, Any], space: dict[str, tuple[str, float, float]]) -> None:
     from ray import tune
 
-    s, value, unsafe = evaluate(scenario, controller, {**base, **trial_options(config, scenario)}, metric, seeds)
+    s, value, unsafe = evaluate(scenario, controller, {**base, **trial_options(config, scenario, space)}, metric,
+                                seeds)
     tune.report({"score": s, "value": value, "unsafe": unsafe})
 
 
@@ -107,7 +118,7 @@ class TuneResult:
 def tune_controller(scenario: Scenario, controller: str = "cec", metric: str = "aligned.error_trans",
                     samples: int = 16, seeds: int = 3, seed: int = 0, options: dict[str, Any] | None = None,
                     address: str | None = None, progress: bool = True) -> TuneResult:
-    """Search the cost weights of ``controller`` (and CEC's horizon and margin) with Ray Tune.
+    """Search the cost weights of ``controller`` and its :func:`tuning_space` with Ray Tune.
 
     ``samples`` trials drawn reproducibly from ``seed``, each scored on ``seeds`` noise
     seeds; lower ``metric`` (a summary metric such as "aligned.error_trans") is better.
@@ -115,8 +126,7 @@ def tune_controller(scenario: Scenario, controller: str = "cec", metric: str = "
     checked before Ray starts. A SIGINT or SIGTERM is not Tune's to take (it would stop
     the trials and return what they had): it raises KeyboardInterrupt, as elsewhere.
     """
-    if controller not in TUNABLE:
-        raise ConfigError("--controller", f"tuning supports {', '.join(TUNABLE)}, got {check.shown(controller)}")
+    space = tuning_space(controller)
     if metric not in SUMMARY_METRICS:
         raise ConfigError("--metric", f"unknown metric {check.shown(metric)} "
                                       f"(choose from {', '.join(SUMMARY_METRICS)})")
@@ -126,8 +136,7 @@ def tune_controller(scenario: Scenario, controller: str = "cec", metric: str = "
         raise ConfigError("--seeds", f"tuning uses seeds 0–{TUNING_SEEDS - 1} only (seeds from 1000 are held out "
                                      f"for reports), got {seeds:,}")
     base = dict(options or {})
-    if controller in ("gpi", "hybrid"):              # a GPI solve per trial's weights
-        base.update(cache=False, progress=False)
+    base.update({k: False for k in RUNTIME_OPTIONS if k in option_names(controller)})
     check_options(controller, base)
     connect(address)
     from ray import tune
@@ -140,8 +149,9 @@ def tune_controller(scenario: Scenario, controller: str = "cec", metric: str = "
     try:
         tuner = tune.Tuner(
             tune.with_resources(tune.with_parameters(_trial, scenario=scenario, controller=controller,
-                                                     metric=metric, seeds=seeds, base=base), {"cpu": 1}),
-            param_space=search_space(controller),
+                                                     metric=metric, seeds=seeds, base=base, space=space),
+                              {"cpu": 1}),
+            param_space=search_space(space),
             tune_config=tune.TuneConfig(metric="score", mode="min", num_samples=samples,
                                         search_alg=BasicVariantGenerator(random_state=seed)),
             run_config=tune.RunConfig(name="trajtrack-tune", storage_path=storage, verbose=0,
@@ -164,7 +174,7 @@ def tune_controller(scenario: Scenario, controller: str = "cec", metric: str = "
     if not safe:
         raise ConfigError("--samples", f"none of the {samples} trials was safe; try more samples")
     best = min(safe, key=lambda t: t["score"])
-    return TuneResult(controller, metric, {**(options or {}), **trial_options(best["config"], scenario)},
+    return TuneResult(controller, metric, {**(options or {}), **trial_options(best["config"], scenario, space)},
                       best["value"], trials)
 
 

@@ -9,7 +9,7 @@ from typing import Any
 
 from ..scenario import Scenario
 from .base import Controller, FunctionController, as_controller, check_scenario
-from .registry import REGISTRY, check_name, check_options, controller_class, register, settings_of
+from .registry import REGISTRY, check_name, check_options, controller_class, option_names, register, settings_of
 
 _LAZY = {"SimpleController": ".simple", "CEC": ".cec", "GPI": ".gpi", "Hybrid": ".hybrid"}
 
@@ -30,5 +30,5 @@ def __getattr__(name: str) -> Any:
 
 
 __all__ = ["CEC", "Controller", "FunctionController", "GPI", "Hybrid", "REGISTRY", "SimpleController", "as_controller",
-           "check_name", "check_scenario", "check_options", "controller_class", "make_controller", "register",
-           "settings_of"]
+           "check_name", "check_scenario", "check_options", "controller_class", "make_controller", "option_names",
+           "register", "settings_of"]

@@ -4,9 +4,10 @@ read from a controller, written down once.
 A controller is built for one scenario and called as ``ctrl(t, state) -> (v, ω)``. It
 declares ``name`` and ``statuses`` (every status it can report, the first being the
 normal one), and holds ``scenario``, ``weights`` (the cost weights it optimises; the
-scenario's unless tuned), ``build_time_s`` (one-off set-up time in s), ``compiled``
-(whether its NLP runs on compiled C: CEC and the hybrid) and, after each call,
-``status``. ``reset()`` is called before every run.
+scenario's unless given), ``build_time_s`` (one-off set-up time in s) and, after each
+call, ``status``. ``reset()`` is called before every run. What a run reports of the
+controller beyond that comes from :meth:`Controller.report` (CEC and the hybrid: whether
+they run compiled code, and their resolved design).
 
 A plain function ``f(t, state)`` is accepted where a controller is expected through
 :func:`as_controller`. :func:`control` is the one check of a control (v, ω), used on every
@@ -63,13 +64,16 @@ class Controller(ABC):
 
     name: ClassVar[str] = ""
     statuses: ClassVar[tuple[str, ...]] = ("ok",)
+    tuning_space: ClassVar[dict[str, tuple[str, float, float]] | None] = None
+    """What ``trajtrack tune`` searches besides the cost weights: option -> ("uniform" |
+    "loguniform" | "randint", low, high) (randint: low ≤ n < high); None: not tunable (a
+    tunable controller takes a ``weights`` option)."""
 
     def __init__(self, scenario: Scenario, weights: Weights | None = None) -> None:
         self.scenario = check_scenario(scenario)
         self.weights: Weights = (scenario.weights if weights is None
                                  else check.instance("weights", weights, Weights, "a trajtrack.Weights"))
         self.build_time_s = 0.0
-        self.compiled = False
         self.status = self.statuses[0]
 
     def reset(self) -> None:
@@ -77,9 +81,21 @@ class Controller(ABC):
         self.status = self.statuses[0]
 
     @property
-    def tuned_weights(self) -> Weights | None:
-        """The controller's own weights where they differ from the scenario's, else None."""
+    def own_weights(self) -> Weights | None:
+        """The controller's weights where they differ from the scenario's, else None."""
         return None if self.weights == self.scenario.weights else self.weights
+
+    @classmethod
+    def resolved_options(cls, scenario: Scenario, settings: Any) -> dict[str, Any]:
+        """What options of ``settings`` (this controller's settings) resolve to on
+        ``scenario``, where that is not their value ("auto", None); here none."""
+        return {}
+
+    def report(self) -> dict[str, Any]:
+        """What a run's metrics.json says of this controller beyond its statuses:
+        ``compiled`` (whether it runs compiled code) and ``design`` (its resolved options as
+        plain data, or None)."""
+        return {"compiled": False, "design": None}
 
     @abstractmethod
     def __call__(self, t: int, state: np.ndarray) -> np.ndarray:

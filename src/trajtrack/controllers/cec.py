@@ -5,7 +5,6 @@ and solved every step with fatrop or ipopt, warm-started from the previous solut
 shifted one step. A failed solve is retried with the other solver, then replaced by the
 previous plan shifted one step, then by a safe control (stop and turn to the reference),
 after which the next solve starts cold.
-The numbers behind the defaults are in benchmarks/results/cec.md.
 """
 
 from __future__ import annotations
@@ -25,11 +24,11 @@ from ..problem import control_cost, segment_is_clear, segment_risk, state_cost
 from ..scenario import Scenario
 from .base import Controller, check_scenario
 from .cec_nlp import Solver, safe_control, solver_options, stage_rows, variable_bounds
-from .cec_settings import CAP_STEPS, SOLVERS, CECSettings, check_fits, tuned_weights
-from .compiled import compile_wanted, compiled_solvers
-from .risk import margins, position_spread, reaction_nose, reaction_steps
-from .route import Stage, crosses_closed_gap, plan_route
-from .settings import default_risk, risk_level
+from .cec_design import resolve
+from .cec_settings import SOLVERS, CECSettings, check_fits, default_weights
+from .compiled import compiled_solvers
+from .route import Stage, plan_route
+from .settings import default_risk
 
 
 GUARD_SPEEDS = 21   # speeds the guard checks, v_min to v_max
@@ -66,36 +65,36 @@ class CEC(Controller):
     With ``restart``, a solution that uses slack is re-solved once from a neutral guess
     and replaced when that is slack-free and cheaper.
 
-    Where the reference crosses a gap the first-stage margin closes, r is the route
-    (``route``, (P, 3) over one period, None: the reference;
-    :mod:`trajtrack.controllers.route`).
-    After each call, ``status`` is one of ``statuses``; ``plan`` is the last solved
+    ``design`` is the :class:`~trajtrack.controllers.cec_design.CECDesign` its options
+    resolve to (the margins, the nose, whether a route is tracked). Where it says so, r is
+    the route (``route``, (P, 3) over one period, None: the reference;
+    :mod:`trajtrack.controllers.route`). After each call, ``status`` is one of ``statuses``; ``plan`` is the last solved
     :class:`Plan` (None before the first); ``n_builds`` counts NLP constructions;
     ``build_time_s`` is the first construction's time (s, with the first compile);
-    ``compiled`` whether the primary solver runs on compiled code; ``objective(w, p)`` is the
+    ``compiled`` whether the primary solver runs on compiled code (reported in metrics.json);
+    ``objective(w, p)`` is the
     NLP's objective as a CasADi function of the variables and parameters.
     """
 
     name = "cec"
     statuses = ("ok", "retried", "capped", "guarded", "fallback_plan", "fallback_safe")
     settings_type = CECSettings
+    tuning_space = {"horizon": ("randint", 5, 21)}
 
     def __init__(self, scenario: Scenario, settings: CECSettings | None = None, **options: Any) -> None:
         scenario = check_scenario(scenario)
         s = self.settings = CECSettings.make(settings, scenario, **options)
         check_fits(scenario, s)
-        super().__init__(scenario, s.weights or tuned_weights(scenario.weights))
+        super().__init__(scenario, self._weights(scenario, s))
         T = s.horizon
         self._nu = 3 if s.soft else 2              # (v, ω[, s]) per stage
         self._ns = 3 + self._nu                    # variables per stage
         self._n = T * self._ns + 3                 # all variables
         P = scenario.period_steps
         reps = -(-(P + T + 1) // P)
-        base = scenario.reference_table if s.lag == 0 else \
-            scenario.reference.states((np.arange(P) - s.lag) * scenario.dt)
-        self._resolve_margins(base)
-        self.route = self._plan_route(base)
-        table = np.tile(base if self.route is None else self.route, (reps, 1))[:P + T + 1].copy()
+        d = self.design = resolve(scenario, s)
+        self.route = self._plan_route()
+        table = np.tile(d.planned if self.route is None else self.route, (reps, 1))[:P + T + 1].copy()
         table[:, 2] = np.unwrap(table[:, 2])       # continuous headings along any window
         self._table = table
         self._guard_speeds = np.linspace(scenario.v_min, scenario.v_max, GUARD_SPEEDS)
@@ -105,50 +104,15 @@ class CEC(Controller):
         self.build_time_s = time.perf_counter() - t0
         self.reset()
 
-    def _resolve_margins(self, base: np.ndarray) -> None:
-        """``risk`` (ε, None for the fixed margin), ``routed`` (whether a route is planned
-        along the reference states ``base`` (P, 3)), ``cap_steps``, ``nose_length`` (m),
-        ``route_speed`` (m/s) and the margin tables ``margins`` (discs + 4 walls, T) and
-        ``mid_margins`` (discs, T), NLP parameters, so they are reported and change without
-        a rebuild."""
-        s, sc = self.settings, self.scenario
-        self.risk = risk_level(sc, s.risk)
-        lookahead = 0.0 if s.nose == "auto" else s.nose
-
-        def table_for(cap: int):
-            return margins(sc, s.horizon, self.risk, s.margin, s.margin_base, cap, s.gap_cap, lookahead)
-
-        self.cap_steps = {None: reaction_steps(sc), "auto": CAP_STEPS}.get(s.cap_steps, s.cap_steps)
-        table = table_for(self.cap_steps)
-        first = float(table.stage[:, 0].max())
-        self.routed = s.route is True or (s.route == "auto" and crosses_closed_gap(sc, base[:, :2], first))
-        if s.cap_steps == "auto" and self.routed:
-            # a route turns back where the closed gap was, at v_min within reach of a disc
-            # (course2026: 1.5e-4 → 6.7e-7 predicted collisions a turn with the longer tube,
-            # benchmarks/results/course2026_turn.md)
-            self.cap_steps = reaction_steps(sc)
-            table = table_for(self.cap_steps)
-        self.z = table.z if table.z is not None else s.margin / float(table.spreads[0])
-        step_speed = self.z * float(table.spreads[0]) / sc.dt     # z·σ_1/Δ (m/s)
-        self.route_speed = max(sc.v_min, sc.v_max - step_speed) if s.route_speed == "auto" else s.route_speed
-        self.nose_length = reaction_nose(sc, self.z) if s.nose == "auto" else s.nose
-        if s.nose_speed != "auto":
-            self.nose_speed = s.nose_speed
-        else:                                      # only the reaction nose is gated by speed
-            self.nose_speed = step_speed if s.nose == "auto" else 0.0
-        self.margins, self.mid_margins, self.spreads = table.stage, table.mid, table.spreads
-        self.risk_spreads = position_spread(sc, np.arange(1, s.horizon + 1))
-
-    def _plan_route(self, base: np.ndarray) -> np.ndarray | None:
-        """The route (P, 3) tracked instead of the reference states ``base`` (P, 3) of one
-        period (option ``route``; "auto": where they cross a gap the largest first-stage
-        margin closes), keeping each disc's and wall's largest margin; None: the reference."""
-        s, sc = self.settings, self.scenario
-        if not self.routed:
+    def _plan_route(self) -> np.ndarray | None:
+        """The route (P, 3) tracked instead of the planned reference where the design says so,
+        keeping each disc's and wall's largest margin; None: the reference."""
+        s, sc, d = self.settings, self.scenario, self.design
+        if not d.routed:
             return None
-        route = plan_route(sc, base, self.margins.max(axis=1), self._route_stage(), self.route_speed)
+        route = plan_route(sc, d.planned, d.margins.max(axis=1), self._route_stage(), d.route_speed)
         if route is None:
-            why = f"no free route along the reference keeps the plan's margins (up to {self.margins.max():.3f} m)"
+            why = f"no free route along the reference keeps the plan's margins (up to {d.margins.max():.3f} m)"
             if s.route is True:
                 raise ConfigError("route", why)
             warnings.warn(f"CEC: {why}; tracking the reference", stacklevel=3)
@@ -159,10 +123,11 @@ class CEC(Controller):
         wall's largest margin, without slack or risk cost; its cost ℓ(x − r, u) in the
         controller's weights."""
         s, sc = dataclasses.replace(self.settings, soft=False, risk_weight=0.0), self.scenario
-        tube = self.margins.max(axis=1, keepdims=True)
+        d = self.design
+        tube = d.margins.max(axis=1, keepdims=True)
 
         def stage(x: ca.SX, u: ca.SX, r: ca.DM) -> tuple[ca.SX, list, ca.SX]:
-            nxt, rows, _ = stage_rows(s, sc, self.nose_length, self.nose_speed, 1.0, 0, x, u, tube,
+            nxt, rows, _ = stage_rows(s, sc, d.nose_length, d.nose_speed, 1.0, 0, x, u, tube,
                                       tube[:len(sc.obstacles)])
             return nxt, rows, state_cost(x - r, self.weights, ca.cos) + control_cost(u, self.weights)
 
@@ -170,7 +135,8 @@ class CEC(Controller):
 
     def parameters(self, state: np.ndarray, ref: np.ndarray) -> np.ndarray:
         """The NLP's parameters: x_0, the reference window (T+1, 3), the margin tables."""
-        return np.concatenate([state, np.ravel(ref), self.margins.ravel(order="F"), self.mid_margins.ravel(order="F")])
+        d = self.design
+        return np.concatenate([state, np.ravel(ref), d.margins.ravel(order="F"), d.mid_margins.ravel(order="F")])
 
     def reference_window(self, t: int) -> np.ndarray:
         """The planned reference r_{t+k−lag} (or the route), k = 0..T, (T+1, 3), headings
@@ -193,8 +159,8 @@ class CEC(Controller):
         for k in range(T):
             x, u = X[k], U[k]
             variables += [x, u]
-            nxt, path, risk = stage_rows(s, self.scenario, self.nose_length, self.nose_speed,
-                                         float(self.risk_spreads[k]), k, x, u, M, MM)
+            nxt, path, risk = stage_rows(s, self.scenario, self.design.nose_length, self.design.nose_speed,
+                                         float(self.design.risk_spreads[k]), k, x, u, M, MM)
             rows += [X[k + 1] - nxt, *path]        # fatrop: the gap first, then the path rows
             if k == 0:
                 first = ca.vertcat(*rows[1:])      # stage 0's gap and path rows
@@ -219,18 +185,12 @@ class CEC(Controller):
         options = [solver_options(n, cap, eq, expand) for n, cap in zip(names, caps)]
         functions = [ca.nlpsol(f"cec_{n}", n, nlp, opts) for n, opts in zip(names, options)]
         self.compiled = False
-        if expand and self._compiling():
+        if expand and self.design.compiled:
             built = compiled_solvers(functions, names, options, strict=s.compiled is True)
             self.compiled = built[0] is not functions[0]
             functions = built
         self._solvers = [Solver(f, self._bounds) for f in functions]
         self.n_builds += 1
-
-    def _compiling(self) -> bool:
-        """Whether to solve on compiled code: ``compiled`` True, or "auto" with a C compiler
-        (not with ``rebuild_every_step``, the original report's CEC)."""
-        s = self.settings
-        return compile_wanted(s.compiled) and not (s.rebuild_every_step and s.compiled == "auto")
 
     def _nlp(self, w: ca.SX, p: ca.SX, J: ca.SX, g: ca.SX, e_T: ca.SX) -> dict[str, Any]:
         """The nlpsol problem from the variables w, parameters p, the stages' cost J, the rows g
@@ -327,7 +287,7 @@ class CEC(Controller):
         q = advance(np.broadcast_to(state, (len(speeds), 3)), np.stack([speeds, np.full_like(speeds, u[1])], axis=1),
                     sc.dt, sc.model)[:, :2]
         r = segment_risk(sc, state[:2], q, float(max(sc.sigma[:2])))
-        limit = max(self.risk or default_risk(sc), self.settings.guard * r[:-1].min())
+        limit = max(self.design.risk or default_risk(sc), self.settings.guard * r[:-1].min())
         if r[-1] <= limit:
             return None
         ok = np.flatnonzero(r[:-1] <= limit)
@@ -402,6 +362,23 @@ class CEC(Controller):
         slack = w[5] if self.settings.soft else 0.0
         return bool(np.all(np.abs(rows[:3]) <= 1e-6) and np.all(rows[3:] >= -1e-6) and slack <= 1e-6
                     and abs(w[0:3] - p[:3]).max() <= 1e-6)
+
+    @classmethod
+    def resolved_options(cls, scenario: Scenario, settings: CECSettings) -> dict[str, Any]:
+        """The design's values of the options it resolves, and the weights optimised."""
+        d = resolve(scenario, settings)
+        return {"weights": cls._weights(scenario, settings), "risk": d.risk, "cap_steps": d.cap_steps,
+                "nose": d.nose_length, "nose_speed": d.nose_speed, "route": d.routed, "route_speed": d.route_speed,
+                "compiled": d.compiled}
+
+    @staticmethod
+    def _weights(scenario: Scenario, settings: CECSettings):
+        """The weights optimised: the settings', else CEC's default of the scenario's."""
+        return settings.weights or default_weights(scenario.weights)
+
+    def report(self) -> dict[str, Any]:
+        """Whether the primary solver runs compiled code, and the design."""
+        return {"compiled": bool(self.compiled), "design": self.design.to_dict()}
 
     def _accept(self, w: np.ndarray) -> None:
         ns, T = self._ns, self.settings.horizon

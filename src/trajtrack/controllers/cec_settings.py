@@ -21,86 +21,86 @@ MAX_STAGE_SOLVES = 20_000_000  # steps × horizon of one run: about half an hour
 CAP_STEPS = 2                  # cap_steps "auto" off a route: the tube of two uncorrected steps
 
 
-def tuned_weights(weights: Weights) -> Weights:
-    """The controller's default weights: the scenario's with Q ×8, q ×¼ and R ×⅒ (γ and h kept)."""
+def default_weights(weights: Weights) -> Weights:
+    """CEC's default weights: the scenario's with Q ×8, q ×¼ and R ×⅒ (γ and h kept)."""
     return dataclasses.replace(weights, Q=tuple(8.0 * v for v in weights.Q), q=0.25 * weights.q,
                                R=tuple(v / 10.0 for v in weights.R))
 
 
 @dataclass(frozen=True)
 class CECSettings(Settings):
-    """CEC's options (units: steps, m).
-
-    ``horizon`` T; ``solver`` "fatrop" or "ipopt" (MUMPS); ``weights`` the controller's
-    cost weights (None: :func:`tuned_weights` of the scenario's; reported costs always use
-    the scenario's); ``margin`` kept from discs and the workspace border; ``nose`` the
-    distance ahead of the robot of a second point kept clear of the discs (0 drops it);
-    ``lag`` (steps) plans along r(t + k − lag); ``max_iter`` the primary solver's iteration
-    cap; ``retry`` a failed solve with the other solver, capped at ``retry_max_iter`` (50
-    bounds a failing step at about 35 ms of ipopt: no retry on the tuning seeds 0–99 of the
-    example scenarios needed more than 43 iterations, and on course2026, where two steps in
-    five do not converge in fatrop's 15 iterations, 300 made the p99 step 0.28 s against 68
-    ms; benchmarks/results/cec.md);
-    ``terminal_weight`` w_T; ``obstacle_form`` "distance" or "squared" disc rows;
-    ``restart`` re-solve a slack-using solution from a neutral guess; ``slack_weight`` ρ;
-    ``soft`` slack on the path rows; ``rebuild_every_step`` (as the original report did;
-    for benchmarks).
-
-    Noise-aware options (issue #9; :mod:`trajtrack.controllers.risk`): ``risk`` ε per step
-    and constraint ("auto": 1/(1000·steps); None: the fixed ``margin``) gives stage k the
-    margin ``margin_base`` + z·σ_k, z = Φ⁻¹(1 − ε), σ_k the spread after min(k + 1,
-    ``cap_steps``) uncorrected steps (None: the reaction steps; 0: no cap; "auto": the
-    reaction steps where CEC tracks a route, else ``CAP_STEPS``); ``gap_cap``
-    keeps half the first step's free width in a disc's narrowest gap that the first step
-    can pass; ``nose`` "auto" is
-    the reaction nose L = z(σ_n − σ_1) (risk.reaction_nose, n the reaction steps; with the
-    fixed margin z = margin/σ_1), its rows at the first-stage margin, shortened as
-    L·max(0, 1 − v/``nose_speed``) ("auto": z·σ_1/Δ for the reaction nose, else 0: fixed);
-    ``midpoint`` adds disc rows on the midpoint of each step; ``risk_weight`` λ adds
-    λ·Σ_k γ^k Σ_i Φ(−c_ik/σ_k); ``slack_quad`` weighs the slack's square. A primary solve
-    stopped at ``max_iter`` is used when its first step is clear (``accept_clear``, status
-    "capped"), else, with ``resume``, continued once from where it stopped. ``guard`` κ (0:
-    off, else ≥ 1): where the noise-free chord of the plan's first step meets a disc or
-    leaves the workspace and its risk bound exceeds max(ε, κ × the least over a grid of
-    speeds), the plan is solved again with v_0 bounded to the speeds within it (status
-    "guarded"). ``route``: track a free route (:mod:`trajtrack.controllers.route`) instead of
-    the reference ("auto": where the reference crosses a gap the first-stage margin closes
-    and a route exists; True: always, failing without one); ``route_speed`` its top speed
-    (m/s, "auto": v_max − z·σ_1/Δ, at least v_min). ``compiled``: solve on
-    compiled code (:mod:`trajtrack.controllers.compiled`; "auto": when a C compiler is
-    found, not with ``rebuild_every_step``).
-    """
+    """CEC's options (units: steps, m, m/s). The "auto" ones are resolved for a scenario
+    by :func:`~trajtrack.controllers.cec_design.resolve`."""
 
     controller = "cec"
     horizon: int = 10
+    """T, the stages of the receding-horizon NLP."""
     solver: str = "fatrop"
+    """The primary NLP solver: "fatrop" or "ipopt" (with MUMPS)."""
     weights: Weights | None = None
+    """The cost weights optimised (None: :func:`default_weights` of the scenario's); reported costs always use the
+    scenario's."""
     margin: float = 0.12
+    """Clearance (m) kept from the discs and the workspace border when ``risk`` is None; no effect otherwise."""
     nose: float | str = "auto"
+    """Distance (m) ahead of the robot of a second point kept clear of the discs (0: none); "auto": the reaction
+    nose z(σ_n − σ_1), n the reaction steps, kept at the first-stage margin."""
     lag: float = 0.03
+    """Plan along r(t + k − lag) (steps)."""
     max_iter: int = 15
+    """The primary solver's iteration cap."""
     retry: bool = True
+    """Retry a failed solve with the other solver."""
     retry_max_iter: int = 50
+    """The retry's iteration cap."""
     terminal_weight: float = 5.0
+    """w_T of the terminal cost γ^T·w_T·(p̃_Tᵀ Q p̃_T + q h(θ̃_T))."""
     obstacle_form: str = "distance"
+    """Disc rows as "distance" (m) or "squared" (m²)."""
     restart: bool = False
+    """Re-solve a solution that uses slack from a neutral guess, kept when slack-free and cheaper."""
     slack_weight: float = 1e4
+    """ρ, the L1 weight of the slack on the path rows."""
     soft: bool = True
+    """Slack on the path rows (keeps the NLP feasible after noise pushed the robot into a margin)."""
     rebuild_every_step: bool = False
+    """Build the NLP again at every step (the original report's CEC, for benchmarks)."""
     risk: float | str | None = "auto"
+    """ε, the per-step risk of each constraint: stage k keeps margin_base + z·σ_k, z = Φ⁻¹(1 − ε), σ_k the spread
+    after min(k + 1, cap_steps) uncorrected steps; "auto": 1/(1000·steps); None: the fixed ``margin``."""
     cap_steps: int | str | None = "auto"
+    """The most steps of uncorrected noise in a margin (0: no cap; None: the reaction steps; "auto": the reaction
+    steps where CEC tracks a route, else 2)."""
     margin_base: float = 0.0
+    """A clearance (m) added to the risk tube."""
     gap_cap: bool = True
+    """Cap a disc's later margins so that the plan keeps half the free width of the narrowest gap the first step can
+    pass."""
     midpoint: bool = True
+    """Disc rows on each step's midpoint too."""
     risk_weight: float = 0.0
+    """λ of the risk cost λ·Σ_k γ^k Σ_i Φ(−c_ik/σ_k) (0: none)."""
     slack_quad: float = 1.0
+    """The weight of the slack's square (relative to ρ)."""
     nose_speed: float | str = "auto"
+    """The nose is shortened as L·max(0, 1 − v/nose_speed) (m/s; 0: a fixed nose); "auto": z·σ_1/Δ for the reaction
+    nose, else 0."""
     accept_clear: bool = True
+    """Use a primary solve stopped at ``max_iter`` when its first step is clear (status "capped")."""
     resume: bool = True
+    """Continue a primary solve stopped at ``max_iter`` once from where it stopped."""
     guard: float = 3.0
+    """κ (0: off, else ≥ 1): where the noise-free chord of the plan's first step meets a disc or leaves the
+    workspace and its risk bound exceeds max(ε, κ × the least over a grid of speeds), solve again with v_0 bounded
+    to the speeds within it (status "guarded")."""
     route: bool | str = "auto"
+    """Track a free route (:mod:`~trajtrack.controllers.route`) instead of the reference: True always (failing
+    without one); "auto" where the reference crosses a gap the first-stage margin closes and a route exists."""
     route_speed: float | str = "auto"
+    """The route's top speed (m/s); "auto": v_max − z·σ_1/Δ, at least v_min."""
     compiled: bool | str = "auto"
+    """Solve on compiled code (:mod:`~trajtrack.controllers.compiled`); "auto": when a C compiler is found, not
+    with ``rebuild_every_step``."""
 
     def __post_init__(self) -> None:
         check.set_fields(

@@ -1,4 +1,4 @@
-"""CEC with GPI's value as its tail (issue #10): the receding-horizon NLP of
+"""CEC with GPI's value as its tail: the receding-horizon NLP of
 :class:`~trajtrack.controllers.cec.CEC`, its terminal guess replaced by the solved GPI value
 V(t + T, e_T) of the scenario, so a short horizon sees the long run and the noise."""
 
@@ -16,7 +16,7 @@ import numpy as np
 
 from .. import validation as check
 from ..errors import ConfigError
-from ..scenario import Scenario
+from ..scenario import Scenario, Weights
 from .base import check_scenario
 from .cec import CEC
 from .cec_settings import CECSettings
@@ -31,38 +31,31 @@ DEFAULT_GPI = SolverSettings(margin=0.0)   # the hybrid's GPI solve (see HybridS
 
 @dataclass(frozen=True)
 class HybridSettings(CECSettings):
-    """The hybrid's options: every CEC option (:class:`CECSettings`; ``horizon`` defaults to
-    5, and ``terminal_weight`` w_T, now added to the value tail, to 0), plus:
-
-    - ``gpi``: the solve of the value (:class:`SolverSettings`, or a table of its fields over
-      the default; its weights are always the hybrid's, so it may not set any). Default:
-      GPI's but ``margin`` 0, since the NLP keeps CEC's noise-aware margins; GPI's own margin
-      on top made the value shun the discs' surroundings (figure8_discs, seeds 0–9: mean
-      stage cost 0.39 against 0.16). Its ``grid`` and ``transitions`` are also flat options
-      (one place at a time: a flat one beside the same key in a ``gpi`` table is refused).
-    - ``value_weight``: scales the value tail.
-    - ``cache``, ``progress``: as for GPI.
-    - ``compiled``: as CEC's; the value is then evaluated by a C kernel
-      (:mod:`~trajtrack.controllers.value_kernel`, compiled once and cached) and the whole
-      NLP is compiled, as CEC's; without, by CasADi's B-spline Functions on its virtual
-      machine (the same values to rounding).
-
-    ``weights`` None means the scenario's (the value is in them), not CEC's tuned ones;
-    ``retry_max_iter`` stays 300: the hybrid's retries are rare and converge (up to 49
-    iterations on course2026's tuning seeds), and its held-out safety was measured so;
-    ``route`` must stay False: the value is of the errors from the reference, and finds
-    the detours a route would give."""
+    """The hybrid's options: CEC's (:class:`CECSettings`) with the defaults below, and the
+    value's solve."""
 
     controller = "hybrid"
     GPI_OPTIONS: ClassVar[tuple[str, ...]] = ("grid", "transitions")
     horizon: int = 5
+    """T, the stages of the NLP before the value tail."""
+    weights: Weights | None = None
+    """The cost weights of the stages and of the value's solve (None: the scenario's)."""
     terminal_weight: float = 0.0
+    """w_T of a quadratic terminal cost added to the value tail."""
     retry_max_iter: int = 300
+    """The retry's iteration cap."""
     route: bool | str = False
+    """Must be False: the value is of the errors from the reference, and finds the detours a route would give."""
     gpi: SolverSettings | dict = DEFAULT_GPI
+    """The value's solve (:class:`SolverSettings`, or a table of its fields over the default, GPI's with ``margin``
+    0: the NLP keeps CEC's margins). Its weights are the hybrid's; ``grid`` and ``transitions`` may also be given
+    flat."""
     value_weight: float = 1.0
+    """Scales the value tail."""
     cache: bool = True
+    """Read and write the solved value in the cache."""
     progress: bool = True
+    """A progress bar during the solve."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -84,6 +77,16 @@ class HybridSettings(CECSettings):
     def option_names(cls) -> list[str]:
         """The hybrid's own and CEC's options, and the GPI options taken flat."""
         return check.field_names(cls) + list(cls.GPI_OPTIONS)
+
+    @classmethod
+    def option_docs(cls) -> dict[str, str]:
+        """CEC's and the hybrid's option docs, and those of the GPI options taken flat."""
+        gpi = SolverSettings.option_docs()
+        return {**super().option_docs(), **{k: f"Of the value's solve: {gpi[k]}" for k in cls.GPI_OPTIONS}}
+
+    def option(self, name: str) -> Any:
+        """Option ``name``; ``grid`` and ``transitions`` are the value solve's."""
+        return getattr(self.gpi, name) if name in self.GPI_OPTIONS else getattr(self, name)
 
     def with_options(self, **options: Any) -> "HybridSettings":
         """A copy with keyword ``options`` changed; ``grid`` and ``transitions`` go to ``gpi``
@@ -116,11 +119,12 @@ class Hybrid(CEC):
 
     name = "hybrid"
     settings_type = HybridSettings
+    tuning_space = {"horizon": ("randint", 3, 11), "value_weight": ("loguniform", 0.3, 3.0)}
 
     def __init__(self, scenario: Scenario, settings: HybridSettings | None = None, **options: Any) -> None:
         scenario = check_scenario(scenario)
         s = HybridSettings.make(settings, scenario, **options)
-        s = dataclasses.replace(s, weights=s.weights or scenario.weights)
+        s = dataclasses.replace(s, weights=self._weights(scenario, s))
         t0 = time.perf_counter()
         self.solution = solve_policy(scenario, dataclasses.replace(s.gpi, weights=s.weights), cache=s.cache,
                                      progress=s.progress, controller=self.name)
@@ -132,12 +136,17 @@ class Hybrid(CEC):
         super().__init__(scenario, s)
         self.build_time_s += prepared
 
+    @staticmethod
+    def _weights(scenario: Scenario, settings: HybridSettings):
+        """The weights of the stages and the value: the settings', else the scenario's."""
+        return settings.weights or scenario.weights
+
     def _build(self) -> None:
         """CEC's build with the value tail: on compiled code, from the C kernel (made once); a
         kernel that cannot be built warns and keeps CasADi's B-spline Functions on the virtual
         machine ("auto"), or raises ConfigError naming ``compiled`` (True)."""
         s = self.settings
-        if self.kernel is None and self._compiling():
+        if self.kernel is None and self.design.compiled:
             try:
                 self.kernel = ValueKernel(self._knots, self._coeffs)
             except (RuntimeError, OSError) as exc:

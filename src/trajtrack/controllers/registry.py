@@ -182,6 +182,22 @@ def settings_of(name: Any, field: str = "controller") -> type | None:
     return vars(controller_class(name, field)).get("settings_type")
 
 
+def _keywords(name: Any, field: str) -> list[str] | None:
+    """The keyword options of controller ``name``'s constructor (after the scenario); None
+    when it takes any (``**options``)."""
+    params = list(inspect.signature(controller_class(name, field)).parameters.values())[1:]
+    if any(p.kind is p.VAR_KEYWORD for p in params):
+        return None
+    return [p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+
+
+def option_names(name: Any, field: str = "controller") -> list[str] | None:
+    """The options controller ``name`` accepts: its settings class's, else its
+    constructor's keywords (None: any)."""
+    settings_type = settings_of(name, field)
+    return settings_type.option_names() if settings_type is not None else _keywords(name, field)
+
+
 def check_options(name: Any, options: dict[str, Any], field: str = "controller") -> None:
     """Check keyword ``options`` of controller ``name`` without building it: against the
     settings its class declares (:func:`settings_of`), else against its constructor's
@@ -190,12 +206,10 @@ def check_options(name: Any, options: dict[str, Any], field: str = "controller")
     check.instance("options", options, dict, "a dict of keyword options")
     if settings_type is not None:
         settings_type.make(**options)
-    elif options:
-        params = list(inspect.signature(controller_class(name, field)).parameters.values())[1:]  # after the scenario
-        if not any(p.kind is p.VAR_KEYWORD for p in params):
-            allowed = [p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
-            for key in options:
-                if key not in allowed:
-                    raise ConfigError(f"{check.OPTION}{check.key_name(str(key))}",
-                                      f"unknown option for controller {check.shown(name)} "
-                                      f"(allowed: {', '.join(allowed) or 'none'})")
+        return
+    allowed = _keywords(name, field) if options else None
+    for key in options if allowed is not None else ():
+        if key not in allowed:
+            raise ConfigError(f"{check.OPTION}{check.key_name(str(key))}",
+                              f"unknown option for controller {check.shown(name)} "
+                              f"(allowed: {', '.join(allowed) or 'none'})")

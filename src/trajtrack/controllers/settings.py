@@ -5,7 +5,11 @@ Python keyword options, ``--opt KEY=VALUE`` and ``[controller.NAME]`` TOML table
 
 from __future__ import annotations
 
+import ast
 import dataclasses
+import functools
+import inspect
+import textwrap
 from typing import Any, ClassVar, TypeVar
 
 from .. import validation as check
@@ -25,6 +29,15 @@ class Settings:
     def option_names(cls) -> list[str]:
         """The keyword options these settings accept."""
         return check.field_names(cls)
+
+    @classmethod
+    def option_docs(cls) -> dict[str, str]:
+        """Each option's one docstring (see :func:`field_docs`)."""
+        return field_docs(cls)
+
+    def option(self, name: str) -> Any:
+        """The value of option ``name`` (one of :meth:`option_names`)."""
+        return getattr(self, name)
 
     def _unknown(self, key: str) -> ConfigError:
         return ConfigError(f"{check.OPTION}{check.key_name(key)}",
@@ -58,6 +71,26 @@ class Settings:
     def to_dict(self) -> dict[str, Any]:
         """The settings as plain data (for reports, TOML and cache keys)."""
         return {f.name: _plain(getattr(self, f.name)) for f in dataclasses.fields(self)}
+
+
+@functools.cache
+def field_docs(cls: type) -> dict[str, str]:
+    """The docstring written under each field of ``cls`` and its bases (the string literal
+    after the field, as Sphinx and mkdocstrings read it), a subclass's over its base's;
+    whitespace collapsed. Classes whose source cannot be read give none."""
+    docs: dict[str, str] = {}
+    for klass in reversed(cls.__mro__):
+        try:
+            tree = ast.parse(textwrap.dedent(inspect.getsource(klass)))
+        except (OSError, TypeError, SyntaxError):
+            continue
+        body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
+        for node, after in zip(body, body[1:]):
+            if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
+                    and isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant)
+                    and isinstance(after.value.value, str)):
+                docs[node.target.id] = " ".join(after.value.value.split())
+    return docs
 
 
 def _plain(value: Any) -> Any:

@@ -15,12 +15,13 @@ from .settings import Settings
 
 @dataclass(frozen=True)
 class SimpleSettings(Settings):
-    """Gains k_v (1/s, on the distance to the reference point) and k_omega (1/s, on the
-    heading error towards the reference heading)."""
+    """The proportional baseline's gains."""
 
     controller = "simple"
     k_v: float = 0.55
+    """Speed gain (1/s) on the distance to the reference point."""
     k_omega: float = 1.0
+    """Turn-rate gain (1/s) on the heading error towards the reference point."""
 
     def __post_init__(self) -> None:
         check.set_fields(self, k_v=check.finite("k_v", self.k_v), k_omega=check.finite("k_omega", self.k_omega))

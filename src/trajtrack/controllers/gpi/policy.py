@@ -13,7 +13,7 @@ from ...scenario import Scenario
 from ..base import Controller
 from ..settings import risk_level
 from .grid import nearest_index
-from .model import axis_weights, position_factors, separable_means
+from .model import auto_margin, axis_weights, position_factors, separable_means
 from .settings import GPISettings
 from .solve import solve_policy
 
@@ -33,6 +33,14 @@ class GPI(Controller):
     name = "gpi"
     statuses = ("ok", "over_risk")
     settings_type = GPISettings
+    tuning_space: dict[str, tuple[str, float, float]] = {}
+
+    @classmethod
+    def resolved_options(cls, scenario: Scenario, settings: GPISettings) -> dict[str, Any]:
+        """The risk ε, the penalty's margin (m) and the weights on ``scenario``."""
+        s = settings.solver
+        return {"risk": risk_level(scenario, settings.risk), "weights": s.weights or scenario.weights,
+                "margin": auto_margin(scenario) if s.margin == "auto" else s.margin}
 
     def __init__(self, scenario: Scenario, settings: GPISettings | None = None, **options: Any) -> None:
         s = self.settings = GPISettings.make(settings, scenario, **options)

@@ -30,36 +30,33 @@ MAX_WORKERS = 1_024         # Ray actors
 
 @dataclass(frozen=True)
 class SolverSettings(Settings):
-    """The GPI solve (see :func:`~trajtrack.controllers.gpi.solve_policy`).
-
-    ``grid``: "default", "fine", a Grid, a .toml path or a grid table; ``transitions``:
-    "interp" or "gaussian"; ``evaluations``: m, evaluation sweeps per improvement;
-    ``tol``: stop when an improvement sweep changes no control and V by less than tol;
-    ``max_iterations``: improvement sweeps at most; ``collision_penalty`` added to the
-    stage cost where p̃ + r_t lies within ``margin`` m of a disc or of the workspace border
-    (a number, or "auto": (max stage cost on the grid) / (1 − γ), the most any policy can
-    lose by tracking badly forever, so no collision is ever worth it; see
-    :func:`~trajtrack.controllers.gpi.model.auto_penalty`; ``margin`` in m, or "auto":
-    √(R_min² + (v_max·Δ)²/4) − R_min + 1.5·σ_pos, the chord's dip of a full step past the
-    smallest inflated disc plus 1.5 σ of one-step noise, see
-    :func:`~trajtrack.controllers.gpi.model.auto_margin`);
-    Both default to "auto" (issue #9: penalty 100 with margin 0 left 14–124 unsafe runs in
-    1,000 on circle, cluttered and figure8_discs; see benchmarks/results/gpi_safety.md).
-    ``weights``: cost weights (None: the scenario's); ``backend``: "numba", "numpy" or
-    "ray" (the numba kernel on ``workers`` Ray actors; same result, same cache entry).
-    """
+    """The GPI solve (see :func:`~trajtrack.controllers.gpi.solve_policy`)."""
 
     controller = "gpi"
     grid: Grid | str | Path | dict = "default"
+    """The grid: "default", "fine", a Grid, a .toml path or a grid table."""
     transitions: str = "interp"
+    """The transition model: "interp" or "gaussian"."""
     evaluations: int = 4
+    """m, the evaluation sweeps per improvement."""
     tol: float = 1e-3
+    """Stop when an improvement sweep changes no control and V by less than tol."""
     max_iterations: int = 50
+    """The most improvement sweeps."""
     collision_penalty: float | str = "auto"
+    """Added to the stage cost where p̃ + r_t lies within ``margin`` of a disc or of the workspace border; "auto":
+    (max stage cost on the grid) / (1 − γ), the most any policy can lose by tracking badly forever
+    (:func:`~trajtrack.controllers.gpi.model.auto_penalty`)."""
     margin: float | str = "auto"
+    """The collision penalty's margin (m); "auto": √(R_min² + (v_max·Δ)²/4) − R_min + 1.5·σ_pos, the chord's dip
+    of a full step past the smallest inflated disc plus 1.5 σ of one-step noise
+    (:func:`~trajtrack.controllers.gpi.model.auto_margin`)."""
     weights: Weights | None = None
+    """The cost weights (None: the scenario's)."""
     backend: str = "numba"
+    """"numba", "numpy" or "ray" (the numba kernel on ``workers`` Ray actors): the same result and cache entry."""
     workers: int = 2
+    """Ray actors of the "ray" backend."""
 
     def __post_init__(self) -> None:
         check.set_fields(
@@ -83,22 +80,22 @@ class SolverSettings(Settings):
 
 @dataclass(frozen=True)
 class GPISettings(Settings):
-    """The GPI controller: ``solver`` (:class:`SolverSettings`), ``lookup`` ("lookahead":
-    a one-step Bellman lookahead at the continuous error state over the grid's finer
-    lookahead controls; "nearest": the control of the nearest grid node), ``risk`` (ε per
-    step: "auto", 1/(1000·N) as CEC's, :func:`~trajtrack.controllers.settings.default_risk`;
-    a probability; None: off; the lookahead keeps only controls whose step is unsafe with
-    probability at most ε, by the bound of :func:`~trajtrack.problem.segment_risk` on the
-    segment p_t → p_{t+1}, and where none is left takes the least risky, status
-    "over_risk"; "nearest" has no lookahead and ignores it), ``cache`` (read and write
-    solved policies) and ``progress`` (a bar during the solve)."""
+    """The GPI controller: the solve and the online lookup."""
 
     controller = "gpi"
     solver: SolverSettings = field(default_factory=SolverSettings)
+    """The solve (:class:`SolverSettings`; its options are given flat)."""
     lookup: str = "lookahead"
+    """"lookahead": a one-step Bellman lookahead at the continuous error state over the grid's finer lookahead
+    controls; "nearest": the control of the nearest grid node."""
     risk: float | str | None = "auto"
+    """ε per step: the lookahead keeps only controls whose step is unsafe with probability at most ε (the bound of
+    :func:`~trajtrack.problem.segment_risk` on p_t → p_{t+1}), else takes the least risky (status "over_risk");
+    "auto": 1/(1000·steps); None: off; "nearest" ignores it."""
     cache: bool = True
+    """Read and write solved policies in the cache."""
     progress: bool = True
+    """A progress bar during the solve."""
 
     def __post_init__(self) -> None:
         check.set_fields(self, solver=check.instance("solver", self.solver, SolverSettings),
@@ -110,6 +107,15 @@ class GPISettings(Settings):
     def option_names(cls) -> list[str]:
         """Flat keyword options: the controller's own and the solver's."""
         return [n for n in check.field_names(cls) if n != "solver"] + SolverSettings.option_names()
+
+    @classmethod
+    def option_docs(cls) -> dict[str, str]:
+        """The controller's and the solver's option docs, flat."""
+        return {**SolverSettings.option_docs(), **super().option_docs()}
+
+    def option(self, name: str) -> Any:
+        """Option ``name``, the controller's own or the solver's."""
+        return getattr(self, name) if name in check.field_names(GPISettings) else getattr(self.solver, name)
 
     def with_options(self, **options: Any) -> "GPISettings":
         """A copy with flat keyword ``options`` changed, each in the dataclass that owns it."""

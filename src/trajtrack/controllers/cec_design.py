@@ -1,0 +1,100 @@
+"""CEC's design: every "auto" of :class:`~trajtrack.controllers.cec_settings.CECSettings`
+resolved once for a scenario (the risk, the tube of margins, whether a route is tracked and
+at what speed, the nose, the compiled solver), before any NLP is built. It is what
+``trajtrack options cec`` prints and what a run writes under ``design`` in metrics.json.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..scenario import Scenario
+from .cec_settings import CAP_STEPS, CECSettings
+from .compiled import compile_wanted
+from .risk import margins, position_spread, reaction_nose, reaction_steps
+from .route import crosses_closed_gap
+from .settings import risk_level
+
+
+@dataclass(frozen=True, eq=False)
+class CECDesign:
+    """A CEC's resolved design for one scenario (units: m, m/s, steps)."""
+
+    planned: np.ndarray
+    """The reference states planned along, r(t − lag) over one period, (P, 3)."""
+    risk: float | None
+    """ε per step and constraint (None: the fixed ``margin``)."""
+    cap_steps: int
+    """Steps of uncorrected noise in a margin (0: no cap)."""
+    routed: bool
+    """Whether a free route is tracked instead of the reference."""
+    z: float
+    """Φ⁻¹(1 − ε), or margin/σ_1 with the fixed margin."""
+    route_speed: float
+    """The route's top speed (m/s)."""
+    nose_length: float
+    """The nose L (m; 0: none)."""
+    nose_speed: float
+    """Speed (m/s) at which the nose has shrunk to nothing (0: a fixed nose)."""
+    margins: np.ndarray
+    """Margins (m) of p_{k+1} and the nose, (discs + 4 walls, T)."""
+    mid_margins: np.ndarray
+    """Margins (m) of each step's midpoint, (discs, T)."""
+    spreads: np.ndarray
+    """σ_k (m) of the tube, (T,)."""
+    risk_spreads: np.ndarray
+    """σ_k (m) after k + 1 uncorrected steps, for the risk cost, (T,)."""
+    compiled: bool
+    """Whether the NLP is to be solved on compiled code (a C compiler found)."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """The design as plain data: the scalars and the margin table's range per stage."""
+        return {"risk": self.risk, "z": self.z, "cap_steps": self.cap_steps, "routed": self.routed,
+                "route_speed": self.route_speed, "nose_length": self.nose_length, "nose_speed": self.nose_speed,
+                "first_margin": float(self.margins[:, 0].max()), "largest_margin": float(self.margins.max()),
+                "compiled": self.compiled}
+
+
+def planned_reference(scenario: Scenario, lag: float) -> np.ndarray:
+    """The reference states r(t − lag) (lag in steps) over one period, (P, 3)."""
+    if lag == 0:
+        return scenario.reference_table
+    return scenario.reference.states((np.arange(scenario.period_steps) - lag) * scenario.dt)
+
+
+def resolve(scenario: Scenario, s: CECSettings) -> CECDesign:
+    """The design of a CEC with settings ``s`` on ``scenario``: ``cap_steps`` "auto" is
+    ``CAP_STEPS`` off a route and the reaction steps on one (a route turns back where the
+    closed gap was, at v_min within reach of a disc); the route "auto" where the reference
+    crosses a gap the first-stage margin closes; the reaction nose and its speed, and the
+    route speed v_max − z·σ_1/Δ, from the tube."""
+    planned = planned_reference(scenario, s.lag)
+    risk = risk_level(scenario, s.risk)
+    lookahead = 0.0 if s.nose == "auto" else s.nose
+
+    def table_for(cap: int):
+        return margins(scenario, s.horizon, risk, s.margin, s.margin_base, cap, s.gap_cap, lookahead)
+
+    cap_steps = {None: reaction_steps(scenario), "auto": CAP_STEPS}.get(s.cap_steps, s.cap_steps)
+    table = table_for(cap_steps)
+    routed = s.route is True or (s.route == "auto" and crosses_closed_gap(scenario, planned[:, :2],
+                                                                          float(table.stage[:, 0].max())))
+    if s.cap_steps == "auto" and routed:
+        cap_steps = reaction_steps(scenario)
+        table = table_for(cap_steps)
+    z = table.z if table.z is not None else s.margin / float(table.spreads[0])
+    step_speed = z * float(table.spreads[0]) / scenario.dt     # z·σ_1/Δ (m/s)
+    if s.nose_speed != "auto":
+        nose_speed = s.nose_speed
+    else:                                      # only the reaction nose is gated by speed
+        nose_speed = step_speed if s.nose == "auto" else 0.0
+    compiled = compile_wanted(s.compiled) and not (s.rebuild_every_step and s.compiled == "auto")
+    return CECDesign(
+        planned=planned, risk=risk, cap_steps=cap_steps, routed=routed, z=z,
+        route_speed=max(scenario.v_min, scenario.v_max - step_speed) if s.route_speed == "auto" else s.route_speed,
+        nose_length=reaction_nose(scenario, z) if s.nose == "auto" else s.nose, nose_speed=nose_speed,
+        margins=table.stage, mid_margins=table.mid, spreads=table.spreads,
+        risk_spreads=position_spread(scenario, np.arange(1, s.horizon + 1)), compiled=compiled)
