@@ -1,7 +1,7 @@
 """Safety benchmark (issue #9): every controller × shipped scenario on held-out seeds.
 
     python benchmarks/bench_safety.py [--seeds 1000] [--seed-start 1000] [--scenarios ...]
-        [--controllers simple cec gpi] [--frontier-seeds 200] [--estimate] [--out benchmarks/results/safety.md]
+        [--controllers simple cec gpi hybrid] [--frontier-seeds 200] [--estimate] [--out benchmarks/results/safety.md]
 
 Per controller × scenario: unsafe runs (trajtrack.metrics.is_unsafe: a sample in a disc or
 outside the workspace, or a step whose segment meets a disc or leaves it) with the exact
@@ -31,14 +31,14 @@ from trajtrack.fileio import atomic_write, write_json
 from trajtrack.statistics import paired, rate_ci, rate_upper
 
 # controller -> options of the benchmarked default; CEC's frontier designs
-CONTROLLERS = {"simple": {}, "cec": {}, "gpi": {"progress": False}}
+CONTROLLERS = {"simple": {}, "cec": {}, "gpi": {"progress": False}, "hybrid": {"progress": False}}
 FRONTIER = {"fixed": {"risk": None, "nose": 0.03, "midpoint": False, "guard": 0.0},   # the CEC before issue #9
             "tube2": {"nose": 0.03, "guard": 0.0},                                     # risk tube, no reaction nose
             "noguard": {"guard": 0.0},                                                 # + the reaction nose
             "default": {}}                                                             # + the first step's guard
 RISKS = (1e-3, 1e-4)                                                          # besides "auto" for default
-SECONDS_PER_RUN = {"simple": 0.05, "cec": 0.35, "gpi": 0.15}
-BUILD_S = {"simple": 0.0, "cec": 1.0, "gpi": 60.0}
+SECONDS_PER_RUN = {"simple": 0.05, "cec": 0.35, "gpi": 0.15, "hybrid": 0.4}
+BUILD_S = {"simple": 0.0, "cec": 1.0, "gpi": 60.0, "hybrid": 5.0}
 BINS = (0.0, 1e-8, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1, 1.0001)
 
 
@@ -170,7 +170,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=1000)
     ap.add_argument("--seed-start", type=int, default=1000)
-    ap.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=list(CONTROLLERS))
+    ap.add_argument("--controllers", nargs="+", default=["simple", "cec", "gpi"], choices=list(CONTROLLERS))
     ap.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=list(CHOICES))
     ap.add_argument("--simple-seeds", type=int, default=0, help="seeds for the simple baseline (0: --seeds)")
     ap.add_argument("--frontier-seeds", type=int, default=200, help="held-out seeds per frontier design (0: none)")

@@ -95,7 +95,7 @@ def spline_us(hybrid: Hybrid) -> list[float]:
     """One call of the value spline's value, gradient and Hessian at the grid's centre (µs):
     the C kernel's (SX around it, as in the compiled NLP; NaN without one), then the B-spline
     Functions' (MX)."""
-    kernel, sx, mx = hybrid.kernel, ca.SX.sym("z", 3), ca.MX.sym("z", 3)
+    kernel, sx, mx = hybrid.terminal.kernel, ca.SX.sym("z", 3), ca.MX.sym("z", 3)
     out = [math.nan] * 3 if kernel is None else []
     tails = [(mx, value_tail.value_spline(hybrid.solution)[0](mx))]
     if kernel is not None:

@@ -1,4 +1,4 @@
-"""Cached runs for the safety benchmark and the design study (issue #9).
+"""Cached runs for the safety benchmark and the design study.
 
 A *cell* is (controller, design, scenario, seed range); it is run in chunks of
 ``CHUNK`` seeds, each chunk stored as one .npz under ``benchmarks/cache/`` (git-ignored),
@@ -36,7 +36,7 @@ ROOT = Path(__file__).resolve().parents[1]
 CACHE = ROOT / "benchmarks" / "cache"
 CHUNK = 50
 SCENARIOS = ("default", "circle", "waypoints", "cluttered", "figure8_discs")   # the default set
-CHOICES = SCENARIOS + ("course2026",)   # also by name (its own results files: safety_course2026_*.md)
+CHOICES = SCENARIOS + ("course2026", "corridor")   # also by name (their own results files: safety_<name>*.md)
 SCALARS = ("unsafe", "collisions", "out_of_bounds", "path_collisions", "min_clearance", "aligned.error_trans",
            "official.error_trans", "mean_stage_cost", "retried", "fallback_plan", "fallback_safe")
 
@@ -58,8 +58,8 @@ def file_options(name: str, controller: str, **options) -> dict:
     return {**_config(name)[1].get(controller, {}), **options}
 
 
-RUN_SOURCES = ("controllers/**/*.py", "problem.py", "dynamics.py", "metrics.py", "simulate.py", "scenario.py",
-               "references.py", "validation.py")
+RUN_SOURCES = ("controllers/**/*.py", "shapes/*.py", "problem.py", "dynamics.py", "metrics.py", "simulate.py",
+               "scenario.py", "references.py", "validation.py")
 
 
 def _source_hash() -> str:
@@ -86,8 +86,11 @@ class CPUTimed(Controller):
     def __init__(self, inner: Controller) -> None:
         super().__init__(inner.scenario, inner.weights)
         self.inner, self.name, self.statuses = inner, inner.name, inner.statuses
-        self.build_time_s, self.compiled = inner.build_time_s, inner.compiled
+        self.build_time_s = inner.build_time_s
         self.cpu_ms: list[float] = []
+
+    def report(self) -> dict:
+        return self.inner.report()
 
     def reset(self) -> None:
         super().reset()

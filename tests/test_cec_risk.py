@@ -127,11 +127,11 @@ def test_guard_window_keeps_a_chord_out_of_a_disc(sc):
     # a full step's chord cuts 2 cm into the disc, standing still is far safer
     c = CEC(sc, horizon=4)
     state = np.array([1.597, 1.95, -2.294])
-    window = c._window(state, np.array([1.0, 1.0]))
+    window = c.guard.window(state, np.array([1.0, 1.0]))
     assert window is not None and window[0] == 0.0 and window[1] < 0.2
-    assert c._window(state, np.array([0.0, 1.0])) is None            # standing is allowed
-    assert c._window(np.array(sc.x0), np.array([1.0, 0.0])) is None   # its chord is clear
-    assert CEC(sc, horizon=4, guard=0.0)._window(state, np.array([1.0, 1.0])) is None
+    assert c.guard.window(state, np.array([0.0, 1.0])) is None            # standing is allowed
+    assert c.guard.window(np.array(sc.x0), np.array([1.0, 0.0])) is None   # its chord is clear
+    assert CEC(sc, horizon=4, guard=0.0).guard.window(state, np.array([1.0, 1.0])) is None
 
 
 def test_guard_keeps_clear_where_the_plan_cut_its_chord_through_a_disc(sc):

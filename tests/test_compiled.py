@@ -84,7 +84,7 @@ def test_compiled_hybrid_gives_the_virtual_machine_run_and_is_cached(scenario, m
     vm = Hybrid(scenario, horizon=2, retry=False, compiled=False, progress=False)
     fast = Hybrid(scenario, horizon=2, retry=False, compiled=True, progress=False)
     assert fast.compiled and not vm.compiled
-    assert fast.kernel is not None and fast.value is None and vm.kernel is None and vm.value is not None
+    assert fast.terminal.kernel is not None and fast.terminal.value is None and vm.terminal.kernel is None and vm.terminal.value is not None
     libs = sorted(cache_dir().glob("nlp-*.so"))
     assert len(libs) == 1 and not list(cache_dir().glob(".*tmp*"))
     kernel = Path(value_kernel._library()[1])     # built once a process (in an earlier test's cache, maybe)
@@ -96,7 +96,7 @@ def test_compiled_hybrid_gives_the_virtual_machine_run_and_is_cached(scenario, m
     monkeypatch.setattr(subprocess, "Popen", no_compiler)
     again = Hybrid(scenario, horizon=2, retry=False, compiled=True, progress=False)
     assert again.compiled and sorted(cache_dir().glob("nlp-*.so")) == libs
-    assert again.kernel.id != fast.kernel.id                          # one table each in the kernel
+    assert again.terminal.kernel.id != fast.terminal.kernel.id                          # one table each in the kernel
     for ctrl in (fast, again):
         a, b = simulate(scenario, vm, seed=3), simulate(scenario, ctrl, seed=3)
         np.testing.assert_allclose(b.states, a.states, rtol=0, atol=1e-9)
@@ -108,7 +108,7 @@ def test_a_hybrid_without_a_working_compiler_warns_and_runs(scenario, monkeypatc
     monkeypatch.setattr(value_kernel, "_library", functools.lru_cache(maxsize=1)(value_kernel._library.__wrapped__))
     with pytest.warns(RuntimeWarning, match="could not compile the value kernel"):
         ctrl = Hybrid(scenario, horizon=2, retry=False, progress=False)
-    assert not ctrl.compiled and ctrl.kernel is None and not list(cache_dir().glob("*value-kernel-*"))
+    assert not ctrl.compiled and ctrl.terminal.kernel is None and not list(cache_dir().glob("*value-kernel-*"))
     ref = Hybrid(scenario, horizon=2, retry=False, progress=False, compiled=False)
     np.testing.assert_array_equal(simulate(scenario, ctrl, seed=2).states, simulate(scenario, ref, seed=2).states)
     with pytest.raises(ConfigError, match="compiled.*could not compile the value kernel"):

@@ -5,7 +5,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from trajtrack.dynamics import error_step, from_error, step, to_error, wrap
-from trajtrack.problem import inside_discs, outside_box
+from trajtrack.problem import in_collision, outside_box
+from trajtrack.scenario import Scenario
+from trajtrack.shapes import Disc
 
 angles = st.floats(-1e4, 1e4, allow_nan=False)
 coords = st.floats(-5, 5, allow_nan=False)
@@ -71,12 +73,12 @@ def test_error_step_equals_step_in_world_frame(e, u, r, r_next, w):
     assert abs(wrap(direct[2] - via_world[2])) < 1e-9
 
 
-def test_inside_discs_and_outside_box():
-    centers = np.array([[0.0, 0.0], [2.0, 0.0]])
-    radii = np.array([0.5, 0.25])
+def test_in_collision_and_outside_box():
+    sc = Scenario.default().replace(obstacles=(Disc((0.0, 0.0), 0.5), Disc((2.0, 0.0), 0.25)), x0=(1.0, 1.0, 0.0))
     p = np.array([[0.4, 0.0], [0.6, 0.0], [2.2, 0.0], [1.0, 1.0]])
-    np.testing.assert_array_equal(inside_discs(p, centers, radii), [True, False, True, False])
-    np.testing.assert_array_equal(inside_discs(p, centers, radii, margin=0.15), [True, True, True, False])
-    assert not inside_discs(np.array([0.4, 0.0]), np.zeros((0, 2)), np.zeros(0))
+    np.testing.assert_array_equal(in_collision(sc, p), [True, False, True, False])
+    np.testing.assert_array_equal(in_collision(sc, p, margin=0.15), [True, True, True, False])
+    np.testing.assert_array_equal(in_collision(sc.replace(robot_radius=0.15), p), [True, True, True, False])
+    assert not in_collision(sc.replace(obstacles=()), np.array([0.4, 0.0]))
     np.testing.assert_array_equal(outside_box(np.array([[0, 0], [3.1, 0], [0, -3.2]]), (-3, 3, -3, 3)),
                                   [False, True, True])

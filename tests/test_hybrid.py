@@ -352,7 +352,8 @@ def hyb(sc) -> Hybrid:
 def test_registered_and_importable(sc):
     assert REGISTRY["hybrid"] is Hybrid
     c = make_controller("hybrid", sc, horizon=3, **FAST)
-    assert isinstance(c, Hybrid) and isinstance(c, CEC) and c.settings.horizon == 3
+    assert isinstance(c, Hybrid) and isinstance(c.cec, CEC) and c.settings.cec.horizon == 3
+    assert c.cec.terminal is c.terminal and not isinstance(c, CEC)           # composed, not inherited
     assert c.statuses == CEC.statuses and c.name == "hybrid"
     with pytest.raises(ConfigError) as exc:
         make_controller("hybrid", sc, lookup="nearest")
@@ -382,11 +383,11 @@ def test_build_time_covers_the_gpi_solve(sc, hyb):
 
 
 def test_tail_slice_is_the_end_of_the_horizon(sc, hyb):
-    nt, T = sc.period_steps, hyb.settings.horizon
+    nt, T = sc.period_steps, hyb.settings.cec.horizon
     for t in range(0, 3 * nt + 1):
-        tp = hyb.tail_parameters(t)
+        tp = hyb.terminal.parameters(t)
         assert tp[0] == (t + T) % nt
-        assert list(tp[1:]) == ([] if hyb.kernel is None else [hyb.kernel.id])   # the kernel's table
+        assert list(tp[1:]) == ([] if hyb.terminal.kernel is None else [hyb.terminal.kernel.id])   # the kernel's table
     assert hyb.objective.size_in(1) == (hyb.parameters(np.zeros(3), hyb.reference_window(0)).size + tp.size, 1)
 
 
@@ -396,7 +397,7 @@ def test_objective_is_stage_costs_plus_the_discounted_value_tail(sc, hyb, t, far
     + γ^T (value_weight (Ṽ_τ(wrap θ̃_T, clip p̃_T) + κ‖p̃_T − clip p̃_T‖²) + w_T (state part of ℓ)(e_T)),
     κ = max(Q)/(1 − γ), τ = (t + T) mod nt, everything with the hybrid's weights."""
     T, s = 5, hyb.settings
-    assert s.horizon == T and hyb.weights == W
+    assert s.cec.horizon == T and hyb.weights == W
     rng = np.random.default_rng(t)
     ref = hyb.reference_window(t)
     x = ref + rng.normal(scale=0.5, size=(T + 1, 3))
@@ -404,7 +405,7 @@ def test_objective_is_stage_costs_plus_the_discounted_value_tail(sc, hyb, t, far
         x[T] = ref[T] + [4.0 * (-1) ** t, -3.5, 2 * math.pi + 2.5]
     u, slack = rng.normal(size=(T, 2)), rng.uniform(0.0, 0.1, T)
     variables = np.concatenate([np.concatenate([x[k], u[k], [slack[k]]]) for k in range(T)] + [x[T]])
-    p = np.concatenate([hyb.parameters(x[0], ref), hyb.tail_parameters(t)])
+    p = np.concatenate([hyb.parameters(x[0], ref), hyb.terminal.parameters(t)])
     got = float(hyb.objective(variables, p))
 
     e = to_error(x, ref)
@@ -415,7 +416,7 @@ def test_objective_is_stage_costs_plus_the_discounted_value_tail(sc, hyb, t, far
     tau = (t + T) % sc.period_steps
     kappa = max(W.Q) / (1.0 - W.gamma)
     tail = spline_at(f, pitch, tau, [e[T, 2], *clip])[0] + kappa * np.sum((e[T, :2] - clip) ** 2)
-    want = (np.sum(W.gamma ** np.arange(T) * (stage_cost(e[:T], u, W) + s.slack_weight * (slack + slack ** 2)))
+    want = (np.sum(W.gamma ** np.arange(T) * (stage_cost(e[:T], u, W) + s.cec.slack_weight * (slack + slack ** 2)))
             + W.gamma ** T * (0.7 * tail + 2.0 * state_cost(e[T], W)))
     assert got == pytest.approx(want, rel=1e-12)
     # the slice matters: another τ gives another objective (the solved slices differ)
@@ -439,7 +440,7 @@ def test_without_the_value_it_is_cec(sc):
         variables = np.concatenate([np.concatenate([x[k], u[k], [slack[k]]]) for k in range(T)] + [x[T]])
         p = h.parameters(x[0], ref)
         np.testing.assert_array_equal(p, c.parameters(x[0], ref))
-        assert float(h.objective(variables, np.r_[p, h.tail_parameters(t)])) == \
+        assert float(h.objective(variables, np.r_[p, h.terminal.parameters(t)])) == \
             pytest.approx(float(c.objective(variables, p)), rel=1e-12)
     state = sc.ref(4) + np.array([0.15, -0.1, 0.2])
     h(4, state)
@@ -475,7 +476,7 @@ def test_pickle_round_trip_gives_the_same_run(sc):
 def test_gpi_is_solved_with_the_hybrids_weights(sc, hyb):
     assert hyb.solution.key == problem_key(sc, GPI0.with_options(grid=GRID, weights=W))
     assert hyb.solution.key != problem_key(sc, GPI0.with_options(grid=GRID))       # the scenario's weights
-    assert hyb.kappa == pytest.approx(max(W.Q) / (1.0 - W.gamma))
+    assert hyb.terminal.kappa == pytest.approx(max(W.Q) / (1.0 - W.gamma))
     assert hyb.solution.stats["cache"] == "off" and hyb.solution.grid == GRID
     # the value is solved in the hybrid's weights: a gpi table or object with its own is refused
     other = Weights(Q=(1.0, 1.0), q=0.5, R=(0.3, 0.3), gamma=0.8)
@@ -494,8 +495,8 @@ def test_gpi_is_solved_with_the_hybrids_weights(sc, hyb):
 
 def test_default_weights_are_the_scenarios_and_share_gpis_cache(sc):
     h = Hybrid(sc, grid=GRID, progress=False)            # cache on: this test's own folder
-    assert h.weights == sc.weights and h.settings.weights == sc.weights and h.own_weights is None
-    assert h.kappa == pytest.approx(max(sc.weights.Q) / (1.0 - sc.weights.gamma))
+    assert h.weights == sc.weights and h.settings.cec.weights == sc.weights and h.own_weights is None
+    assert h.terminal.kappa == pytest.approx(max(sc.weights.Q) / (1.0 - sc.weights.gamma))
     assert h.solution.stats["cache"] == "miss"
     assert h.solution.key == problem_key(sc, GPI0.with_options(grid=GRID))
     assert len(list(cache_dir().glob("gpi-*.npz"))) == 1
@@ -515,9 +516,10 @@ def test_cache_off_writes_nothing(sc):
 # ---------------------------------------------------------------- settings
 def test_settings_defaults():
     s = HybridSettings()
-    assert s.horizon == 5 and s.terminal_weight == 0.0 and s.value_weight == 1.0
-    assert s.cache is True and s.progress is True and s.weights is None
-    assert isinstance(s, CECSettings) and s.gpi == GPI0 and s.gpi.margin == 0.0
+    assert s.cec.horizon == 5 and s.cec.terminal_weight == 0.0 and s.value_weight == 1.0
+    assert s.cache is True and s.progress is True and s.cec.weights is None and s.cec.route is False
+    assert isinstance(s.cec, CECSettings) and s.gpi == GPI0 and s.gpi.margin == 0.0
+    assert s.option("horizon") == 5 and s.option("grid") == GPI0.grid and s.option("cache") is True
     assert s.controller == "hybrid"
     names = HybridSettings.option_names()
     assert {"grid", "transitions", "gpi", "value_weight", "horizon", "margin", "cache", "progress"} <= set(names)
@@ -525,7 +527,7 @@ def test_settings_defaults():
 
 def test_flat_gpi_options_go_to_gpi():
     s = HybridSettings.make(grid=GRID, transitions="gaussian", horizon=3)
-    assert s.gpi.grid == GRID and s.gpi.transitions == "gaussian" and s.horizon == 3
+    assert s.gpi.grid == GRID and s.gpi.transitions == "gaussian" and s.cec.horizon == 3
     assert s.gpi == GPI0.with_options(grid=GRID, transitions="gaussian")
     kept = HybridSettings(gpi=SolverSettings(evaluations=2, tol=1e-2)).with_options(grid="fine")
     assert kept.gpi.evaluations == 2 and kept.gpi.tol == 1e-2 and kept.gpi.grid == Grid.preset("fine")
@@ -539,7 +541,7 @@ def test_gpi_as_a_table():
     assert s.gpi == GPI0.with_options(grid=GRID, evaluations=2, transitions="gaussian")
     assert HybridSettings(gpi={"margin": "auto"}).gpi == SolverSettings()         # the table may set it back
     assert HybridSettings(gpi=SolverSettings(evaluations=2)).gpi == SolverSettings(evaluations=2)  # an object as is
-    assert HybridSettings(**s.to_dict()) == s          # the plain form reads back
+    assert HybridSettings.make(**s.to_dict()) == s     # the plain (flat) form reads back
     with pytest.raises(ConfigError) as exc:
         HybridSettings(gpi={"bogus": 1})
     assert "bogus" in exc.value.field
@@ -569,14 +571,15 @@ def test_bad_options_name_the_option(option, value, field):
 def test_check_options_accepts_the_hybrids_options():
     check_options("hybrid", {"grid": GRID, "transitions": "gaussian", "value_weight": 2.0, "horizon": 4,
                              "gpi": {"evaluations": 1}, "cache": False, "weights": W})
-    check_options("hybrid", {"settings": HybridSettings(horizon=3)})
+    check_options("hybrid", {"settings": HybridSettings.make(horizon=3)})
 
 
 def test_settings_object_and_options_are_one_thing(sc):
-    s = HybridSettings(horizon=3, value_weight=0.5)
+    s = HybridSettings.make(horizon=3, value_weight=0.5)
     c = Hybrid(sc, settings=s, **FAST)
-    assert c.settings == dataclasses.replace(s.with_options(**FAST), weights=sc.weights)
-    assert c.settings.gpi.grid == GRID and c.settings.value_weight == 0.5 and c.settings.horizon == 3
+    given = s.with_options(**FAST)
+    assert c.settings == dataclasses.replace(given, cec=dataclasses.replace(given.cec, weights=sc.weights))
+    assert c.settings.gpi.grid == GRID and c.settings.value_weight == 0.5 and c.settings.cec.horizon == 3
 
 
 def test_driven_through_the_gymnasium_env_it_is_the_simulated_run(sc):

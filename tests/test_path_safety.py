@@ -9,7 +9,8 @@ from hypothesis import strategies as st
 
 from trajtrack import Obstacle, Scenario
 from trajtrack.metrics import is_unsafe, path_safety, unsafe_runs
-from trajtrack.problem import segment_clearance, segment_distance, segment_is_clear, segment_risk
+from trajtrack.problem import segment_clearance, segment_is_clear, segment_risk
+from trajtrack.shapes import point_segment_distance as segment_distance, sides
 
 coord = st.floats(-3.0, 3.0, allow_nan=False, allow_infinity=False)
 point = st.tuples(coord, coord)
@@ -41,6 +42,7 @@ class _Geometry:
     def __init__(self, discs, box=BOX):
         self.obstacles = tuple(Obstacle(c, r) for c, r in discs)
         self.workspace = box
+        self.sides = sides(box)
         self.robot_radius = 0.0
 
 

@@ -149,8 +149,8 @@ def test_course2026_carries_the_settings_the_readme_reports():
     corridor = 2 * 1.0 - 2 * (0.5 + sc.robot_radius)
     assert corridor == pytest.approx(0.4)
     assert gpi.margin == hybrid.gpi.margin == 0.02
-    assert hybrid.weights == dataclasses.replace(sc.weights, q=sc.weights.q / 4) and hybrid.value_weight == 2.0
-    assert hybrid.risk_weight == 1000.0
+    assert hybrid.cec.weights == dataclasses.replace(sc.weights, q=sc.weights.q / 4) and hybrid.value_weight == 2.0
+    assert hybrid.cec.risk_weight == 1000.0 == hybrid.option("risk_weight")
 
 
 # ---------------------------------------------------------------- closed loops

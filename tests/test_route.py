@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import itertools
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -17,6 +18,7 @@ from trajtrack.metrics import is_unsafe
 from trajtrack.problem import obstacle_arrays, segment_clearance
 from trajtrack.references import Circle
 from trajtrack.scenario import Obstacle
+from trajtrack.shapes import Disc
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples" / "scenarios"
@@ -117,9 +119,9 @@ def test_grid_programme_matches_a_plain_reference(monkeypatch, reach, moves):
     # one disc in the middle; the reference a small square loop through it
     monkeypatch.setattr(route_module, "GRID_MOVES", 2)
     box, full, margin = (0.0, 1.2, 0.0, 1.2), 0.4, 0.05
-    centers, radii = np.array([[0.6, 0.6]]), np.array([0.25])
+    geometry = SimpleNamespace(workspace=box, obstacles=(Disc((0.6, 0.6), 0.25),), robot_radius=0.0)
     ref = np.array([[0.2, 0.6], [0.6, 0.6], [1.0, 0.6], [1.0, 1.0], [0.6, 1.0], [0.2, 1.0]])
-    cells = route_module._grid_path(box, centers, radii, full, reach, ref, np.full(5, margin))
+    cells = route_module._grid_path(geometry, full, reach, ref, np.full(5, margin))
     h = full / 2
     xs = np.arange(0.0, 1.2 + 0.5 * h, h)
     X, Y = np.meshgrid(xs, xs, indexing="ij")
@@ -149,9 +151,9 @@ def test_route_option_is_checked_and_fails_clearly():
     # the hybrid's value is of the errors from the reference: no route for it
     from trajtrack.controllers.hybrid import HybridSettings
 
-    assert HybridSettings().route is False
+    assert HybridSettings().cec.route is False
     with pytest.raises(ConfigError, match="route"):
-        HybridSettings(route="auto")
+        HybridSettings.make(route="auto")
 
 
 def test_a_route_keeps_speed_in_hand_and_a_reaction_time_tube(course):

@@ -26,32 +26,36 @@ LAYERS = ["the problem", "measuring, services", "controllers", "running", "what 
 # a gap. An import may go to any lower row, or to the right within its row: the order
 # below (each row read right to left, bottom row first) is the one the check uses.
 ROWS: list[tuple[int, list[str | None]]] = [
-    (0, ["problem", "scenario", "plants.kinematic", "dynamics", "plants.params", "fileio", "references",
-         "validation", "errors"]),
-    (1, ["metrics", "plants", "plants.mujoco", "progress", "interrupts", "cluster", "statistics", "artefacts"]),
+    (0, ["fileio", "references", "shapes", "shapes.box", "shapes.disc", "shapes.side", "shapes.shape", "validation",
+         "errors"]),
+    (0, ["problem", "scenario", "plants.spec", "plants.mujoco", "plants.kinematic", "dynamics", "plants.params"]),
+    (1, ["metrics", "plants", "progress", "interrupts", "cluster", "statistics", "artefacts"]),
     (2, ["controllers.value_kernel", "controllers.compiled", "controllers.base", "controllers.settings",
          "controllers.risk", "controllers.route"]),
     (2, ["controllers.gpi", "controllers.gpi.policy", "controllers.gpi.solve", "controllers.gpi.cache",
          "controllers.gpi.settings", "controllers.gpi.distributed", "controllers.gpi.kernels",
          "controllers.gpi.model", "controllers.gpi.grid"]),
-    (2, ["controllers", "controllers.options", "controllers.registry", "controllers.simple", "controllers.hybrid", "controllers.value_tail",
-         "controllers.cec", "controllers.cec_design", "controllers.cec_nlp", "controllers.cec_settings"]),
+    (2, ["controllers.terminal", "controllers.cec_nlp", "controllers.cec_layout", "controllers.cec_settings"]),
+    (2, ["controllers.cec", "controllers.cec_problem", "controllers.cec_design", "controllers.cec_guard"]),
+    (2, ["controllers", "controllers.options", "controllers.registry", "controllers.simple", "controllers.hybrid",
+         "controllers.value_tail"]),
     (3, [None, "distributed", "simulate", None, None, None]),
-    (4, ["cli", "tuning", "envs", "experiments", "config", "report", "plots", "study", "trajtrack"]),
+    (4, ["cli", "cli_parser", "cli_commands", "tuning", "envs", "experiments", "config", "report", "plots", "study",
+         "trajtrack"]),
 ]
 ORDER = [m for _, row in ROWS for m in reversed(row) if m is not None]
 
 # The walk of docs/architecture.md: `trajtrack run` to metrics.json (edges importer -> imported).
-RUN_PATH = [("cli", "experiments"), ("experiments", "config"), ("config", "fileio"), ("config", "scenario"),
+RUN_PATH = [("cli", "cli_parser"), ("cli_parser", "cli_commands"), ("cli_commands", "experiments"), ("experiments", "config"), ("config", "fileio"), ("config", "scenario"),
             ("config", "controllers"), ("config", "controllers.settings"), ("experiments", "controllers"),
             ("controllers", "controllers.registry"), ("controllers.registry", "controllers.simple"),
             ("controllers.registry", "controllers.cec"), ("controllers.registry", "controllers.gpi"),
             ("experiments", "simulate"), ("simulate", "controllers.base"), ("simulate", "plants"),
-            ("plants", "plants.kinematic"), ("plants.kinematic", "dynamics"),
+            ("plants", "plants.spec"), ("plants.spec", "plants.kinematic"), ("plants.kinematic", "dynamics"),
             ("simulate", "metrics"), ("metrics", "problem"), ("metrics", "dynamics"),
             ("experiments", "report"), ("report", "fileio"), ("report", "plots"), ("plots", "problem")]
-STEPS = {"cli": 1, "config": 2, "experiments": 3, "controllers": 4, "controllers.registry": 4,
-         "controllers.settings": 4, "simulate": 5, "controllers.base": 5, "plants": 6, "dynamics": 6, "metrics": 7,
+STEPS = {"cli": 1, "cli_parser": 1, "cli_commands": 1, "config": 2, "experiments": 3, "controllers": 4, "controllers.registry": 4,
+         "controllers.settings": 4, "simulate": 5, "controllers.base": 5, "plants": 6, "plants.spec": 6, "dynamics": 6, "metrics": 7,
          "problem": 7, "report": 8, "fileio": 8, "plots": 8}
 
 

@@ -56,7 +56,7 @@ def main() -> None:
     plans = {label: p[k] for label, p in plans.items()}
     fig, ax = plt.subplots(figsize=(7.5, 6.5))
     draw_scene(ax, sc, reference=False)
-    T = hybrid.settings.horizon
+    T = hybrid.settings.cec.horizon
     r_T = sc.ref(k + T)
     d = float(plans["hybrid (value tail)"][-1, 2] - r_T[2])
     e_th = math.atan2(math.sin(d), math.cos(d))

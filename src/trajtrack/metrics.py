@@ -12,8 +12,7 @@ from typing import Any, Iterable
 import numpy as np
 
 from .dynamics import step, to_error, wrap
-from .problem import (in_collision, obstacle_arrays, outside_workspace, segment_clearance, stage_cost,
-                      workspace_clearances)
+from .problem import in_collision, outside_workspace, segment_clearance, stage_cost
 from .scenario import Scenario
 
 
@@ -60,10 +59,10 @@ def compute_metrics(scenario: Scenario, states: np.ndarray, refs: np.ndarray, co
 def path_safety(scenario: Scenario, states: np.ndarray) -> dict[str, Any]:
     """Safety along the path x_0 → x_1 → … → x_N (states (N+1, ≥ 2)), not only at samples.
 
-    ``path_collisions``: steps t whose segment p_t → p_{t+1} meets a disc or leaves the
-    workspace; ``min_clearance`` (m): the least clearance of any segment (its end points
-    included) to a disc's edge or the workspace boundary, negative inside a disc or
-    outside the workspace (inf for a run of no steps).
+    ``path_collisions``: steps t whose segment p_t → p_{t+1} meets an obstacle or leaves
+    the workspace; ``min_clearance`` (m): the least clearance of any segment (its end points
+    included) to an obstacle's edge or the workspace boundary, negative inside an obstacle
+    or outside the workspace (inf for a run of no steps).
     """
     p = np.asarray(states, dtype=float)[:, :2]
     clear = segment_clearance(scenario, p[:-1], p[1:])
@@ -72,23 +71,20 @@ def path_safety(scenario: Scenario, states: np.ndarray) -> dict[str, Any]:
 
 
 def step_risk(scenario: Scenario, states: np.ndarray, controls: np.ndarray) -> np.ndarray:
-    """The predicted risk of each step taken: p_t = P(x_{t+1} in a disc or outside the
+    """The predicted risk of each step taken: p_t = P(x_{t+1} in an obstacle or outside the
     workspace | x_t, u_t), t = 0..N−1, for x_{t+1} = F(x_t, u_t) + w, w ~ N(0, diag σ²),
-    exactly (non-central χ² for a disc, Φ for each wall, the larger of σ_x, σ_y, the events
-    taken as independent). Summed over a run it is the expected number of sample
-    collisions, what the observed count calibrates."""
-    from scipy.stats import ncx2, norm
-
+    each obstacle's and side's :meth:`~trajtrack.shapes.Shape.hit_probability` (exact for a
+    disc and a side, a bound for other shapes) at the larger of σ_x, σ_y, the events taken
+    as independent. Summed over a run it is the expected number of sample collisions, what
+    the observed count calibrates."""
     s = max(scenario.sigma[0], scenario.sigma[1])
     mu = step(np.asarray(states)[:-1], np.asarray(controls), scenario.dt, model=scenario.model)[:, :2]
-    centers, radii = obstacle_arrays(scenario)
-    p_in = np.zeros(len(mu))
-    if len(radii):
-        d = np.linalg.norm(mu[:, None] - centers, axis=-1)
-        p_in = 1 - np.prod(1 - ncx2.cdf((radii / s) ** 2, 2, (d / s) ** 2), axis=1)
-    walls = np.stack(workspace_clearances(mu[:, 0], mu[:, 1], scenario.workspace), axis=1)
-    p_out = 1 - np.prod(1 - norm.sf(walls / s), axis=1)
-    return 1 - (1 - p_in) * (1 - p_out)
+    clear = np.ones(len(mu))
+    for shape in scenario.obstacles:
+        clear = clear * (1 - shape.hit_probability(mu, s, scenario.robot_radius))
+    for side in scenario.sides:
+        clear = clear * (1 - side.hit_probability(mu, s))
+    return 1 - clear
 
 
 def unsafe_steps(metrics: dict[str, Any]) -> int:

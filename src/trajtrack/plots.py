@@ -23,6 +23,7 @@ from .dynamics import wrap  # noqa: E402
 from .fileio import atomic_write, replacing  # noqa: E402
 from .problem import outside_workspace  # noqa: E402
 from .scenario import Scenario  # noqa: E402
+from .shapes import Disc  # noqa: E402
 from .simulate import SimResult  # noqa: E402
 
 ROBOT_SIZE = 0.22  # m, length of the drawn triangle
@@ -50,14 +51,17 @@ def draw_robot(ax: plt.Axes, scenario: Scenario, state: np.ndarray, face: str, e
 
 
 def draw_scene(ax: plt.Axes, scenario: Scenario, reference: bool = True) -> None:
-    """Workspace box, obstacle discs and one period of reference points on ``ax``, the
+    """Workspace box, obstacles and one period of reference points on ``ax``, the
     view fixed to them (a run that leaves is clipped at the view, see :func:`draw_path`)."""
     x0, x1, y0, y1 = scenario.workspace
     ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, lw=1.2, ec="0.3"))
     pts = [np.array([[x0, y0], [x1, y1]]), scenario.reference_table[:, :2]]
     for ob in scenario.obstacles:
-        ax.add_patch(Circle(ob.center, ob.radius, color="0.45", alpha=0.8, zorder=2))
-        pts.append(np.array(ob.center) + ob.radius * np.array([[-1.0, -1.0], [1.0, 1.0]]))
+        patch = Circle(ob.center, ob.radius) if isinstance(ob, Disc) else Polygon(ob.outline(), closed=True)
+        patch.set(color="0.45", alpha=0.8, zorder=2)
+        ax.add_patch(patch)
+        x_lo, x_hi, y_lo, y_hi = ob.bounds()
+        pts.append(np.array([[x_lo, y_lo], [x_hi, y_hi]]))
     if reference:
         r = scenario.reference_table
         ax.plot(r[:, 0], r[:, 1], ".", ms=3, color="tab:red", alpha=0.6, label="reference", zorder=3)

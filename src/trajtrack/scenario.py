@@ -16,9 +16,10 @@ import numpy as np
 from . import validation as check
 from .errors import ConfigError
 from .fileio import dumps_toml, read_toml
-from .plants.kinematic import PLANTS
+from .plants.spec import PLANTS
 from .plants.params import MujocoParams
 from .references import Lissajous, Reference, reference_from_dict
+from .shapes import Disc, Shape, shape_from_dict, sides
 
 HEADING_COSTS = ("1-cos", "(1-cos)^2")
 CONTROL_KEYS = ("v_min", "v_max", "omega_min", "omega_max")
@@ -35,27 +36,7 @@ LEAST_WIDTH = 1e-3           # m: the workspace's least width
 MAX_SUBSTEPS = 10_000        # MuJoCo physics steps per control step dt
 
 
-@dataclass(frozen=True)
-class Obstacle:
-    """A disc of ``radius`` m about ``center`` (m)."""
-
-    center: tuple[float, float]
-    radius: float
-
-    def __post_init__(self) -> None:
-        check.set_fields(self, center=check.vector("obstacle.center", self.center, 2, check.coordinate),
-                         radius=check.length("obstacle.radius", self.radius))
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any], where: str) -> "Obstacle":
-        """An obstacle from its table ``where`` (e.g. ``obstacles[0]``): center and radius."""
-        check.known_keys(where, check.table(where, data), ("center", "radius"))
-        if "center" not in data or "radius" not in data:
-            raise ConfigError(where, "needs both center and radius")
-        try:
-            return cls(data["center"], data["radius"])
-        except ConfigError as exc:
-            raise ConfigError(exc.field.replace("obstacle", where, 1), exc.problem) from None
+Obstacle = Disc   # a disc, under the name the obstacles had before they had shapes
 
 
 @dataclass(frozen=True)
@@ -109,7 +90,7 @@ class Scenario:
     omega_max: float = 1.0
     sigma: tuple[float, float, float] = (0.04, 0.04, 0.004)
     workspace: tuple[float, float, float, float] = (-3.0, 3.0, -3.0, 3.0)
-    obstacles: tuple[Obstacle, ...] = (Obstacle((-2.0, -2.0), 0.5), Obstacle((1.0, 2.0), 0.5))
+    obstacles: tuple[Shape, ...] = (Disc((-2.0, -2.0), 0.5), Disc((1.0, 2.0), 0.5))
     reference: Reference = field(default_factory=Lissajous)
     weights: Weights = field(default_factory=Weights)
     robot_radius: float = 0.0
@@ -118,7 +99,7 @@ class Scenario:
 
     def __post_init__(self) -> None:
         dt = check.number("dt", self.dt, *DT_RANGE, what=f"a time step in [{DT_RANGE[0]:g}, {DT_RANGE[1]:g}] s")
-        check.set_fields(self, plant=check.one_of("plant.kind", self.plant, PLANTS),
+        check.set_fields(self, plant=check.one_of("plant.kind", self.plant, tuple(PLANTS)),
                          mujoco=check.instance("plant.mujoco", self.mujoco, MujocoParams))
         check.set_fields(self, dt=dt, steps=check.integer("steps", self.steps, 1, MAX_STEPS),
                          x0=check.vector("x0", self.x0, 3, (check.coordinate, check.coordinate, check.angle)),
@@ -139,9 +120,10 @@ class Scenario:
             if not 0 <= value <= high:
                 raise ConfigError(f"sigma[{i}]", f"must lie in [0, {high:g}] (the workspace's size, or π for "
                                                  f"the heading), got {value:g}")
-        obstacles = check.sequence("obstacles", self.obstacles, most=MAX_OBSTACLES, what="Obstacle")
+        obstacles = check.sequence("obstacles", self.obstacles, most=MAX_OBSTACLES, what="shapes")
         check.set_fields(self, robot_radius=rr, sigma=sigma, workspace=ws, obstacles=tuple(
-            check.instance(f"obstacles[{i}]", o, Obstacle) for i, o in enumerate(obstacles)))
+            check.instance(f"obstacles[{i}]", o, Shape, "a trajtrack shape (Disc, Box)")
+            for i, o in enumerate(obstacles)))
         check.instance("reference", self.reference, Reference, "a Reference")
         check.instance("weights", self.weights, Weights, "a trajtrack.Weights")
         n = self.reference.period / dt
@@ -183,13 +165,11 @@ class Scenario:
                                                       f"circle), got {value:g}")
 
     def _check_geometry(self) -> None:
-        """Every disc meets the workspace; the reference stays inside it."""
+        """Every obstacle meets the workspace; the reference stays inside it."""
         x0, x1, y0, y1 = self.workspace
         for i, ob in enumerate(self.obstacles):
-            (cx, cy), r = ob.center, ob.radius
-            if math.hypot(cx - min(max(cx, x0), x1), cy - min(max(cy, y0), y1)) >= r:
-                raise ConfigError(f"obstacles[{i}]", f"the disc at ({cx:g}, {cy:g}) lies entirely outside the "
-                                                     f"workspace")
+            if not ob.meets(self.workspace):
+                raise ConfigError(f"obstacles[{i}]", f"{ob.describe()} lies entirely outside the workspace")
         p = self.reference_table[:, :2]
         out = (p[:, 0] < x0) | (p[:, 0] > x1) | (p[:, 1] < y0) | (p[:, 1] > y1)
         if not np.all(np.isfinite(p)):
@@ -205,12 +185,16 @@ class Scenario:
         if not (ws[0] <= x <= ws[1] and ws[2] <= y <= ws[3]):
             raise ConfigError("x0", f"start ({x:g}, {y:g}) lies outside the workspace")
         for i, ob in enumerate(self.obstacles):
-            if math.hypot(x - ob.center[0], y - ob.center[1]) <= ob.radius + rr:
+            if ob.distance(np.array([x, y]), rr) <= 0:
                 body = f" grown by robot_radius {rr:g}" if rr else ""
-                raise ConfigError("x0", f"start ({x:g}, {y:g}) lies inside obstacles[{i}] (centre "
-                                        f"({ob.center[0]:g}, {ob.center[1]:g}), radius {ob.radius:g}){body}")
+                raise ConfigError("x0", f"start ({x:g}, {y:g}) lies inside obstacles[{i}] ({ob.describe()}){body}")
 
     # ---------------------------------------------------------------- derived
+    @cached_property
+    def sides(self) -> tuple[Shape, ...]:
+        """The workspace's four sides (x_min, x_max, y_min, y_max) as obstacle shapes."""
+        return sides(self.workspace)
+
     @property
     def period_steps(self) -> int:
         """Steps per period of the reference."""
@@ -229,9 +213,9 @@ class Scenario:
 
     @property
     def model(self) -> str:
-        """The kinematic model controllers plan with: "euler" for the Euler plant, else
-        "exact" (the exact unicycle is also the best kinematic model of the MuJoCo robot)."""
-        return "euler" if self.plant == "euler" else "exact"
+        """The kinematic model controllers plan with, as the plant's spec declares it
+        ("euler" for the Euler plant; "exact" for the exact and the MuJoCo plants)."""
+        return PLANTS[self.plant].model
 
     @property
     def u_min(self) -> np.ndarray:
@@ -269,7 +253,7 @@ class Scenario:
         if "obstacles" in data:
             obstacles = check.sequence("obstacles", data["obstacles"], most=MAX_OBSTACLES,
                                        what="tables ([[obstacles]])")
-            changes["obstacles"] = tuple(Obstacle.from_dict(ob, f"obstacles[{i}]") for i, ob in enumerate(obstacles))
+            changes["obstacles"] = tuple(shape_from_dict(ob, f"obstacles[{i}]") for i, ob in enumerate(obstacles))
         if "reference" in data:
             changes["reference"] = reference_from_dict(check.table("reference", data["reference"]))
         if "weights" in data:
@@ -294,7 +278,7 @@ class Scenario:
             "controls": {"v_min": self.v_min, "v_max": self.v_max,
                          "omega_min": self.omega_min, "omega_max": self.omega_max},
             "workspace": {"x": list(self.workspace[:2]), "y": list(self.workspace[2:])},
-            "obstacles": [{"center": list(o.center), "radius": o.radius} for o in self.obstacles],
+            "obstacles": [o.to_dict() for o in self.obstacles],
             "reference": self.reference.to_dict(),
             "robot_radius": self.robot_radius,
             "weights": self.weights.to_dict(),

@@ -139,6 +139,27 @@ def tune_controller(scenario: Scenario, controller: str = "cec", metric: str = "
     base.update({k: False for k in RUNTIME_OPTIONS if k in option_names(controller)})
     check_options(controller, base)
     connect(address)
+    grid = _fit(_trainable(_trial, scenario=scenario, controller=controller, metric=metric, seeds=seeds, base=base,
+                           space=space), search_space(space), samples, seed, progress)
+    trials = [_trial_record(r) for r in grid]
+    safe = [t for t in trials if math.isfinite(t["score"])]
+    if not safe:
+        raise ConfigError("--samples", f"none of the {samples} trials was safe; try more samples")
+    best = min(safe, key=lambda t: t["score"])
+    return TuneResult(controller, metric, {**(options or {}), **trial_options(best["config"], scenario, space)},
+                      best["value"], trials)
+
+
+def _trainable(fn: Any, **parameters: Any) -> Any:
+    """``fn`` as a Ray Tune trainable of one CPU with ``parameters`` bound."""
+    from ray import tune
+
+    return tune.with_resources(tune.with_parameters(fn, **parameters), {"cpu": 1})
+
+
+def _fit(trainable: Any, param_space: dict[str, Any], samples: int, seed: int, progress: bool) -> Any:
+    """Run ``samples`` trials of ``trainable`` drawn from ``param_space`` by ``seed``, in a
+    temporary storage folder removed after; Tune's result grid."""
     from ray import tune
     from ray.tune.search.basic_variant import BasicVariantGenerator
 
@@ -147,35 +168,27 @@ def tune_controller(scenario: Scenario, controller: str = "cec", metric: str = "
     storage = tempfile.mkdtemp(prefix="trajtrack-tune-")
     callbacks = [_progress_callback(samples)] if progress else []
     try:
-        tuner = tune.Tuner(
-            tune.with_resources(tune.with_parameters(_trial, scenario=scenario, controller=controller,
-                                                     metric=metric, seeds=seeds, base=base, space=space),
-                              {"cpu": 1}),
-            param_space=search_space(space),
-            tune_config=tune.TuneConfig(metric="score", mode="min", num_samples=samples,
-                                        search_alg=BasicVariantGenerator(random_state=seed)),
-            run_config=tune.RunConfig(name="trajtrack-tune", storage_path=storage, verbose=0,
-                                      callbacks=callbacks),
-        )
+        tuner = tune.Tuner(trainable, param_space=param_space,
+                           tune_config=tune.TuneConfig(metric="score", mode="min", num_samples=samples,
+                                                       search_alg=BasicVariantGenerator(random_state=seed)),
+                           run_config=tune.RunConfig(name="trajtrack-tune", storage_path=storage, verbose=0,
+                                                     callbacks=callbacks))
         grid = tuner.fit()
         interrupts.check()                            # a signal Tune's loop caught and dropped
     finally:
         shutil.rmtree(storage, ignore_errors=True)
         for callback in callbacks:
             callback.close()
-    trials = []
-    for r in grid:
-        if r.error is not None or "score" not in (r.metrics or {}):
-            trials.append({"config": r.config, "score": REJECTED, "value": math.nan, "unsafe": -1,
-                           "error": str(r.error).splitlines()[0] if r.error else "no result"})
-        else:
-            trials.append({"config": r.config, **{k: r.metrics[k] for k in ("score", "value", "unsafe")}})
-    safe = [t for t in trials if math.isfinite(t["score"])]
-    if not safe:
-        raise ConfigError("--samples", f"none of the {samples} trials was safe; try more samples")
-    best = min(safe, key=lambda t: t["score"])
-    return TuneResult(controller, metric, {**(options or {}), **trial_options(best["config"], scenario, space)},
-                      best["value"], trials)
+    return grid
+
+
+def _trial_record(result: Any) -> dict[str, Any]:
+    """A finished Ray Tune trial as {config, score, value, unsafe} (and ``error`` when it
+    failed or reported nothing: score REJECTED)."""
+    if result.error is not None or "score" not in (result.metrics or {}):
+        return {"config": result.config, "score": REJECTED, "value": math.nan, "unsafe": -1,
+                "error": str(result.error).splitlines()[0] if result.error else "no result"}
+    return {"config": result.config, **{k: result.metrics[k] for k in ("score", "value", "unsafe")}}
 
 
 def _progress_callback(total: int):

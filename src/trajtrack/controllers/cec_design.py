@@ -1,21 +1,28 @@
 """CEC's design: every "auto" of :class:`~trajtrack.controllers.cec_settings.CECSettings`
 resolved once for a scenario (the risk, the tube of margins, whether a route is tracked and
-at what speed, the nose, the compiled solver), before any NLP is built. It is what
-``trajtrack options cec`` prints and what a run writes under ``design`` in metrics.json.
+at what speed, the nose, the compiled solver), before any NLP is built, and the route it
+plans. The design is what ``trajtrack options cec`` prints and what a run writes under
+``design`` in metrics.json.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
+import casadi as ca
 import numpy as np
 
-from ..scenario import Scenario
+from ..errors import ConfigError
+from ..problem import control_cost, state_cost
+from ..scenario import Scenario, Weights
+from .cec_nlp import stage_rows
 from .cec_settings import CAP_STEPS, CECSettings
 from .compiled import compile_wanted
 from .risk import margins, position_spread, reaction_nose, reaction_steps
-from .route import crosses_closed_gap
+from .route import Stage, crosses_closed_gap, plan_route
 from .settings import risk_level
 
 
@@ -40,9 +47,9 @@ class CECDesign:
     nose_speed: float
     """Speed (m/s) at which the nose has shrunk to nothing (0: a fixed nose)."""
     margins: np.ndarray
-    """Margins (m) of p_{k+1} and the nose, (discs + 4 walls, T)."""
+    """Margins (m) of p_{k+1} and the nose, (obstacles + 4 sides, T)."""
     mid_margins: np.ndarray
-    """Margins (m) of each step's midpoint, (discs, T)."""
+    """Margins (m) of each step's midpoint, (obstacles, T)."""
     spreads: np.ndarray
     """σ_k (m) of the tube, (T,)."""
     risk_spreads: np.ndarray
@@ -98,3 +105,34 @@ def resolve(scenario: Scenario, s: CECSettings) -> CECDesign:
         nose_length=reaction_nose(scenario, z) if s.nose == "auto" else s.nose, nose_speed=nose_speed,
         margins=table.stage, mid_margins=table.mid, spreads=table.spreads,
         risk_spreads=position_spread(scenario, np.arange(1, s.horizon + 1)), compiled=compiled)
+
+
+def plan_design_route(scenario: Scenario, s: CECSettings, d: CECDesign, weights: Weights) -> np.ndarray | None:
+    """The route (P, 3) tracked instead of the planned reference where the design says so,
+    keeping each obstacle's and side's largest margin (:func:`~trajtrack.controllers.route.plan_route`);
+    None: the reference. Where none exists, ``route`` True raises ConfigError naming it;
+    "auto" warns and tracks the reference."""
+    if not d.routed:
+        return None
+    route = plan_route(scenario, d.planned, d.margins.max(axis=1), _route_stage(scenario, s, d, weights),
+                       d.route_speed)
+    if route is None:
+        why = f"no free route along the reference keeps the plan's margins (up to {d.margins.max():.3f} m)"
+        if s.route is True:
+            raise ConfigError("route", why)
+        warnings.warn(f"CEC: {why}; tracking the reference", stacklevel=3)
+    return route
+
+
+def _route_stage(scenario: Scenario, s: CECSettings, d: CECDesign, weights: Weights) -> Stage:
+    """A stage of the route's NLP, ``stage(x, u, r)``: CEC's, at each obstacle's and side's
+    largest margin, without slack or risk cost; its cost ℓ(x − r, u) in ``weights``."""
+    s = dataclasses.replace(s, soft=False, risk_weight=0.0)
+    tube = d.margins.max(axis=1, keepdims=True)
+
+    def stage(x: ca.SX, u: ca.SX, r: ca.DM) -> tuple[ca.SX, list, ca.SX]:
+        nxt, rows, _ = stage_rows(s, scenario, d.nose_length, d.nose_speed, 1.0, 0, x, u, tube,
+                                  tube[:len(scenario.obstacles)])
+        return nxt, rows, state_cost(x - r, weights, ca.cos) + control_cost(u, weights)
+
+    return stage

@@ -1,6 +1,6 @@
 """CEC's NLP, stage by stage: the Euler successor, the path rows with their margin
-parameters (centre, nose and midpoint of each step against every disc; the workspace),
-the optional risk cost, and the solvers' options (docs/problem.md §4, issue #9)."""
+parameters (centre, nose and midpoint of each step against every obstacle; the
+workspace's sides), the optional risk cost, and the solvers' options (docs/problem.md §4)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,6 @@ import casadi as ca
 import numpy as np
 
 from ..dynamics import casadi_step, wrap
-from ..problem import disc_clearance, obstacle_arrays, workspace_clearances
 from ..scenario import Scenario
 from .settings import Settings
 
@@ -20,29 +19,29 @@ def stage_rows(s: Settings, sc: Scenario, nose: float, nose_speed: float, spread
                x: ca.SX, u: ca.SX, M: ca.SX, MM: ca.SX) -> tuple[ca.SX, list, Any]:
     """Stage k (x, u) of a CEC with settings ``s``: the successor under the scenario's
     kinematic model (``sc.model``: Euler, or exact for the exact and MuJoCo plants), its path rows (≥ 0
-    when clear, slack added) with the margin parameters M (discs then walls, × T) and MM
-    (midpoints, discs × T), and its risk cost λ·Σ_i Φ(−c_i/σ_k), σ_k = ``spread``.
+    when clear, slack added) with the margin parameters M (obstacles then sides, × T) and
+    MM (midpoints, obstacles × T), and its risk cost λ·Σ_i Φ(−c_i/σ_k), σ_k = ``spread``.
 
     The nose point p + L(cos θ, sin θ), L = ``nose``, keeps the first-stage margin M[:, 0]:
-    facing a disc the centre keeps L more, tangent to it none (risk.reaction_nose)."""
+    facing an obstacle the centre keeps L more, tangent to it none (risk.reaction_nose)."""
     nxt = casadi_step(x, u, sc.dt, sc.model)
     squared = s.obstacle_form == "squared"
-    centers, radii = obstacle_arrays(sc)
+    rr, n = sc.robot_radius, len(sc.obstacles)
     length = nose * ca.fmax(0.0, 1.0 - u[0] / nose_speed) if nose_speed > 0 else nose
     nose_pt = nxt[:2] + length * ca.vertcat(ca.cos(nxt[2]), ca.sin(nxt[2]))
     mid = 0.5 * (x[:2] + nxt[:2])
     rows = []
-    for i, (c, r) in enumerate(zip(centers, radii)):
-        rows.append(disc_clearance(nxt[0], nxt[1], c, r + M[i, k], squared, ca.sqrt))
+    for i, shape in enumerate(sc.obstacles):
+        rows.append(shape.clearance(nxt[0], nxt[1], rr, M[i, k], ca.sqrt, squared))
         if nose:
-            rows.append(disc_clearance(nose_pt[0], nose_pt[1], c, r + M[i, 0], squared, ca.sqrt))
+            rows.append(shape.clearance(nose_pt[0], nose_pt[1], rr, M[i, 0], ca.sqrt, squared))
         if s.midpoint:
-            rows.append(disc_clearance(mid[0], mid[1], c, r + MM[i, k], squared, ca.sqrt))
-    walls = workspace_clearances(nxt[0], nxt[1], sc.workspace)
-    rows += [d - M[len(radii) + j, k] for j, d in enumerate(walls)]
+            rows.append(shape.clearance(mid[0], mid[1], rr, MM[i, k], ca.sqrt, squared))
+    walls = [side.clearance(nxt[0], nxt[1], 0.0, 0.0) for side in sc.sides]
+    rows += [d - M[n + j, k] for j, d in enumerate(walls)]
     risk = 0
     if s.risk_weight:
-        clear = [disc_clearance(nxt[0], nxt[1], c, r, False, ca.sqrt) for c, r in zip(centers, radii)] + walls
+        clear = [shape.clearance(nxt[0], nxt[1], rr, 0.0, ca.sqrt) for shape in sc.obstacles] + walls
         risk = s.risk_weight * sum(0.5 * (1.0 + ca.erf(-q / (spread * math.sqrt(2.0)))) for q in clear)
     slack = u[2] if s.soft else 0
     return nxt, [row + slack for row in rows], risk
@@ -103,18 +102,6 @@ class Solver:
                 raise KeyboardInterrupt from None
             raise
         return self._outputs[0].copy(), float(self._outputs[1][0]), converged
-
-
-def variable_bounds(sc: Scenario, horizon: int, ns: int, soft: bool) -> tuple[np.ndarray, np.ndarray]:
-    """lbx, ubx of the stage-ordered variables (x_0, u_0[, s_0], …, x_T): u ∈ U, s ≥ 0."""
-    n = horizon * ns + 3
-    lbx, ubx = np.full(n, -np.inf), np.full(n, np.inf)
-    for k in range(horizon):
-        i = k * ns + 3
-        lbx[i:i + 2], ubx[i:i + 2] = sc.u_min, sc.u_max
-        if soft:
-            lbx[i + 2] = 0.0
-    return lbx, ubx
 
 
 def safe_control(sc: Scenario, state: np.ndarray, ref: np.ndarray) -> np.ndarray:

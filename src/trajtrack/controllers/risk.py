@@ -1,4 +1,4 @@
-"""CEC's margins from the noise and the geometry (issue #9): a per-step risk ε becomes a
+"""CEC's margins from the noise and the geometry: a per-step risk ε becomes a
 chance-constraint tube m_k = margin_base + z·σ_k, z = Φ⁻¹(1 − ε), with σ_k the spread of
 a point after the uncorrected noise of min(k + 1, cap) steps; a disc's later margins are
 capped by its narrowest gap the first stage can pass; and the nose length that makes the
@@ -51,8 +51,8 @@ def reaction_nose(scenario: Scenario, z: float) -> float:
 
 
 class Margins(NamedTuple):
-    """``z`` (None: fixed margin); ``stage`` (discs + 4 walls, T) on p_{k+1} and the nose;
-    ``mid`` (discs, T) on the midpoint of step k; ``spreads`` σ_k (T,) in m."""
+    """``z`` (None: fixed margin); ``stage`` (obstacles + 4 sides, T) on p_{k+1} and the
+    nose; ``mid`` (obstacles, T) on the midpoint of step k; ``spreads`` σ_k (T,) in m."""
 
     z: float | None
     stage: np.ndarray
@@ -68,14 +68,14 @@ def margins(scenario: Scenario, horizon: int, risk: float | None, margin: float,
     if cap_steps:
         n = np.minimum(n, cap_steps)
     spreads = position_spread(scenario, n, lookahead)
-    n_disc = len(scenario.obstacles)
+    n_obs = len(scenario.obstacles)
     if risk is None:
-        return Margins(None, np.full((n_disc + 4, horizon), margin), np.full((n_disc, horizon), margin), spreads)
+        return Margins(None, np.full((n_obs + 4, horizon), margin), np.full((n_obs, horizon), margin), spreads)
     z = float(norm.isf(risk))
     stage = margin_base + z * spreads
     # the midpoint of step k, x_k + ½(F(x_k, u_k) − x_k) + ½w_k, has variance (k + ¼)σ²
     mid = margin_base + z * position_spread(scenario, n - 0.75)
-    table, mid_table = np.tile(stage, (n_disc + 4, 1)), np.tile(mid, (n_disc, 1))
+    table, mid_table = np.tile(stage, (n_obs + 4, 1)), np.tile(mid, (n_obs, 1))
     if gap_cap:
         # later stages may not close a gap the first stage can pass: a disc's (a wall's) later
         # margins are capped halfway between the first stage's margin and half its narrowest
@@ -85,5 +85,5 @@ def margins(scenario: Scenario, horizon: int, risk: float | None, margin: float,
         half = 0.5 * gaps(scenario, wider_than=2 * stage[0])
         cap = (0.5 * (stage[0] + half))[:, None]
         table[:, 1:] = np.minimum(table[:, 1:], cap)
-        mid_table[:, 1:] = np.minimum(mid_table[:, 1:], cap[:n_disc])
+        mid_table[:, 1:] = np.minimum(mid_table[:, 1:], cap[:n_obs])
     return Margins(z, table, mid_table, spreads)

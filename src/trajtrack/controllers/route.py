@@ -1,31 +1,27 @@
-"""CEC's route (issue #9): where the reference crosses a gap its first-stage margin closes,
+"""CEC's route: where the reference crosses a gap its first-stage margin closes,
 a free path near it, found once before the run, that CEC tracks instead (the reported
 errors stay against the reference).
 
-A T-step local plan cannot find a detour around gaps its margins close: on course2026 the
-figure-eight runs through 5 cm gaps between inflated discs, and CEC waited in front of
-them, then cut through (50 of 50 held-out runs unsafe; 0 of 3,000 with the route,
-benchmarks/results/safety_course2026_cec*.md). The route over one reference period of P
-steps is
+A T-step local plan cannot find a detour around gaps its margins close (course2026's
+figure-eight runs through 5 cm gaps between grown discs). The route over one reference
+period of P steps is
 
 1. a dynamic programme on a grid of spacing h = v_max·Δ / ``GRID_MOVES`` over the
    workspace (coarser where cells × P would exceed ``MAX_CELL_STEPS``): the cyclic cell
    path p_0 … p_{P−1}, p_0 the free cell nearest r_0, each step at most v_top·Δ / h moves
-   to one of the 8 neighbours through free cells (clearance from every disc and wall at
-   least its largest margin in the plan), least Σ_t ‖p_t − r_t‖²;
+   to one of the 8 neighbours through free cells (clearance from every obstacle and side
+   at least its largest margin in the plan), least Σ_t ‖p_t − r_t‖²;
 2. from there, the plan's own problem over the whole period, solved once by ipopt: CEC's
    stages (cost, kinematics, control bounds and path rows: centre, step midpoint and nose
-   against every disc, the walls) at each disc's and wall's largest margin in the plan
-   (the tube a plan keeps along its horizon), without slack, cyclic
-   (x_P = x_0 up to whole turns of θ), its speed at most v_top. Its states, with their
-   headings, are the route: a path the robot can drive (turn rate, v ≥ v_min) that keeps
-   every row of the plan.
+   against every obstacle, the sides) at each one's largest margin in the plan (the tube
+   a plan keeps along its horizon), without slack, cyclic (x_P = x_0 up to whole turns of
+   θ), its speed at most v_top. Its states, with their headings, are the route: a path
+   the robot can drive (turn rate, v ≥ v_min) that keeps every row of the plan.
 
 The route's top speed v_top is below v_max (CEC's ``route_speed``, "auto": v_max − z·σ_1/Δ)
 so that the tracker keeps the speed to take back a first-stage deviation z·σ_1 in one
-step: on course2026 a route at full speed threads the corridor's entry with no authority
-left for a step of noise (2 of 2,000 held-out runs unsafe there). Along a route CEC's
-tube also grows for the reaction steps (its ``cap_steps`` "auto"), for the turn back.
+step. Along a route CEC's tube also grows for the reaction steps (its ``cap_steps``
+"auto"), for the turn back.
 
 A Ctrl-C during that solve ends the run (:func:`trajtrack.interrupts.check`), rather than
 leaving CEC on the reference.
@@ -41,8 +37,9 @@ import numpy as np
 from scipy.ndimage import minimum_filter
 
 from .. import interrupts
-from ..problem import gap_widths, obstacle_arrays, workspace_clearances
+from ..problem import gap_widths, workspace_clearances
 from ..scenario import Scenario
+from ..shapes import Side
 
 GRID_MOVES = 20          # grid moves in one step at v_max: h = v_max·Δ/20 (0.025 m on the example scenarios)
 MAX_CELL_STEPS = 2e7     # grid cells × P held by the programme (160 MB): a coarser h beyond
@@ -51,19 +48,34 @@ Stage = Callable[[Any, Any, Any], tuple[Any, list, Any]]
 
 
 def closed_gaps(scenario: Scenario, margin: float) -> list[tuple[np.ndarray, np.ndarray]]:
-    """The gaps ``margin`` m closes, as segments (a, b) (2,) each: between the centres of
-    two discs, or from a disc's centre to the foot on a wall, whose free width (m, with
-    the robot's radius) is below 2·margin. The discs with the closed gap between them
-    are one barrier: crossing such a segment anywhere needs a way around it."""
-    centers, _ = obstacle_arrays(scenario)
-    to_discs, to_walls = gap_widths(scenario)
+    """The gaps ``margin`` m closes, as segments (a, b) (2,) each: between the anchors of two
+    obstacles (a disc's centre; a box's point of its midline nearest the other), or from an
+    obstacle's anchor to the foot on a side, whose free width (m, with the robot's radius)
+    is below 2·margin. The obstacles with the closed gap between them are one barrier:
+    crossing such a segment anywhere needs a way around it."""
+    obstacles = scenario.obstacles
+    to_shapes, to_walls = gap_widths(scenario)
     x0, x1, y0, y1 = scenario.workspace
     out = []
-    for i, c in enumerate(centers):
-        out += [(c, centers[j]) for j in range(i + 1, len(centers)) if to_discs[i, j] < 2 * margin]
-        feet = [(x0, c[1]), (x1, c[1]), (c[0], y0), (c[0], y1)]     # in gap_widths' order
-        out += [(c, np.array(foot)) for foot, width in zip(feet, to_walls[i]) if width < 2 * margin]
+    for i, a in enumerate(obstacles):
+        for j in range(i + 1, len(obstacles)):
+            if to_shapes[i, j] < 2 * margin:
+                here = a.anchor(obstacles[j].anchor(a.anchor(None)))
+                out.append((here, obstacles[j].anchor(here)))
+        for side, width in zip(scenario.sides, to_walls[i]):
+            if width < 2 * margin:
+                c = a.anchor(_beyond(side, a.anchor(None)))
+                foot = c.copy()
+                foot[side.axis] = side.offset            # in gap_widths' order: x0, x1, y0, y1
+                out.append((c, foot))
     return out
+
+
+def _beyond(side: Side, p: np.ndarray) -> np.ndarray:
+    """A point far beyond ``side`` from p, (2,)."""
+    q = np.array(p, dtype=float)
+    q[side.axis] = side.offset - side.sign * 1e6
+    return q
 
 
 def crosses_closed_gap(scenario: Scenario, positions: np.ndarray, margin: float) -> bool:
@@ -82,14 +94,13 @@ def plan_route(scenario: Scenario, table: np.ndarray, margins: np.ndarray, stage
                top_speed: float) -> np.ndarray | None:
     """The route (module docstring) along the reference states ``table`` (P, 3) of one
     period, at most ``top_speed`` v_top (m/s, within [v_min, v_max]), keeping ``margins``
-    (m; discs then the 4 walls, as CEC's tables), with
+    (m; obstacles then the 4 sides, as CEC's tables), with
     ``stage(x, u, r)`` -> (x', rows ≥ 0, cost) the plan's stage (CasADi SX; x, r (3,),
     u (2,)): states (P, 3), headings in (−π, π]; None where no free cyclic path exists.
     Should the NLP not converge, the route is the grid's path itself, headed along its
     central differences (free at the cells, not smoothed; a warning says so): still a
     way round, where the reference would lead through the closed gap."""
-    centers, radii = obstacle_arrays(scenario)
-    cells = _grid_path(tuple(scenario.workspace), centers, radii, scenario.v_max * scenario.dt,
+    cells = _grid_path(scenario, scenario.v_max * scenario.dt,
                        top_speed * scenario.dt, table[:, :2], np.asarray(margins, dtype=float))
     if cells is None:
         return None
@@ -102,17 +113,19 @@ def plan_route(scenario: Scenario, table: np.ndarray, margins: np.ndarray, stage
     return route
 
 
-def _grid_path(box: tuple, centers: np.ndarray, radii: np.ndarray, full: float, reach: float, ref: np.ndarray,
+def _grid_path(scenario: Scenario, full: float, reach: float, ref: np.ndarray,
                margins: np.ndarray) -> np.ndarray | None:
     """Step 1: the cyclic cell path (P, 2) in m, each step within ``reach`` (m) on a grid
     of ``full`` / GRID_MOVES (``full`` = v_max·Δ), or None if no free cycle through p_0 exists."""
+    box = tuple(scenario.workspace)
     x0, x1, y0, y1 = box
     P = len(ref)
     h = max(full / GRID_MOVES, np.sqrt((x1 - x0) * (y1 - y0) * P / MAX_CELL_STEPS))
     moves = max(1, int(round(reach / h)))
     xs, ys = np.arange(x0, x1 + 0.5 * h, h), np.arange(y0, y1 + 0.5 * h, h)
     X, Y = np.meshgrid(xs, ys, indexing="ij")
-    clear = [np.hypot(X - cx, Y - cy) - rad for (cx, cy), rad in zip(centers, radii)] + workspace_clearances(X, Y, box)
+    XY = np.stack([X, Y], axis=-1)
+    clear = [o.distance(XY, scenario.robot_radius) for o in scenario.obstacles] + workspace_clearances(X, Y, box)
     blocked = np.logical_or.reduce([c < m for c, m in zip(clear, margins)])
     if blocked.all():
         return None

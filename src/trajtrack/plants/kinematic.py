@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from typing import Iterable
+from typing import Any, Iterable
 
 import numpy as np
 
@@ -11,7 +11,6 @@ from .. import validation as check
 from ..dynamics import MODELS, step
 
 KINDS = tuple(MODELS)
-PLANTS = (*KINDS, "mujoco")
 
 
 class KinematicPlant:
@@ -36,3 +35,8 @@ class KinematicPlant:
         self.x = step(self.x, np.asarray(u, dtype=float).reshape(2), self.dt,
                       None if w is None else np.asarray(w, dtype=float), self.kind)
         return self.pose
+
+
+def kinematic_plant(scenario: Any) -> KinematicPlant:
+    """The kinematic plant of ``scenario``: its plant's model, ``dt`` and ``x0``."""
+    return KinematicPlant(scenario.model, scenario.dt, scenario.x0)

@@ -36,7 +36,7 @@ from scipy.special import ndtr
 from ... import validation as check
 from ...dynamics import MODELS, error_step
 from ...errors import ConfigError
-from ...problem import control_cost, obstacle_arrays, state_cost, unsafe
+from ...problem import control_cost, state_cost, unsafe
 from ...scenario import Scenario, Weights
 from .grid import Grid, nearest_index
 
@@ -234,15 +234,18 @@ def auto_penalty(state_cost: np.ndarray, control_cost: np.ndarray, gamma: float)
 
 
 def auto_margin(scenario: Scenario) -> float:
-    """The ``margin="auto"`` value (m): √(R² + (v_max·Δ)²/4) − R + 1.5·σ_pos, R the smallest
-    inflated disc radius (:func:`~trajtrack.problem.obstacle_arrays`), Δ = dt, σ_pos the
-    larger position noise σ. The first term is the chord's dip: a full step whose two ends
-    lie outside R + that dip keeps its segment outside R; the second is 1.5 σ of one-step
-    noise, what a one-step lookahead controller must absorb. No discs: the noise term only."""
-    _, radii = obstacle_arrays(scenario)
+    """The ``margin="auto"`` value (m): √(R² + (v_max·Δ)²/4) − R + 1.5·σ_pos, R the least
+    radius of curvature of the obstacles grown by the robot's radius (a disc's radius, a
+    box's corner: the robot's radius), Δ = dt, σ_pos the larger position noise σ. The first
+    term is the chord's dip: a full step whose two ends lie outside R + that dip keeps its
+    segment outside R; the second is 1.5 σ of one-step noise, what a one-step lookahead
+    controller must absorb. No obstacles: the noise term only."""
     step = scenario.v_max * scenario.dt
-    dip = float(np.sqrt(radii.min() ** 2 + step ** 2 / 4) - radii.min()) if len(radii) else 0.0
-    return dip + 1.5 * float(max(scenario.sigma[0], scenario.sigma[1]))
+    noise = 1.5 * float(max(scenario.sigma[0], scenario.sigma[1]))
+    if not scenario.obstacles:
+        return noise
+    r = min(o.corner_radius + scenario.robot_radius for o in scenario.obstacles)
+    return float(np.sqrt(r ** 2 + step ** 2 / 4) - r) + noise
 
 
 def build_model(scenario: Scenario, grid: Grid, scheme: str = "interp", weights: Weights | None = None,

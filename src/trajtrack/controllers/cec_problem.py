@@ -1,0 +1,101 @@
+"""CEC's NLP built once: the stages (:func:`~trajtrack.controllers.cec_nlp.stage_rows`)
+over the variable layout (:class:`~trajtrack.controllers.cec_layout.Layout`), the terminal
+cost passed in, the bounds, and the solvers (the primary and, with ``retry``, the other),
+on compiled code where the design says so."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..problem import control_cost, state_cost
+from ..scenario import Scenario, Weights
+from .cec_design import CECDesign
+from .cec_layout import Layout
+from .cec_nlp import Solver, solver_options, stage_rows
+from .cec_settings import SOLVERS, CECSettings
+from .compiled import compiled_solvers
+from .terminal import TerminalCost
+
+
+@dataclass(frozen=True, eq=False)
+class Problem:
+    """A built NLP: ``solvers`` (primary first), ``bounds`` [lbx, ubx, lbg, ubg] shared by
+    them (the guard bounds v_0 in place), ``first_rows(w, p)`` (stage 0's gap and path rows),
+    ``objective(w, p)``, ``n_p`` the stages' parameters and ``compiled`` whether the primary
+    solver runs compiled code."""
+
+    solvers: list[Solver]
+    bounds: list[np.ndarray]
+    first_rows: ca.Function
+    objective: ca.Function
+    n_p: int
+    compiled: bool
+
+
+def build(s: CECSettings, sc: Scenario, d: CECDesign, weights: Weights, layout: Layout,
+          terminal: TerminalCost) -> Problem:
+    """The NLP of a CEC with settings ``s`` and design ``d`` on ``sc``, its stage costs in
+    ``weights``; parameters x_0, the reference window (3, T+1), the margins (obstacles + 4
+    sides, T) and the midpoint margins (obstacles, T), then the terminal cost's."""
+    T = s.horizon
+    X = [ca.SX.sym(f"x{k}", 3) for k in range(T + 1)]
+    U = [ca.SX.sym(f"u{k}", layout.nu) for k in range(T)]
+    x_init = ca.SX.sym("x_init", 3)
+    ref = ca.SX.sym("r", 3, T + 1)             # reference window, column k = r_{t+k}
+    n = len(sc.obstacles)
+    M = ca.SX.sym("margin", n + 4, T)          # margins (m): obstacles then sides × stages
+    MM = ca.SX.sym("mid_margin", n, T)         # midpoint margins (m)
+    J, rows, lbg, ubg, eq, variables = 0, [X[0] - x_init], [0.0] * 3, [0.0] * 3, [True] * 3, []
+    for k in range(T):
+        x, u = X[k], U[k]
+        variables += [x, u]
+        nxt, path, risk = stage_rows(s, sc, d.nose_length, d.nose_speed, float(d.risk_spreads[k]), k, x, u, M, MM)
+        rows += [X[k + 1] - nxt, *path]        # fatrop: the gap first, then the path rows
+        if k == 0:
+            first = ca.vertcat(*rows[1:])      # stage 0's gap and path rows
+        lbg += [0.0] * (3 + len(path))
+        ubg += [0.0] * 3 + [math.inf] * len(path)
+        eq += [True] * 3 + [False] * len(path)
+        slack = u[2] if s.soft else 0
+        J += weights.gamma ** k * (state_cost(x - ref[:, k], weights, ca.cos) + control_cost(u, weights) + risk
+                                   + s.slack_weight * (slack + s.slack_quad * slack * slack))
+    variables.append(X[T])
+    w, p = ca.vertcat(*variables), ca.vertcat(x_init, ca.vec(ref), ca.vec(M), ca.vec(MM))
+    terminal.prepare(d.compiled)
+    nlp = terminal.problem(w, p, J, ca.vertcat(*rows), X[T] - ref[:, T], weights.gamma ** T)
+    bounds = [*variable_bounds(sc, layout), np.array(lbg, dtype=float), np.array(ubg, dtype=float)]
+    solvers, compiled = _solvers(s, d, nlp, eq, bounds)
+    return Problem(solvers, bounds, ca.Function("first_rows", [w, p], [first]),
+                   ca.Function("objective", [nlp["x"], nlp["p"]], [nlp["f"]]), p.numel(), compiled)
+
+
+def _solvers(s: CECSettings, d: CECDesign, nlp: dict, eq: list[bool],
+             bounds: list[np.ndarray]) -> tuple[list[Solver], bool]:
+    """The solvers of ``nlp`` (``s.solver``, then the other with ``retry``), compiled when
+    the design says so and the problem is SX; whether the primary runs compiled code."""
+    names = [s.solver] + ([n for n in SOLVERS if n != s.solver] if s.retry else [])
+    caps = [s.max_iter, s.retry_max_iter]
+    expand = isinstance(nlp["x"], ca.SX)
+    options = [solver_options(n, cap, eq, expand) for n, cap in zip(names, caps)]
+    functions = [ca.nlpsol(f"cec_{n}", n, nlp, opts) for n, opts in zip(names, options)]
+    compiled = False
+    if expand and d.compiled:
+        built = compiled_solvers(functions, names, options, strict=s.compiled is True)
+        compiled = built[0] is not functions[0]
+        functions = built
+    return [Solver(f, bounds) for f in functions], compiled
+
+
+def variable_bounds(sc: Scenario, layout: Layout) -> tuple[np.ndarray, np.ndarray]:
+    """lbx, ubx of the variables: u ∈ U, s ≥ 0, states free."""
+    lbx, ubx = np.full(layout.size, -np.inf), np.full(layout.size, np.inf)
+    for k in range(layout.horizon):
+        i = layout.control(k)
+        lbx[i], ubx[i] = sc.u_min, sc.u_max
+        if layout.soft:
+            lbx[i.stop] = 0.0
+    return lbx, ubx
