@@ -38,15 +38,18 @@ def plain():
     return Scenario(reference=Lissajous(period=10.0)).replace(obstacles=(), steps=10)
 
 
+OTHER = {"weights": {"heading_cost": "(1-cos)^2"}}   # another NLP of the same shape (weights are parameters)
+
+
 def _cec(scenario, **options):
     return CEC(scenario, horizon=3, retry=False, **options)
 
 
 @pytest.fixture(scope="module")
 def built(plain, tmp_path_factory):
-    """Two NLPs of one shape (CEC and CEC with another terminal weight): their C sources and
+    """Two NLPs of one shape (CEC and CEC with the squared heading cost): their C sources and
     their clean libraries with records, compiled once into a folder of their own."""
-    sources = [_source(_cec(plain, compiled=False, **kw)._solvers[0].function) for kw in ({}, {"terminal_weight": 2.0})]
+    sources = [_source(_cec(plain, compiled=False, **kw)._solvers[0].function) for kw in ({}, OTHER)]
     folder = tmp_path_factory.mktemp("clean")
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("TRAJTRACK_CACHE_DIR", str(folder))
@@ -124,7 +127,7 @@ def test_another_nlps_library_under_this_key_is_not_run(built, plain, monkeypatc
     monkeypatch.setenv("TRAJTRACK_COMPILE", "1")
     a, b = _seed_cache(built)
     shutil.copyfile(b, a)
-    vm, other = _cec(plain, compiled=False), _cec(plain, compiled=False, terminal_weight=2.0)
+    vm, other = _cec(plain, compiled=False), _cec(plain, compiled=False, **OTHER)
     fast = _cec(plain, compiled=True)
     assert fast.compiled and artefacts.trusted(a, _key_of(a))
     ref = simulate(plain, vm, seed=0).states

@@ -266,3 +266,21 @@ def test_buffered_solver_matches_function_call(sc):
     assert not converged and np.all(np.isfinite(w)) and not np.array_equal(w, guess)
     with pytest.raises(RuntimeError, match="process failed"):   # error_on_fail: what tells the buffer
         capped._solvers[0].function.call(args)
+
+
+def test_weights_are_parameters_so_a_weight_sweep_builds_once():
+    from trajtrack import Weights
+    from trajtrack.controllers import cec_problem
+
+    sc = Scenario.default().replace(steps=12)
+    a = CEC(sc, horizon=4, weights=Weights(Q=(8.0, 8.0), q=0.5, R=(0.01, 0.01)))
+    b = CEC(sc, horizon=4, weights=Weights(Q=(30.0, 30.0), q=2.0, R=(0.1, 0.1)), terminal_weight=2.0)
+    assert [s.function for s in a._solvers] == [s.function for s in b._solvers]      # one NLP, one library
+    assert a._bounds[0] is not b._bounds[0]                                          # bounds of its own
+    run_b = simulate(sc, b, seed=5)
+    cec_problem._BUILT.clear()                                                       # b built on its own
+    fresh = CEC(sc, horizon=4, weights=b.weights, terminal_weight=2.0)
+    assert fresh._solvers[0].function is not a._solvers[0].function
+    np.testing.assert_array_equal(simulate(sc, fresh, seed=5).states, run_b.states)
+    assert not np.array_equal(simulate(sc, a, seed=5).states, run_b.states)          # the weights do act
+    assert CEC(sc, horizon=5)._solvers[0].function is not a._solvers[0].function     # another NLP: built anew

@@ -51,7 +51,9 @@ def test_compiled_cec_gives_the_virtual_machine_run_and_is_cached(scenario, monk
 @pytest.mark.needs_cc
 def test_a_different_nlp_gets_its_own_library(scenario):
     CEC(scenario, horizon=3, compiled=True, retry=False)
-    CEC(scenario, horizon=3, compiled=True, retry=False, terminal_weight=2.0)
+    CEC(scenario, horizon=3, compiled=True, retry=False, terminal_weight=2.0, weights={"q": 9.0})
+    assert len(list(cache_dir().glob("nlp-*.so"))) == 1     # weights are parameters: the same NLP
+    CEC(scenario, horizon=4, compiled=True, retry=False)
     assert len(list(cache_dir().glob("nlp-*.so"))) == 2
 
 

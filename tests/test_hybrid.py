@@ -387,7 +387,8 @@ def test_tail_slice_is_the_end_of_the_horizon(sc, hyb):
     for t in range(0, 3 * nt + 1):
         tp = hyb.terminal.parameters(t)
         assert tp[0] == (t + T) % nt
-        assert list(tp[1:]) == ([] if hyb.terminal.kernel is None else [hyb.terminal.kernel.id])   # the kernel's table
+        assert tp[1] == hyb.terminal.kappa                                  # κ: a parameter, as the weights
+        assert list(tp[2:]) == ([] if hyb.terminal.kernel is None else [hyb.terminal.kernel.id])   # the kernel's table
     assert hyb.objective.size_in(1) == (hyb.parameters(np.zeros(3), hyb.reference_window(0)).size + tp.size, 1)
 
 

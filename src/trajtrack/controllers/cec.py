@@ -25,7 +25,7 @@ from .cec_design import plan_design_route, resolve
 from .cec_guard import Guard
 from .cec_layout import Layout
 from .cec_nlp import Solver, safe_control
-from .cec_problem import build
+from .cec_problem import build, weight_values
 from .cec_settings import CECSettings, check_fits, default_weights
 from .terminal import QuadraticTerminal, TerminalCost
 
@@ -71,7 +71,8 @@ class CEC(Controller):
         super().__init__(scenario, self.weights_of(scenario, s))
         T, P = s.horizon, scenario.period_steps
         self.layout = Layout(T, s.soft)
-        self.terminal = terminal or QuadraticTerminal(s.terminal_weight, self.weights)
+        self.terminal = terminal or QuadraticTerminal()
+        self._weight_values = weight_values(self.weights, s.terminal_weight)
         d = self.design = resolve(scenario, s)
         self.route = plan_design_route(scenario, s, d, self.weights)
         table = np.tile(d.planned if self.route is None else self.route, (-(-(P + T + 1) // P), 1))[:P + T + 1].copy()
@@ -98,9 +99,11 @@ class CEC(Controller):
                 "compiled": d.compiled}
 
     def parameters(self, state: np.ndarray, ref: np.ndarray) -> np.ndarray:
-        """The NLP's parameters: x_0, the reference window (T+1, 3), the margin tables."""
+        """The NLP's parameters: x_0, the reference window (T+1, 3), the margin tables, the
+        cost weights (Q, q, R, w_T)."""
         d = self.design
-        return np.concatenate([state, np.ravel(ref), d.margins.ravel(order="F"), d.mid_margins.ravel(order="F")])
+        return np.concatenate([state, np.ravel(ref), d.margins.ravel(order="F"), d.mid_margins.ravel(order="F"),
+                               self._weight_values])
 
     def reference_window(self, t: int) -> np.ndarray:
         """The planned reference r_{t+k−lag} (or the route), k = 0..T, (T+1, 3), headings

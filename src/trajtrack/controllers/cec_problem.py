@@ -5,8 +5,11 @@ on compiled code where the design says so."""
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -17,8 +20,8 @@ from .cec_design import CECDesign
 from .cec_layout import Layout
 from .cec_nlp import Solver, solver_options, stage_rows
 from .cec_settings import SOLVERS, CECSettings
-from .compiled import compiled_solvers
-from .terminal import TerminalCost
+from .compiled import build_context, compiled_solvers
+from .terminal import QuadraticTerminal, TerminalCost
 
 
 @dataclass(frozen=True, eq=False)
@@ -36,11 +39,55 @@ class Problem:
     compiled: bool
 
 
+WEIGHTS = 6   # the cost weights among the parameters: Q (2), q, R (2), w_T
+
+
+class SymbolicWeights(NamedTuple):
+    """The cost weights as NLP parameters, read as :class:`~trajtrack.scenario.Weights` are
+    by :func:`~trajtrack.problem.state_cost` and :func:`~trajtrack.problem.control_cost`."""
+
+    Q: tuple[ca.SX, ca.SX]
+    q: ca.SX
+    R: tuple[ca.SX, ca.SX]
+    heading_cost: str
+
+
+def weight_values(weights: Weights, terminal_weight: float) -> np.ndarray:
+    """The cost-weight parameters: (Q_x, Q_y, q, R_v, R_ω, w_T)."""
+    return np.array([*weights.Q, weights.q, *weights.R, terminal_weight], dtype=float)
+
+
+_BUILT: dict[str, Problem] = {}   # NLPs built in this process, by what determines them (not the weights)
+MOST_BUILT = 16
+
+
 def build(s: CECSettings, sc: Scenario, d: CECDesign, weights: Weights, layout: Layout,
           terminal: TerminalCost) -> Problem:
-    """The NLP of a CEC with settings ``s`` and design ``d`` on ``sc``, its stage costs in
-    ``weights``; parameters x_0, the reference window (3, T+1), the margins (obstacles + 4
-    sides, T) and the midpoint margins (obstacles, T), then the terminal cost's."""
+    """:func:`build_problem`, once a process for what determines the NLP: a CEC whose
+    settings differ from one built before only in their cost weights gets that one's
+    solvers, with bounds of its own (not with ``rebuild_every_step``, nor with a terminal
+    cost other than :class:`QuadraticTerminal`, which may hold state of its own)."""
+    if s.rebuild_every_step or type(terminal) is not QuadraticTerminal:
+        return build_problem(s, sc, d, weights, layout, terminal)
+    own = {k: v for k, v in s.to_dict().items() if k not in ("weights", "terminal_weight")}
+    key = json.dumps([own, sc.to_dict(), d.nose_length, d.nose_speed, d.risk_spreads.tolist(), d.compiled,
+                      weights.gamma, weights.heading_cost, build_context()], sort_keys=True, default=repr)
+    if key not in _BUILT:
+        if len(_BUILT) >= MOST_BUILT:
+            _BUILT.pop(next(iter(_BUILT)))
+        _BUILT[key] = build_problem(s, sc, d, weights, layout, terminal)
+    built = _BUILT[key]
+    bounds = [b.copy() for b in built.bounds]
+    return dataclasses.replace(built, solvers=[Solver(f.function, bounds) for f in built.solvers], bounds=bounds)
+
+
+def build_problem(s: CECSettings, sc: Scenario, d: CECDesign, weights: Weights, layout: Layout,
+                  terminal: TerminalCost) -> Problem:
+    """The NLP of a CEC with settings ``s`` and design ``d`` on ``sc``, discounted by
+    ``weights.gamma`` (its heading cost's form too); parameters x_0, the reference window
+    (3, T+1), the margins (obstacles + 4 sides, T), the midpoint margins (obstacles, T) and
+    the cost weights (:func:`weight_values`: so one build, and one compiled library, serves
+    every weight), then the terminal cost's."""
     T = s.horizon
     X = [ca.SX.sym(f"x{k}", 3) for k in range(T + 1)]
     U = [ca.SX.sym(f"u{k}", layout.nu) for k in range(T)]
@@ -49,6 +96,8 @@ def build(s: CECSettings, sc: Scenario, d: CECDesign, weights: Weights, layout: 
     n = len(sc.obstacles)
     M = ca.SX.sym("margin", n + 4, T)          # margins (m): obstacles then sides × stages
     MM = ca.SX.sym("mid_margin", n, T)         # midpoint margins (m)
+    wp = ca.SX.sym("weights", WEIGHTS)
+    cost = SymbolicWeights((wp[0], wp[1]), wp[2], (wp[3], wp[4]), weights.heading_cost)
     J, rows, lbg, ubg, eq, variables = 0, [X[0] - x_init], [0.0] * 3, [0.0] * 3, [True] * 3, []
     for k in range(T):
         x, u = X[k], U[k]
@@ -61,12 +110,14 @@ def build(s: CECSettings, sc: Scenario, d: CECDesign, weights: Weights, layout: 
         ubg += [0.0] * 3 + [math.inf] * len(path)
         eq += [True] * 3 + [False] * len(path)
         slack = u[2] if s.soft else 0
-        J += weights.gamma ** k * (state_cost(x - ref[:, k], weights, ca.cos) + control_cost(u, weights) + risk
+        J += weights.gamma ** k * (state_cost(x - ref[:, k], cost, ca.cos) + control_cost(u, cost) + risk
                                    + s.slack_weight * (slack + s.slack_quad * slack * slack))
     variables.append(X[T])
-    w, p = ca.vertcat(*variables), ca.vertcat(x_init, ca.vec(ref), ca.vec(M), ca.vec(MM))
+    w, p = ca.vertcat(*variables), ca.vertcat(x_init, ca.vec(ref), ca.vec(M), ca.vec(MM), wp)
+    e_T = X[T] - ref[:, T]
+    quadratic = weights.gamma ** T * (wp[5] * state_cost(e_T, cost, ca.cos))
     terminal.prepare(d.compiled)
-    nlp = terminal.problem(w, p, J, ca.vertcat(*rows), X[T] - ref[:, T], weights.gamma ** T)
+    nlp = terminal.problem(w, p, J, ca.vertcat(*rows), e_T, quadratic, weights.gamma ** T)
     bounds = [*variable_bounds(sc, layout), np.array(lbg, dtype=float), np.array(ubg, dtype=float)]
     solvers, compiled = _solvers(s, d, nlp, eq, bounds)
     return Problem(solvers, bounds, ca.Function("first_rows", [w, p], [first]),

@@ -44,6 +44,12 @@ def c_compiler() -> str | None:
     return next((path for path in map(shutil.which, names) if path), None)
 
 
+def build_context() -> list[str]:
+    """What decides how a build compiles, besides its source: the compiler ($CC), the
+    ``TRAJTRACK_COMPILE`` switch and the cache folder (for an in-process memo of builds)."""
+    return [os.environ.get("CC", ""), os.environ.get(ENV, ""), str(artefacts.cache_dir())]
+
+
 def compile_wanted(option: bool | str) -> bool:
     """Whether to compile under the ``compiled`` option (True, False or "auto"); True without
     a compiler raises ConfigError naming the option."""

@@ -24,7 +24,7 @@ from .cec_settings import CECSettings, check_fits
 from .gpi.settings import SolverSettings
 from .gpi.solve import Solution, solve_policy
 from .settings import Settings
-from .terminal import QuadraticTerminal, TerminalCost
+from .terminal import TerminalCost
 from .value_kernel import ValueKernel
 from .value_tail import smooth_spline, value_table, value_tail
 
@@ -134,7 +134,6 @@ class ValueTerminal(TerminalCost):
         self.solution, self.settings, self.weights, self.period_steps = solution, s, weights, period_steps
         self._knots, self._coeffs, self.pitch = value_table(solution)
         self.kappa = max(weights.Q) / (1.0 - weights.gamma)
-        self.quadratic = QuadraticTerminal(s.cec.terminal_weight, weights)
         self.kernel: ValueKernel | None = None
         self.value: ca.Function | None = None
 
@@ -154,29 +153,28 @@ class ValueTerminal(TerminalCost):
         if self.kernel is None and self.value is None:
             self.value = smooth_spline("value", self._knots, self._coeffs)
 
-    def problem(self, w: ca.SX, p: ca.SX, J: ca.SX, g: ca.SX, e_T: ca.SX, discount: float) -> dict[str, Any]:
-        """With the kernel, all SX, the kernel a call node and its table id a last parameter
+    def problem(self, w: ca.SX, p: ca.SX, J: ca.SX, g: ca.SX, e_T: ca.SX, quadratic: ca.SX,
+                discount: float) -> dict[str, Any]:
+        """With the kernel, all SX, the kernel a call node and its table id a parameter
         (compiled whole, as CEC's); else the stages as one SX function inside an MX problem
-        whose tail is the B-spline Function (which has no SX form)."""
+        whose tail is the B-spline Function (which has no SX form). κ is a parameter too, so
+        the NLP depends on no weight."""
         if self.kernel is not None:
-            tau, table = ca.SX.sym("tau"), ca.SX.sym("table")
-            W, P, e = w, ca.vertcat(p, tau, table), e_T
+            tau, kappa, table = ca.SX.sym("tau"), ca.SX.sym("kappa"), ca.SX.sym("table")
+            W, P, e = w, ca.vertcat(p, tau, kappa, table), e_T
             spline = functools.partial(self.kernel, table=table)
         else:
-            W, P0, tau = ca.MX.sym("w", w.numel()), ca.MX.sym("p", p.numel()), ca.MX.sym("tau")
-            J, g, e = ca.Function("stages", [w, p], [J, g, e_T])(W, P0)
-            P, spline = ca.vertcat(P0, tau), self.value
-        tail = self.settings.value_weight * value_tail(spline, self.pitch, tau, e, self.solution.grid.extent,
-                                                       self.kappa)
-        if self.quadratic.weight:
-            tail = tail + self.quadratic.cost(e)
-        return {"x": W, "p": P, "f": J + discount * tail, "g": g}
+            W, P0, tau, kappa = ca.MX.sym("w", w.numel()), ca.MX.sym("p", p.numel()), ca.MX.sym("tau"), ca.MX.sym("kappa")
+            J, g, e, quadratic = ca.Function("stages", [w, p], [J, g, e_T, quadratic])(W, P0)
+            P, spline = ca.vertcat(P0, tau, kappa), self.value
+        tail = self.settings.value_weight * value_tail(spline, self.pitch, tau, e, self.solution.grid.extent, kappa)
+        return {"x": W, "p": P, "f": J + discount * tail + quadratic, "g": g}
 
     def parameters(self, t: int) -> np.ndarray:
         """τ = (t + T) mod nt, the value slice at the end of the horizon (CEC's sub-step
-        ``lag`` shifts the planned reference only), and the kernel's table id if it has one."""
+        ``lag`` shifts the planned reference only), κ, and the kernel's table id if it has one."""
         tau = float((t + self.settings.cec.horizon) % self.period_steps)
-        return np.array([tau] if self.kernel is None else [tau, float(self.kernel.id)])
+        return np.array([tau, self.kappa] if self.kernel is None else [tau, self.kappa, float(self.kernel.id)])
 
 
 class Hybrid(Controller):

@@ -1,6 +1,7 @@
 """CEC's terminal cost, pluggable (as do-mpc's ``set_objective(mterm, lterm)``): what
-stands in for the discounted tail Σ_{k≥T} γ^k ℓ after the horizon. CEC's own is
-:class:`QuadraticTerminal`; the hybrid's is GPI's value
+stands in for the discounted tail Σ_{k≥T} γ^k ℓ after the horizon. Every NLP has the
+quadratic γ^T·w_T·(p̃_Tᵀ Q p̃_T + q h(θ̃_T)) (w_T, Q and q NLP parameters); CEC's own
+terminal, :class:`QuadraticTerminal`, is that alone; the hybrid's adds GPI's value
 (:class:`~trajtrack.controllers.hybrid.ValueTerminal`)."""
 
 from __future__ import annotations
@@ -9,9 +10,6 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-
-from ..problem import state_cost
-from ..scenario import Weights
 
 
 class TerminalCost:
@@ -22,10 +20,12 @@ class TerminalCost:
         """Get ready for a build on compiled code (``compiled``) or on CasADi's virtual
         machine (here: nothing)."""
 
-    def problem(self, w: ca.SX, p: ca.SX, J: ca.SX, g: ca.SX, e_T: ca.SX, discount: float) -> dict[str, Any]:
+    def problem(self, w: ca.SX, p: ca.SX, J: ca.SX, g: ca.SX, e_T: ca.SX, quadratic: ca.SX,
+                discount: float) -> dict[str, Any]:
         """The nlpsol problem {"x", "p", "f", "g"} from the variables w, the parameters p,
-        the stages' cost J, the rows g and the terminal error e_T = x_T − r_T (3,), with
-        the tail discounted by ``discount`` = γ^T; its own parameters go after p."""
+        the stages' cost J, the rows g, the terminal error e_T = x_T − r_T (3,) and the
+        quadratic terminal cost (discounted), its tail discounted by ``discount`` = γ^T;
+        its own parameters go after p."""
         raise NotImplementedError
 
     def parameters(self, t: int) -> np.ndarray:
@@ -34,14 +34,8 @@ class TerminalCost:
 
 
 class QuadraticTerminal(TerminalCost):
-    """γ^T·w_T·(p̃_Tᵀ Q p̃_T + q h(θ̃_T)), ``weight`` w_T, in ``weights``."""
+    """The quadratic terminal cost alone: CEC's."""
 
-    def __init__(self, weight: float, weights: Weights) -> None:
-        self.weight, self.weights = weight, weights
-
-    def cost(self, e_T: Any) -> Any:
-        """w_T·(p̃_Tᵀ Q p̃_T + q h(θ̃_T)) of the terminal error e_T (3,), SX or MX."""
-        return self.weight * state_cost(e_T, self.weights, ca.cos)
-
-    def problem(self, w: ca.SX, p: ca.SX, J: ca.SX, g: ca.SX, e_T: ca.SX, discount: float) -> dict[str, Any]:
-        return {"x": w, "p": p, "f": J + discount * self.cost(e_T), "g": g}
+    def problem(self, w: ca.SX, p: ca.SX, J: ca.SX, g: ca.SX, e_T: ca.SX, quadratic: ca.SX,
+                discount: float) -> dict[str, Any]:
+        return {"x": w, "p": p, "f": J + quadratic, "g": g}
