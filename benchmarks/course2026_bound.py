@@ -23,7 +23,7 @@ import numpy as np
 from scipy.ndimage import minimum_filter
 
 from trajtrack import Scenario
-from trajtrack.problem import unsafe
+from trajtrack.problem import unsafe_positions
 
 SCENARIO = Path(__file__).resolve().parent.parent / "examples" / "scenarios" / "course2026.toml"
 
@@ -33,7 +33,7 @@ def bound(sc: Scenario, margin: float, cell: float) -> float:
     x0, x1, y0, y1 = sc.workspace
     xs, ys = np.arange(x0 + cell / 2, x1, cell), np.arange(y0 + cell / 2, y1, cell)
     X, Y = np.meshgrid(xs, ys, indexing="ij")
-    free = ~unsafe(sc, np.stack([X, Y], axis=-1), margin)
+    free = ~unsafe_positions(sc, np.stack([X, Y], axis=-1), margin)
     reach = sc.v_max * sc.dt / cell
     k = int(reach)
     i, j = np.mgrid[-k:k + 1, -k:k + 1]

@@ -29,7 +29,7 @@ from trajtrack.controllers.base import Controller
 from trajtrack.experiments import load_config
 from trajtrack.fileio import atomic_write
 from trajtrack.metrics import is_unsafe, step_risk
-from trajtrack.problem import unsafe
+from trajtrack.problem import unsafe_positions
 from trajtrack.statistics import mean_ci
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -112,7 +112,7 @@ def _record(sc: Scenario, result) -> tuple[list[float], np.ndarray, np.ndarray, 
            m["aligned"]["error_trans"], m["official"]["error_trans"], m["mean_stage_cost"],
            solver.get("retried", 0), solver.get("fallback_plan", 0), solver.get("fallback_safe", 0)]
     risk = step_risk(sc, result.states, result.controls)
-    hit = unsafe(sc, result.states[1:, :2])
+    hit = unsafe_positions(sc, result.states[1:, :2])
     return row, 1e3 * np.asarray(result.step_time_s), risk, hit
 
 

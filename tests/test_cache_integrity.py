@@ -22,6 +22,7 @@ from trajtrack.cli import main
 from trajtrack.controllers import CEC, value_kernel
 from trajtrack.controllers.compiled import _source, libraries
 from trajtrack.controllers.gpi import GPI, Grid, build_model, gpi, solve_policy
+from trajtrack.controllers.gpi import memory as gpi_memory
 from trajtrack.controllers.gpi import solve as gpi_solve
 from trajtrack.controllers.gpi.model import axis_weights, window_bound
 from trajtrack.controllers.gpi.settings import SolverSettings
@@ -210,7 +211,7 @@ def test_the_estimate_holds_a_gpi_solve_and_its_lookahead(short):
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
-    assert gpi_solve.memory_estimate(sc, settings) < peak <= gpi_solve.memory_estimate(sc, settings, "gpi")
+    assert gpi_memory.memory_estimate(sc, settings) < peak <= gpi_memory.memory_estimate(sc, settings, "gpi")
 
 
 @pytest.mark.parametrize("scheme", ["interp", "gaussian"])
@@ -221,7 +222,7 @@ def test_window_bounds_and_model_bytes_hold(short, scheme, spacing, sigma):
     assert axis_weights(mu, nodes, sigma, scheme).w.shape[-1] <= window_bound(nodes, sigma, scheme)
     sc = short.replace(sigma=(sigma, sigma, sigma))
     model = build_model(sc, grid, scheme)
-    assert model.nbytes <= gpi_solve.model_bytes(sc, grid, scheme) <= 2 * model.nbytes
+    assert model.nbytes <= gpi_memory.model_bytes(sc, grid, scheme) <= 2 * model.nbytes
 
 
 # ---------------------------------------------------------------- a cache that cannot be written

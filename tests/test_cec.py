@@ -269,7 +269,6 @@ def test_buffered_solver_matches_function_call(sc):
 
 
 def test_weights_are_parameters_so_a_weight_sweep_builds_once():
-    from trajtrack import Weights
     from trajtrack.controllers import cec_problem
 
     sc = Scenario.default().replace(steps=12)

@@ -27,7 +27,7 @@ from .controllers.base import check_scenario, control
 from .dynamics import to_error
 from .errors import ConfigError
 from .plants import make_plant
-from .problem import stage_cost, unsafe
+from .problem import stage_cost, unsafe_positions
 from .scenario import Scenario
 
 ENV_ID = "trajtrack/Tracking-v0"
@@ -98,7 +98,7 @@ class TrackingEnv(gym.Env):
         self.state = self._plant.step(u, w)
         self.t += 1
         self._path.append(self.state.copy())
-        terminated = bool(unsafe(sc, self.state[:2]))
+        terminated = bool(unsafe_positions(sc, self.state[:2]))
         truncated = not terminated and self.t >= sc.steps
         self._ended = terminated or truncated
         return self._obs(), reward, terminated, truncated, self._info()

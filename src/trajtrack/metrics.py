@@ -95,8 +95,8 @@ def unsafe_steps(metrics: dict[str, Any]) -> int:
 
 
 def is_unsafe(metrics: dict[str, Any]) -> bool:
-    """The one definition of an unsafe run (docs/problem.md §5): a sample in a disc or
-    outside the workspace, or a path segment that meets a disc or leaves the workspace."""
+    """The one definition of an unsafe run (docs/problem.md §5): a sample in an obstacle or
+    outside the workspace, or a path segment that meets an obstacle or leaves the workspace."""
     return unsafe_steps(metrics) > 0
 
 

@@ -84,8 +84,10 @@ def outside_workspace(scenario: Scenario, p: np.ndarray, margin: float = 0.0) ->
     return outside_box(p, scenario.workspace, margin)
 
 
-def unsafe(scenario: Scenario, p: np.ndarray, margin: float = 0.0) -> np.ndarray:
-    """Whether positions p (..., 2) are unsafe: in a disc or outside the workspace (§1)."""
+def unsafe_positions(scenario: Scenario, p: np.ndarray, margin: float = 0.0) -> np.ndarray:
+    """Whether positions p (..., 2) are unsafe: in an obstacle (grown by the robot's radius)
+    or outside the workspace, each shrunk by ``margin`` (§1). A run is unsafe by
+    :func:`~trajtrack.metrics.is_unsafe`, which also checks the path between samples."""
     return in_collision(scenario, p, margin) | outside_workspace(scenario, p, margin)
 
 

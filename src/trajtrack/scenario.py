@@ -20,8 +20,8 @@ from .plants.spec import PLANTS
 from .plants.params import MujocoParams
 from .references import Lissajous, Reference, reference_from_dict
 from .shapes import Disc, Shape, shape_from_dict, sides
+from .weights import Weights
 
-HEADING_COSTS = ("1-cos", "(1-cos)^2")
 CONTROL_KEYS = ("v_min", "v_max", "omega_min", "omega_max")
 SCENARIO_KEYS = ("dt", "steps", "x0", "sigma", "controls", "workspace", "obstacles", "robot_radius", "reference",
                  "weights", "plant")
@@ -37,36 +37,6 @@ MAX_SUBSTEPS = 10_000        # MuJoCo physics steps per control step dt
 
 
 Obstacle = Disc   # a disc, under the name the obstacles had before they had shapes
-
-
-@dataclass(frozen=True)
-class Weights:
-    """Stage cost p̃ᵀ diag(Q) p̃ + q·h(θ̃) + uᵀ diag(R) u, discount γ (docs/problem.md §3).
-
-    ``heading_cost`` is "1-cos" (h = 1 − cos θ̃) or "(1-cos)^2" (the original report's form).
-    """
-
-    Q: tuple[float, float] = (4.0, 4.0)
-    q: float = 2.0
-    R: tuple[float, float] = (0.1, 0.1)
-    gamma: float = 0.95
-    heading_cost: str = "1-cos"
-
-    def __post_init__(self) -> None:
-        Q, R = check.vector("weights.Q", self.Q, 2, check.weight), check.vector("weights.R", self.R, 2, check.weight)
-        check.set_fields(self, Q=Q, R=R, q=check.weight("weights.q", self.q),
-                         gamma=check.number("weights.gamma", self.gamma, 0.0, 1.0, True, True),
-                         heading_cost=check.one_of("weights.heading_cost", self.heading_cost, HEADING_COSTS))
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any], base: "Weights", where: str = "weights") -> "Weights":
-        """``base`` with the keys of the TOML table ``where`` changed."""
-        return check.from_table(cls, data, where, base)
-
-    def to_dict(self) -> dict[str, Any]:
-        """The TOML form of these weights."""
-        return {"Q": list(self.Q), "q": self.q, "R": list(self.R), "gamma": self.gamma,
-                "heading_cost": self.heading_cost}
 
 
 @dataclass(frozen=True)

@@ -131,8 +131,8 @@ def _route_stage(scenario: Scenario, s: CECSettings, d: CECDesign, weights: Weig
     tube = d.margins.max(axis=1, keepdims=True)
 
     def stage(x: ca.SX, u: ca.SX, r: ca.DM) -> tuple[ca.SX, list, ca.SX]:
-        nxt, rows, _ = stage_rows(s, scenario, d.nose_length, d.nose_speed, 1.0, 0, x, u, tube,
-                                  tube[:len(scenario.obstacles)])
+        nxt, rows, _ = stage_rows(s, scenario, 0, x, u, margins=tube, mid_margins=tube[:len(scenario.obstacles)],
+                                  nose=d.nose_length, nose_speed=d.nose_speed, spread=1.0)
         return nxt, rows, state_cost(x - r, weights, ca.cos) + control_cost(u, weights)
 
     return stage

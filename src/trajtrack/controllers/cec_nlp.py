@@ -15,15 +15,18 @@ from ..scenario import Scenario
 from .settings import Settings
 
 
-def stage_rows(s: Settings, sc: Scenario, nose: float, nose_speed: float, spread: float, k: int,
-               x: ca.SX, u: ca.SX, M: ca.SX, MM: ca.SX) -> tuple[ca.SX, list, Any]:
-    """Stage k (x, u) of a CEC with settings ``s``: the successor under the scenario's
-    kinematic model (``sc.model``: Euler, or exact for the exact and MuJoCo plants), its path rows (≥ 0
-    when clear, slack added) with the margin parameters M (obstacles then sides, × T) and
-    MM (midpoints, obstacles × T), and its risk cost λ·Σ_i Φ(−c_i/σ_k), σ_k = ``spread``.
+def stage_rows(s: Settings, sc: Scenario, k: int, x: ca.SX, u: ca.SX, *, margins: Any, mid_margins: Any,
+               nose: float, nose_speed: float, spread: float) -> tuple[ca.SX, list, Any]:
+    """Stage k (x (3,), u) of a CEC with settings ``s``: the successor under the scenario's
+    kinematic model (``sc.model``: Euler, or exact for the exact and MuJoCo plants), its
+    path rows (≥ 0 when clear, slack added) with the margins (m) ``margins`` (obstacles then
+    sides, × T) and ``mid_margins`` (the steps' midpoints, obstacles × T), parameters or
+    numbers, and its risk cost λ·Σ_i Φ(−c_i/σ_k), σ_k = ``spread`` (m).
 
-    The nose point p + L(cos θ, sin θ), L = ``nose``, keeps the first-stage margin M[:, 0]:
-    facing an obstacle the centre keeps L more, tangent to it none (risk.reaction_nose)."""
+    The nose point p + L(cos θ, sin θ), L = ``nose`` (m), keeps the first-stage margin
+    margins[:, 0] (shortened to nothing at ``nose_speed`` m/s, 0: a fixed nose): facing an
+    obstacle the centre keeps L more, tangent to it none (risk.reaction_nose)."""
+    M, MM = margins, mid_margins
     nxt = casadi_step(x, u, sc.dt, sc.model)
     squared = s.obstacle_form == "squared"
     rr, n = sc.robot_radius, len(sc.obstacles)

@@ -102,7 +102,8 @@ def build_problem(s: CECSettings, sc: Scenario, d: CECDesign, weights: Weights, 
     for k in range(T):
         x, u = X[k], U[k]
         variables += [x, u]
-        nxt, path, risk = stage_rows(s, sc, d.nose_length, d.nose_speed, float(d.risk_spreads[k]), k, x, u, M, MM)
+        nxt, path, risk = stage_rows(s, sc, k, x, u, margins=M, mid_margins=MM, nose=d.nose_length,
+                                     nose_speed=d.nose_speed, spread=float(d.risk_spreads[k]))
         rows += [X[k + 1] - nxt, *path]        # fatrop: the gap first, then the path rows
         if k == 0:
             first = ca.vertcat(*rows[1:])      # stage 0's gap and path rows

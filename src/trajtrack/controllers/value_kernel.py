@@ -1,4 +1,4 @@
-"""GPI's value spline in C: the hybrid's tail on compiled code (issue #10).
+"""GPI's value spline in C: the hybrid's tail on compiled code.
 
 :file:`value_kernel.c` evaluates the cubic B-spline of :func:`~trajtrack.controllers.value_tail.value_table`
 (the value, its gradient and its Hessian from one set of basis functions) as three CasADi

@@ -1,5 +1,5 @@
 """GPI's value as a smooth CasADi function of the error state: the terminal cost of the
-hybrid controller (issue #10).
+hybrid controller.
 
 The solved V (nt, ntheta, nx, ny) becomes one constant cubic (C²) B-spline over
 (θ̃, p̃x, p̃y), periodic in θ̃ over [−π, π], on the grid's [−extent, extent] in p̃, with

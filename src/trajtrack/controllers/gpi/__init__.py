@@ -6,7 +6,8 @@ returning a :class:`Solution` with ``stats``, ``save`` and ``load``.
 """
 
 from .grid import PRESETS, Grid, resolve_grid
-from .model import Factor, Model, build_model, cost_vector, separable_means, transition_matrix
+from .dense import cost_vector, transition_matrix
+from .model import Factor, Model, build_model, separable_means
 from .policy import GPI
 from .settings import GPISettings, SolverSettings
 from .solve import Solution, gpi, problem_key, solve_policy
