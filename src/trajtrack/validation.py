@@ -131,6 +131,17 @@ def name(field: str, value: Any, most: int = MOST_NAME) -> str:
     return value
 
 
+PLAIN_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_.-]*")   # a registered controller's or plant's name
+
+
+def plain_name(field: str, value: Any) -> str:
+    """A plain name (letters, digits, ``_ . -``, not starting with a digit), at most
+    MOST_NAME characters: what a controller or a plant is registered under."""
+    if not isinstance(value, str) or not PLAIN_NAME.fullmatch(value) or len(value) > MOST_NAME:
+        raise ConfigError(field, f"must be a plain name (letters, digits, _ . -), got {shown(value)}")
+    return value
+
+
 def text(field: str, value: Any, most: int = MOST_TEXT) -> str:
     """A string of at most ``most`` characters, none a control character but newline and tab."""
     if (not isinstance(value, str) or len(value) > most

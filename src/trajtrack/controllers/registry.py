@@ -29,7 +29,6 @@ from ..errors import ConfigError, one_line
 from .base import Controller
 
 GROUP = "trajtrack.controllers"   # entry-point group of installed packages' controllers
-_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_.-]*")
 MOST_SPEC = 4 * check.MOST_NAME   # characters of a module:Class or path/to/file.py:Class name
 FILE_MODULES: set[str] = set()    # the module names of controllers loaded from files (see distributed)
 
@@ -100,7 +99,7 @@ class _Registry(dict):
             return
         self.plugins_read = True
         for ep in importlib.metadata.entry_points(group=GROUP):
-            if dict.__contains__(self, ep.name) or not _NAME.fullmatch(ep.name):
+            if dict.__contains__(self, ep.name) or not check.PLAIN_NAME.fullmatch(ep.name):
                 warnings.warn(f"controller {ep.name!r} of entry point group {GROUP} ignored: "
                               "the name is taken or not a plain name", RuntimeWarning, stacklevel=3)
             else:
@@ -147,8 +146,7 @@ def register(name: str, cls: type | str, replace: bool = False) -> None:
     """Register controller ``cls`` (a Controller subclass, or "module:Class" imported on first
     use) under ``name`` (letters, digits, ``_ . -``), for every command, study and file that
     names controllers; a name already taken is refused unless ``replace``."""
-    if not isinstance(name, str) or not _NAME.fullmatch(name) or len(name) > check.MOST_NAME:
-        raise ConfigError("name", f"must be a plain name (letters, digits, _ . -), got {check.shown(name)}")
+    check.plain_name("name", name)
     if name in REGISTRY and not replace:
         raise ConfigError("name", f"controller {name!r} is registered already (give replace=True to replace it)")
     if not (isinstance(cls, str) or (isinstance(cls, type) and issubclass(cls, Controller))):

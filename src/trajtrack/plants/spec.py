@@ -8,7 +8,6 @@ robot in MuJoCo, planned with the exact unicycle). :func:`register_plant` adds o
 from __future__ import annotations
 
 import importlib
-import re
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -63,8 +62,7 @@ PLANTS: dict[str, PlantSpec] = {
 def register_plant(name: str, spec: PlantSpec, replace: bool = False) -> None:
     """Register ``spec`` as the plant ``name`` (what ``[plant] kind`` and ``--plant`` name);
     a name taken is refused unless ``replace``."""
-    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_.-]*", name) or len(name) > check.MOST_NAME:
-        raise ConfigError("name", f"must be a plain name (letters, digits, _ . -), got {check.shown(name)}")
+    check.plain_name("name", name)
     check.instance("spec", spec, PlantSpec, "a trajtrack.plants.PlantSpec")
     if name in PLANTS and not replace:
         raise ConfigError("name", f"plant {name!r} is registered already (give replace=True to replace it)")
