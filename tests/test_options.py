@@ -155,3 +155,16 @@ def test_tuning_searches_what_a_users_controller_declares():
     finally:
         dict.pop(REGISTRY, "tunable_user")
         dict.pop(REGISTRY, "tunable_noweights")
+
+
+def test_the_report_says_each_variants_resolved_design(tmp_path):
+    from trajtrack.experiments import compare
+    from trajtrack.report import write_study
+
+    study = compare(COURSE.replace(steps=3), ["simple", "cec"], seeds=1, progress=False,
+                    options={"cec": {"horizon": 2}})
+    write_study(study, tmp_path / "cmp")
+    text = (tmp_path / "cmp" / "report.md").read_text()
+    line = next(x for x in text.splitlines() if x.startswith("- cec: "))
+    assert "'routed': True" in line and "'cap_steps': 5" in line
+    assert not any(x.startswith("- simple: ") for x in text.splitlines())      # no design, no line
