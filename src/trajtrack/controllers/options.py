@@ -4,12 +4,11 @@ NAME`` and for the documentation."""
 
 from __future__ import annotations
 
-import inspect
 from dataclasses import dataclass
 from typing import Any
 
 from ..scenario import Scenario
-from .registry import check_name, check_options, controller_class, settings_of
+from .registry import check_name, check_options, constructor_options, controller_class, settings_of
 
 
 @dataclass(frozen=True)
@@ -35,10 +34,9 @@ def describe(name: str, scenario: Scenario, options: dict[str, Any] | None = Non
     check_options(name, options, field)
     cls, settings_type = controller_class(name), settings_of(name)
     if settings_type is None:
-        params = list(inspect.signature(cls).parameters.values())[1:]
+        params, _ = constructor_options(name)
         return [Option(p.name, p.default, options.get(p.name, p.default), options.get(p.name, p.default), "")
-                for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
-                and p.default is not p.empty]
+                for p in params if p.default is not p.empty]
     defaults, given = settings_type(), settings_type.make(scenario=scenario, **options)
     resolved, docs = cls.resolved_options(scenario, given), settings_type.option_docs()
     return [Option(key, defaults.option(key), given.option(key), resolved.get(key, given.option(key)),

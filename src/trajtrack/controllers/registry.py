@@ -180,13 +180,19 @@ def settings_of(name: Any, field: str = "controller") -> type | None:
     return vars(controller_class(name, field)).get("settings_type")
 
 
+def constructor_options(name: Any, field: str = "controller") -> tuple[list[inspect.Parameter], bool]:
+    """The parameters of controller ``name``'s constructor that a keyword can set (after the
+    scenario), and whether it also takes any keyword (``**options``)."""
+    params = list(inspect.signature(controller_class(name, field)).parameters.values())[1:]
+    return ([p for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)],
+            any(p.kind is p.VAR_KEYWORD for p in params))
+
+
 def _keywords(name: Any, field: str) -> list[str] | None:
     """The keyword options of controller ``name``'s constructor (after the scenario); None
     when it takes any (``**options``)."""
-    params = list(inspect.signature(controller_class(name, field)).parameters.values())[1:]
-    if any(p.kind is p.VAR_KEYWORD for p in params):
-        return None
-    return [p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+    params, any_keyword = constructor_options(name, field)
+    return None if any_keyword else [p.name for p in params]
 
 
 def option_names(name: Any, field: str = "controller") -> list[str] | None:

@@ -9,7 +9,7 @@ from typing import Any, Callable, ClassVar
 import numpy as np
 
 from .. import validation as check
-from .shape import Shape, normal_cdf, center_check, point_segment_distance
+from .shape import Shape, center_check, normal_cdf, point_segment_distance, point_segment_gap
 
 SMOOTH = 2e-3           # m: the box clearance's smoothing (at most about 2·SMOOTH below the distance)
 
@@ -84,19 +84,12 @@ class Box(Shape):
     def segment_meets(self, a: tuple[float, float], b: tuple[float, float], grow: float = 0.0) -> bool:
         """In plain Python: the segment meets the rectangle grown by ``grow`` along either
         axis (Liang–Barsky), or passes within ``grow`` of a corner."""
-        c, s = math.cos(self.angle), math.sin(self.angle)
-        ax, ay = c * (a[0] - self.center[0]) + s * (a[1] - self.center[1]), -s * (a[0] - self.center[0]) + c * (a[1] - self.center[1])
-        bx, by = c * (b[0] - self.center[0]) + s * (b[1] - self.center[1]), -s * (b[0] - self.center[0]) + c * (b[1] - self.center[1])
+        (ax, ay), (bx, by) = self._local(a[0], a[1]), self._local(b[0], b[1])
         hx, hy = 0.5 * self.size[0], 0.5 * self.size[1]
         if _clips(ax, ay, bx, by, hx + grow, hy) or _clips(ax, ay, bx, by, hx, hy + grow):
             return True
-        dx, dy = bx - ax, by - ay
-        dd = dx * dx + dy * dy
-        for cx, cy in ((-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)):
-            tau = min(max(((cx - ax) * dx + (cy - ay) * dy) / dd, 0.0), 1.0) if dd > 0 else 0.0
-            if math.hypot(ax + tau * dx - cx, ay + tau * dy - cy) < grow:
-                return True
-        return False
+        return any(point_segment_gap(cx, cy, (ax, ay), (bx, by)) < grow
+                   for cx, cy in ((-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)))
 
     def outline(self) -> np.ndarray:
         hx, hy = 0.5 * self.size[0], 0.5 * self.size[1]

@@ -9,7 +9,7 @@ from typing import Any, Callable, ClassVar
 import numpy as np
 
 from .. import validation as check
-from .shape import Shape, normal_cdf, center_check, point_segment_distance
+from .shape import Shape, center_check, normal_cdf, point_segment_distance, point_segment_gap
 
 
 @dataclass(frozen=True)
@@ -60,12 +60,8 @@ class Disc(Shape):
         return point_segment_distance(a, b, np.array([self.center]))[..., 0] - (self.radius + grow)
 
     def segment_meets(self, a: tuple[float, float], b: tuple[float, float], grow: float = 0.0) -> bool:
-        """In plain Python (a few µs, for a check made every control step)."""
-        dx, dy = b[0] - a[0], b[1] - a[1]
-        dd = dx * dx + dy * dy
-        cx, cy = self.center[0] - a[0], self.center[1] - a[1]
-        tau = min(max((cx * dx + cy * dy) / dd, 0.0), 1.0) if dd > 0 else 0.0
-        return math.hypot(cx - tau * dx, cy - tau * dy) < self.radius + grow
+        """In plain Python (:func:`~trajtrack.shapes.shape.point_segment_gap`)."""
+        return point_segment_gap(self.center[0], self.center[1], a, b) < self.radius + grow
 
     def hit_probability(self, mean: np.ndarray, sigma: float, grow: float = 0.0) -> np.ndarray:
         """P(q in the grown disc), exactly (a non-central χ² with 2 degrees of freedom)."""

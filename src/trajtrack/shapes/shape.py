@@ -147,6 +147,16 @@ def center_check(field: str, value: Any) -> tuple[float, float]:
 
 
 
+def point_segment_gap(px: float, py: float, a: tuple[float, float], b: tuple[float, float]) -> float:
+    """Distance (m) from the point (px, py) to the segment a → b, in plain Python (a few µs,
+    for the checks made every control step)."""
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    dd = dx * dx + dy * dy
+    cx, cy = px - a[0], py - a[1]
+    tau = min(max((cx * dx + cy * dy) / dd, 0.0), 1.0) if dd > 0 else 0.0
+    return math.hypot(cx - tau * dx, cy - tau * dy)
+
+
 def point_segment_distance(a: np.ndarray, b: np.ndarray, centers: np.ndarray) -> np.ndarray:
     """Distance from each point (n, 2) to each segment a–b (a, b: (..., 2)) -> (..., n): to
     a + τ(b − a), τ the projection of c − a on b − a clipped to [0, 1] (0 for a point)."""
