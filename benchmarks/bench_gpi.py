@@ -43,7 +43,7 @@ def child(grid: str, transitions: str, seeds: range) -> dict:
         ctrl = GPI(sc, grid=grid, transitions=transitions, lookup=lookup, progress=False)
         assert ctrl.solution.stats["cache"] == "hit"
         loops[lookup] = [simulate(sc, ctrl, seed=s).metrics for s in seeds]
-    return {"stats": sol.stats, "jit_s": jit, "peak_rss": peak, "states": int(sol.V.size),
+    return {"stats": sol.stats.to_dict(), "jit_s": jit, "peak_rss": peak, "states": int(sol.V.size),
             "controls": len(sol.v) * len(sol.omega), "loops": loops}
 
 

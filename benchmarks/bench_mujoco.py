@@ -27,7 +27,7 @@ from trajtrack import Scenario, simulate
 from trajtrack.controllers import CEC, GPI, SimpleController
 from trajtrack.dynamics import exact_step, sinc, wrap
 from trajtrack.plants import KinematicPlant, MujocoParams, MujocoPlant
-from trajtrack.metrics import is_safe
+from trajtrack.metrics import is_unsafe
 from trajtrack.simulate import noise_sequence
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
@@ -102,7 +102,7 @@ def controllers(name: str, sc: Scenario, seeds: int) -> list[str]:
                 m = simulate(psc, ctrl, seed=seed).metrics
                 wall.append(time.perf_counter() - t0)
                 errs.append(m["aligned"]["error_trans"] / m["steps"])
-                unsafe += not is_safe(m)
+                unsafe += is_unsafe(m)
                 coll += m["collisions"]
             rows.append(f"| {name} | {cname} | {kind} | {np.mean(errs):.3f} ± {np.std(errs):.3f} | "
                         f"{unsafe}/{seeds} | {coll} | {np.median(wall):.2f} |")

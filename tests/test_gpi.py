@@ -202,7 +202,7 @@ def test_cache_hit_miss_and_corruption(short, tmp_path):
     files = list((tmp_path / "cache").glob("gpi-*.npz"))
     assert first.stats["cache"] == "miss" and len(files) == 1
     hit = solve_policy(short, **kw)
-    assert hit.stats["cache"] == "hit" and "load" in hit.stats["time_s"]
+    assert hit.stats["cache"] == "hit" and hit.stats.time_s.load > 0 and first.stats.time_s.load is None
     np.testing.assert_array_equal(hit.V, first.V)
     np.testing.assert_array_equal(hit.policy, first.policy)
     assert solve_policy(short, **kw, tol=1e-4).stats["cache"] == "miss"          # other options, other key
@@ -370,3 +370,23 @@ def test_flat_options_go_to_the_dataclass_that_owns_them(short):
     assert ctrl.settings is s and ctrl.solution.grid == SMALL
     with pytest.raises(ConfigError, match="option speed"):
         GPISettings.make(speed=1)
+
+
+def test_solution_statistics_are_typed_and_survive_the_file(short, tmp_path):
+    """A solution's stats: typed fields, the same by key, written and read back whole; the
+    solution is frozen (loading from the cache makes a new one)."""
+    import dataclasses
+
+    from trajtrack.controllers.gpi import SolveStats
+
+    sol = solve_policy(short, grid=SMALL, progress=False, cache=False)
+    s = sol.stats
+    assert isinstance(s, SolveStats) and s.cache == "off" and s.time_s.load is None
+    assert s.time_s.solve == pytest.approx(s.time_s.precompute + s.time_s.setup + s.time_s.improve + s.time_s.evaluate)
+    assert s.sweeps["improve"] == sum(r.kind == "improve" for r in s.residuals) == len(
+        [r for r in s["residuals"] if r["kind"] == "improve"])
+    sol.save(tmp_path / "s.npz")
+    back = Solution.load(tmp_path / "s.npz", sol.key)
+    assert back.stats == s and isinstance(back.stats.residuals[0], type(s.residuals[0]))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        sol.stats = s

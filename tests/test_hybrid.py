@@ -23,6 +23,7 @@ from trajtrack.controllers.gpi import Grid, Solution
 from trajtrack.fileio import cache_dir
 from trajtrack.controllers.gpi.settings import SolverSettings
 from trajtrack.controllers.gpi.solve import problem_key
+from trajtrack.controllers.gpi.stats import MemoryUse, SolveStats, SolveTimes
 from trajtrack.controllers.hybrid import HybridSettings
 from trajtrack.controllers.value_kernel import ValueKernel
 from trajtrack.controllers.value_tail import smooth_spline, value_spline, value_table, value_tail
@@ -39,8 +40,9 @@ HYPOTHESIS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, He
 
 def fake_solution(grid: Grid, V: np.ndarray) -> Solution:
     """A Solution holding an arbitrary V (nt, ntheta, nx, ny); the policy is irrelevant here."""
+    stats = SolveStats({}, (), True, SolveTimes(0.0, 0.0, 0.0, 0.0, 0.0, 0.0), MemoryUse(0, 0, 0), 0, "off")
     return Solution(grid, "interp", np.asarray(V, dtype=float), np.zeros(V.shape, dtype=np.int32),
-                    np.zeros(1), np.zeros(1))
+                    np.zeros(1), np.zeros(1), stats)
 
 
 def spline_at(f: ca.Function, pitch: float, tau: int, pts: np.ndarray) -> np.ndarray:

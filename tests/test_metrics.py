@@ -40,3 +40,31 @@ def test_heading_cost_forms():
     # different weights on each axis and control
     w = Weights(Q=(1.0, 3.0), q=0.0, R=(2.0, 5.0))
     assert stage_cost(np.array([1.0, 2.0, 0.3]), np.array([0.5, -1.0]), w) == pytest.approx(1 + 12 + 0.5 + 5)
+
+
+def test_run_metrics_are_typed_and_read_as_their_json():
+    """A run's metrics: attributes, the same values by key, to_dict's JSON keys (docs/problem.md
+    §5) and back; a dotted name reads either form."""
+    import dataclasses
+    import json
+
+    from trajtrack import RunMetrics, simulate
+    from trajtrack.records import lookup
+
+    sc = Scenario(steps=6)
+    m = simulate(sc, lambda t, x: (0.5, 0.1), seed=3).metrics
+    assert isinstance(m, RunMetrics) and m.controller == "function" and m.seed == 3
+    assert m.official.error_trans == m["official"]["error_trans"] == lookup(m, "official.error_trans")
+    assert m.step_time_ms.p99 == m["step_time_ms"]["p99"] and m.unsafe == (m.unsafe_steps > 0)
+    doc = json.loads(json.dumps(m.to_dict()))
+    assert {"controller", "seed", "steps", "official", "aligned", "cost", "mean_stage_cost", "collisions",
+            "out_of_bounds", "step_time_ms", "build_time_s"} <= set(doc)
+    assert set(doc["official"]) == {"error_trans", "error_rot", "avg_iter_ms"}
+    assert set(doc["aligned"]) == {"error_trans", "error_rot"} and set(doc) == set(m)
+    back = RunMetrics.from_dict(doc)
+    assert back == m and isinstance(back.official, type(m.official)) and lookup(doc, "aligned.error_rot") == \
+        m.aligned.error_rot
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        m.collisions = 0
+    with pytest.raises(KeyError):
+        m["no such metric"]

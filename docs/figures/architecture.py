@@ -27,7 +27,7 @@ LAYERS = ["the problem", "measuring, services", "controllers", "running", "what 
 # below (each row read right to left, bottom row first) is the one the check uses.
 ROWS: list[tuple[int, list[str | None]]] = [
     (0, ["fileio", "references", "weights", "shapes", "shapes.box", "shapes.disc", "shapes.side", "shapes.shape", "validation",
-         "errors"]),
+         "records", "errors"]),
     (0, ["problem", "scenario", "plants.spec", "plants.mujoco", "plants.kinematic", "dynamics", "plants.params"]),
     (1, ["metrics", "plants", "progress", "interrupts", "cluster", "statistics", "artefacts"]),
     (2, ["controllers.value_kernel", "controllers.compiled", "controllers.base", "controllers.settings",
@@ -35,7 +35,7 @@ ROWS: list[tuple[int, list[str | None]]] = [
     (2, ["controllers.gpi.settings", "controllers.gpi.distributed", "controllers.gpi.kernels", "controllers.gpi.model",
          "controllers.gpi.grid"]),
     (2, ["controllers.gpi", "controllers.gpi.dense", "controllers.gpi.policy", "controllers.gpi.solve",
-         "controllers.gpi.memory", "controllers.gpi.cache"]),
+         "controllers.gpi.memory", "controllers.gpi.cache", "controllers.gpi.stats"]),
     (2, ["controllers.terminal", "controllers.cec_nlp", "controllers.cec_layout", "controllers.cec_settings"]),
     (2, ["controllers.cec", "controllers.cec_problem", "controllers.cec_design", "controllers.cec_guard"]),
     (2, ["controllers", "controllers.options", "controllers.registry", "controllers.simple", "controllers.hybrid",

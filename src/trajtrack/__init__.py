@@ -14,7 +14,7 @@ from .errors import ConfigError
 __version__ = "0.1.0"
 
 _LAZY = {"Obstacle": ".scenario", "Scenario": ".scenario", "Weights": ".scenario", "SimResult": ".simulate",
-         "simulate": ".simulate"}
+         "simulate": ".simulate", "RunMetrics": ".metrics"}
 
 
 def __getattr__(name: str) -> Any:
@@ -34,4 +34,4 @@ class _Package(types.ModuleType):
 
 sys.modules[__name__].__class__ = _Package
 
-__all__ = ["ConfigError", "Obstacle", "Scenario", "SimResult", "Weights", "simulate", "__version__"]
+__all__ = ["ConfigError", "Obstacle", "RunMetrics", "Scenario", "SimResult", "Weights", "simulate", "__version__"]

@@ -7,13 +7,87 @@ This module only measures; the cost and the safety geometry it measures with liv
 from __future__ import annotations
 
 import math
-from typing import Any, Iterable
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Mapping
 
 import numpy as np
 
 from .dynamics import step, to_error, wrap
 from .problem import in_collision, outside_workspace, segment_clearance, stage_cost
+from .records import Record
 from .scenario import Scenario
+
+
+@dataclass(frozen=True)
+class Tracking(Record):
+    """Tracking sums over a run: ``error_trans`` Σ‖p − r‖ (m), ``error_rot`` Σ|wrap(θ − α)| (rad)."""
+
+    error_trans: float
+    error_rot: float
+
+
+@dataclass(frozen=True)
+class Official(Tracking):
+    """The course's sums (the state after a step against the reference before it) and
+    ``avg_iter_ms``, the mean time of controller plus one simulated step (ms)."""
+
+    avg_iter_ms: float
+
+
+@dataclass(frozen=True)
+class StepTimes(Record):
+    """The controller's own time a step (ms): median, 99th percentile and largest."""
+
+    median: float
+    p99: float
+    max: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class RunMetrics(Record):
+    """The metrics of one run (docs/problem.md §5): the keys of metrics.json.
+
+    ``steps`` N; ``official``/``aligned`` the tracking sums; ``cost`` the discounted J and
+    ``mean_stage_cost`` the undiscounted mean stage cost; ``collisions`` and
+    ``out_of_bounds`` the samples x_1..x_N in an obstacle or outside the workspace;
+    ``path_collisions`` the segments p_t → p_{t+1} that meet an obstacle or leave it and
+    ``min_clearance`` (m) their least clearance; ``step_time_ms``; ``build_time_s`` the
+    controller's set-up; ``compiled`` whether its solver is generated C; ``clipped_controls``
+    and ``non_finite_controls`` the outputs clipped into U or replaced by a stop; ``solver``
+    the count of each step status; ``controller_weights`` the controller's own cost weights
+    (None: the scenario's); ``design`` what a controller resolved for the run (CEC's design).
+    """
+
+    controller: str = ""
+    seed: int = 0
+    noise: bool = True
+    steps: int
+    official: Official
+    aligned: Tracking
+    cost: float
+    mean_stage_cost: float
+    collisions: int
+    out_of_bounds: int
+    path_collisions: int
+    min_clearance: float
+    step_time_ms: StepTimes
+    build_time_s: float = 0.0
+    compiled: bool = False
+    clipped_controls: int = 0
+    non_finite_controls: int = 0
+    solver: dict[str, int] = field(default_factory=dict)
+    controller_weights: dict[str, Any] | None = None
+    design: dict[str, Any] | None = None
+
+    @property
+    def unsafe_steps(self) -> int:
+        """:func:`unsafe_steps` of this run."""
+        return unsafe_steps(self)
+
+    @property
+    def unsafe(self) -> bool:
+        """:func:`is_unsafe`: whether this run is unsafe."""
+        return is_unsafe(self)
 
 
 def _tracking_sums(p: np.ndarray, th: np.ndarray, r: np.ndarray) -> dict[str, float]:
@@ -21,39 +95,39 @@ def _tracking_sums(p: np.ndarray, th: np.ndarray, r: np.ndarray) -> dict[str, fl
             "error_rot": float(np.sum(np.abs(wrap(th - r[:, 2]))))}
 
 
-def _step_times(step_time_s: np.ndarray) -> dict[str, float]:
+def _step_times(step_time_s: np.ndarray) -> StepTimes:
     if len(step_time_s) == 0:
-        return {"median": 0.0, "p99": 0.0, "max": 0.0}
+        return StepTimes(0.0, 0.0, 0.0)
     ms = 1e3 * np.asarray(step_time_s)
-    return {"median": float(np.median(ms)), "p99": float(np.percentile(ms, 99)), "max": float(np.max(ms))}
+    return StepTimes(float(np.median(ms)), float(np.percentile(ms, 99)), float(np.max(ms)))
 
 
 def compute_metrics(scenario: Scenario, states: np.ndarray, refs: np.ndarray, controls: np.ndarray,
-                    step_time_s: np.ndarray, iter_time_s: np.ndarray) -> dict[str, Any]:
-    """Metrics of a run of N steps, with the cost of the scenario's weights.
+                    step_time_s: np.ndarray, iter_time_s: np.ndarray, **run: Any) -> RunMetrics:
+    """The metrics of a run of N steps, with the cost of the scenario's weights.
 
     states (N+1, 3) x_0..x_N; refs (N+1, 3) r_0..r_N; controls (N, 2) u_0..u_{N-1};
     step_time_s (N,) the controller's own time; iter_time_s (N,) controller plus one
-    simulated step.
+    simulated step; ``run``: the :class:`RunMetrics` fields the run itself gives
+    (controller, seed, noise, build_time_s, solver, …).
     """
     weights = scenario.weights
     n = len(controls)
-    official = _tracking_sums(states[1:, :2], states[1:, 2], refs[:-1])
-    official["avg_iter_ms"] = float(1e3 * np.mean(iter_time_s)) if n else 0.0
-    aligned = _tracking_sums(states[1:, :2], states[1:, 2], refs[1:])
+    avg_iter_ms = float(1e3 * np.mean(iter_time_s)) if n else 0.0
     costs = stage_cost(to_error(states[:-1], refs[:-1]), controls, weights)
     p = states[1:, :2]
-    return {
-        "steps": n,
-        "official": official,
-        "aligned": aligned,
-        "cost": float(np.sum(weights.gamma ** np.arange(n) * costs)),
-        "mean_stage_cost": float(np.mean(costs)) if n else 0.0,
-        "collisions": int(np.sum(in_collision(scenario, p))),
-        "out_of_bounds": int(np.sum(outside_workspace(scenario, p))),
+    return RunMetrics(
+        steps=n,
+        official=Official(**_tracking_sums(states[1:, :2], states[1:, 2], refs[:-1]), avg_iter_ms=avg_iter_ms),
+        aligned=Tracking(**_tracking_sums(states[1:, :2], states[1:, 2], refs[1:])),
+        cost=float(np.sum(weights.gamma ** np.arange(n) * costs)),
+        mean_stage_cost=float(np.mean(costs)) if n else 0.0,
+        collisions=int(np.sum(in_collision(scenario, p))),
+        out_of_bounds=int(np.sum(outside_workspace(scenario, p))),
         **path_safety(scenario, states),
-        "step_time_ms": _step_times(step_time_s),
-    }
+        step_time_ms=_step_times(step_time_s),
+        **run,
+    )
 
 
 def path_safety(scenario: Scenario, states: np.ndarray) -> dict[str, Any]:
@@ -87,19 +161,19 @@ def step_risk(scenario: Scenario, states: np.ndarray, controls: np.ndarray) -> n
     return 1 - clear
 
 
-def unsafe_steps(metrics: dict[str, Any]) -> int:
+def unsafe_steps(metrics: Mapping[str, Any]) -> int:
     """Steps of a run that are unsafe: the sample x_{t+1} in a disc or outside the
     workspace, or the segment p_t → p_{t+1} meeting a disc or leaving it (a step counted
     by both is counted by each)."""
     return int(metrics["collisions"] + metrics["out_of_bounds"] + metrics["path_collisions"])
 
 
-def is_unsafe(metrics: dict[str, Any]) -> bool:
+def is_unsafe(metrics: Mapping[str, Any]) -> bool:
     """The one definition of an unsafe run (docs/problem.md §5): a sample in an obstacle or
     outside the workspace, or a path segment that meets an obstacle or leaves the workspace."""
     return unsafe_steps(metrics) > 0
 
 
-def unsafe_runs(runs: Iterable[dict[str, Any]]) -> int:
-    """How many of the runs (their metrics) are unsafe (:func:`is_unsafe`)."""
+def unsafe_runs(runs: Iterable[Mapping[str, Any]]) -> int:
+    """How many of the runs (their metrics, :class:`RunMetrics` or its dict) are unsafe (:func:`is_unsafe`)."""
     return sum(1 for m in runs if is_unsafe(m))

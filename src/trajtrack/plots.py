@@ -100,8 +100,8 @@ def draw_path(ax: plt.Axes, scenario: Scenario, result: SimResult, color: str | 
 
 def _title(result: SimResult) -> str:
     m = result.metrics
-    return (f"{result.controller}, seed {result.seed}: aligned error {m['aligned']['error_trans']:.1f} m, "
-            f"collisions {m['collisions']}")
+    return (f"{result.controller}, seed {result.seed}: aligned error {m.aligned.error_trans:.1f} m, "
+            f"collisions {m.collisions}")
 
 
 def plot_trajectory(scenario: Scenario, results: SimResult | Sequence[SimResult], title: str | None = None,

@@ -11,6 +11,8 @@ from typing import Any, Iterable
 
 from . import plots
 from .fileio import atomic_write, jsonable, output_folder, write_json
+from .controllers.gpi.stats import SolveStats
+from .metrics import RunMetrics
 from .scenario import Scenario
 from .simulate import SimResult
 from .study import Study, paired_differences, summarize
@@ -66,25 +68,25 @@ def _fmt(x: float) -> str:
     return f"{x:.3f}" if abs(x) < 10 else f"{x:.2f}"
 
 
-def summary_lines(m: dict[str, Any]) -> list[str]:
+def summary_lines(m: RunMetrics) -> list[str]:
     """The short table ``trajtrack run`` prints for one run's metrics."""
-    st = m["step_time_ms"]
+    st, off, al = m.step_time_ms, m.official, m.aligned
     lines = [
-        f"controller {m['controller']}   seed {m['seed']}   noise {'on' if m['noise'] else 'off'}   steps {m['steps']}",
+        f"controller {m.controller}   seed {m.seed}   noise {'on' if m.noise else 'off'}   steps {m.steps}",
         f"  {'':10s}{'error_trans':>14s}{'error_rot':>12s}",
-        f"  {'official':10s}{_fmt(m['official']['error_trans']):>14s}{_fmt(m['official']['error_rot']):>12s}"
-        f"   avg iteration {m['official']['avg_iter_ms']:.3f} ms",
-        f"  {'aligned':10s}{_fmt(m['aligned']['error_trans']):>14s}{_fmt(m['aligned']['error_rot']):>12s}",
-        f"  cost {_fmt(m['cost'])}   mean stage cost {_fmt(m['mean_stage_cost'])}",
-        f"  collisions {m['collisions']}   out of bounds {m['out_of_bounds']}   clipped controls {m['clipped_controls']}"
-        f"   non-finite controls {m['non_finite_controls']}",
-        f"  step time median {st['median']:.3f} ms   p99 {st['p99']:.3f} ms   max {st['max']:.3f} ms"
-        f"   build {m['build_time_s']:.2f} s",
-        "  status " + ", ".join(f"{k} {v}" for k, v in m["solver"].items()),
+        f"  {'official':10s}{_fmt(off.error_trans):>14s}{_fmt(off.error_rot):>12s}"
+        f"   avg iteration {off.avg_iter_ms:.3f} ms",
+        f"  {'aligned':10s}{_fmt(al.error_trans):>14s}{_fmt(al.error_rot):>12s}",
+        f"  cost {_fmt(m.cost)}   mean stage cost {_fmt(m.mean_stage_cost)}",
+        f"  collisions {m.collisions}   out of bounds {m.out_of_bounds}   clipped controls {m.clipped_controls}"
+        f"   non-finite controls {m.non_finite_controls}",
+        f"  step time median {st.median:.3f} ms   p99 {st.p99:.3f} ms   max {st.max:.3f} ms"
+        f"   build {m.build_time_s:.2f} s",
+        "  status " + ", ".join(f"{k} {v}" for k, v in m.solver.items()),
     ]
-    if m.get("design"):
+    if m.design:
         lines.append("  design " + ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
-                                             for k, v in m["design"].items()))
+                                             for k, v in m.design.items()))
     return lines
 
 
@@ -97,19 +99,18 @@ def _bytes(n: float) -> str:
     return f"{n:.1f} TB"
 
 
-def gpi_stats_lines(stats: dict[str, Any]) -> list[str]:
+def gpi_stats_lines(stats: SolveStats) -> list[str]:
     """What ``trajtrack gpi solve`` prints about a solution's statistics."""
-    t = stats["time_s"]
-    lines = [f"cache {stats['cache']}   converged {stats['converged']}   sweeps: "
-             + ", ".join(f"{k} {v}" for k, v in stats["sweeps"].items())]
-    lines.append("time [s]: " + ", ".join(f"{k} {v:.3f}" for k, v in t.items()))
-    mem = stats["memory_bytes"]
-    lines.append(f"memory: tables {_bytes(mem['tables'])}, value+policy {_bytes(mem['value'])}; "
-                 f"an explicit transition tensor would take {_bytes(mem['explicit_tensor'])}")
+    lines = [f"cache {stats.cache}   converged {stats.converged}   sweeps: "
+             + ", ".join(f"{k} {v}" for k, v in stats.sweeps.items())]
+    lines.append("time [s]: " + ", ".join(f"{k} {v:.3f}" for k, v in stats.time_s.items() if v is not None))
+    mem = stats.memory_bytes
+    lines.append(f"memory: tables {_bytes(mem.tables)}, value+policy {_bytes(mem.value)}; "
+                 f"an explicit transition tensor would take {_bytes(mem.explicit_tensor)}")
     lines.append("residuals (sup-norm change of V per sweep):")
-    for r in stats["residuals"]:
-        changed = f", {r['changed']} controls changed" if r["kind"] == "improve" else ""
-        lines.append(f"  {r['sweep']:3d} {r['kind']:<9s} {r['residual']:.3e}{changed}")
+    for r in stats.residuals:
+        changed = f", {r.changed} controls changed" if r.kind == "improve" else ""
+        lines.append(f"  {r.sweep:3d} {r.kind:<9s} {r.residual:.3e}{changed}")
     return lines
 
 
@@ -117,7 +118,7 @@ def write_run(scenario: Scenario, result: SimResult, out: str | Path, gif: bool 
               options: dict[str, Any] | None = None) -> list[Path]:
     """Write metrics.json, trajectory.png, errors.png (and run.gif) into the folder ``out``,
     replacing it as a whole (see :func:`~trajtrack.fileio.output_folder`); returns the paths."""
-    doc = {**result.metrics, "options": jsonable(options or {}), "scenario": scenario.to_dict()}
+    doc = {**result.metrics.to_dict(), "options": jsonable(options or {}), "scenario": scenario.to_dict()}
     with output_folder(out) as tmp:
         names = [write_json(tmp / "metrics.json", doc).name]
         for name, fig in (("trajectory.png", plots.plot_trajectory(scenario, result)),
@@ -159,7 +160,7 @@ def write_study(study: Study, out: str | Path) -> list[Path]:
                      for v in study.variants],
         "summary": summary,
         "paired": pairs,
-        "runs": {name: [r.metrics for r in runs] for name, runs in study.results.items()},
+        "runs": {name: [r.metrics.to_dict() for r in runs] for name, runs in study.results.items()},
         "scenario": study.scenario.to_dict(),
         "environment": environment(),
     }
@@ -191,7 +192,7 @@ def study_report(study: Study, summary: dict[str, Any], figures: Iterable[str],
     lines += [f"![{f}]({f})" for f in figures] + [""]
     lines += ["## Set-up", "", "| variant | controller | options |", "| --- | --- | --- |"]
     lines += [f"| {v.name} | {v.controller} | `{jsonable(v.options)}` |" for v in study.variants]
-    designs = {name: runs[0].metrics.get("design") for name, runs in study.results.items() if runs}
+    designs = {name: runs[0].metrics.design for name, runs in study.results.items() if runs}
     if any(designs.values()):
         lines += ["", "Resolved design (the options' \"auto\" values for this scenario):", ""]
         lines += [f"- {name}: `{d}`" for name, d in designs.items() if d]

@@ -14,7 +14,7 @@ import numpy as np
 from . import interrupts
 from . import validation as check
 from .controllers.base import Controller, as_controller, check_scenario, control
-from .metrics import compute_metrics
+from .metrics import RunMetrics, compute_metrics
 from .plants import make_plant
 from .scenario import MAX_STEPS, Scenario
 
@@ -28,7 +28,8 @@ class SimResult:
     plus one simulated step; status (N,) per-step controller status; clipped (N,) whether
     the controller's output lay outside U (or was not finite); non_finite (N,) whether it
     held a NaN or an infinity (the robot stopped instead); metrics: docs/problem.md §5
-    (see ``metrics.json``).
+    (:class:`~trajtrack.metrics.RunMetrics`, read by attribute or as the dict of
+    ``metrics.json``).
     """
 
     controller: str
@@ -42,7 +43,7 @@ class SimResult:
     status: tuple[str, ...]
     clipped: np.ndarray
     non_finite: np.ndarray
-    metrics: dict[str, Any] = field(repr=False)
+    metrics: RunMetrics = field(repr=False)
 
 
 def noise_sequence(scenario: Scenario, seed: int, steps: int) -> np.ndarray:
@@ -82,18 +83,13 @@ def simulate(scenario: Scenario, controller: Controller | Callable[[int, np.ndar
     refs = scenario.ref(np.arange(n + 1))
     counts = Counter(status)
     own, report = ctrl.own_weights, ctrl.report()
-    metrics = {
-        "controller": ctrl.name, "seed": seed, "noise": noise,
-        **compute_metrics(scenario, states, refs, controls, step_time, iter_time),
-        "build_time_s": float(ctrl.build_time_s),
-        "compiled": bool(report["compiled"]),
-        "clipped_controls": int(clipped.sum()),
-        "non_finite_controls": int(bad.sum()),
+    metrics = compute_metrics(
+        scenario, states, refs, controls, step_time, iter_time,
+        controller=ctrl.name, seed=seed, noise=noise, build_time_s=float(ctrl.build_time_s),
+        compiled=bool(report["compiled"]), clipped_controls=int(clipped.sum()), non_finite_controls=int(bad.sum()),
         # every declared status (zeros kept) first, then any other it reported
-        "solver": {s: int(counts.get(s, 0)) for s in dict.fromkeys(ctrl.statuses + tuple(counts))},
-        "controller_weights": None if own is None else own.to_dict(),
-        "design": report.get("design"),
-    }
+        solver={s: int(counts.get(s, 0)) for s in dict.fromkeys(ctrl.statuses + tuple(counts))},
+        controller_weights=None if own is None else own.to_dict(), design=report.get("design"))
     return SimResult(ctrl.name, seed, noise, states, refs, controls, step_time, iter_time,
                      tuple(status), clipped, bad, metrics)
 

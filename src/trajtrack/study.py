@@ -10,7 +10,7 @@ max of each summary metric and the unsafe-run rate with its exact intervals;
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -20,11 +20,12 @@ from .distributed import simulate_many
 from .errors import ConfigError
 from .metrics import unsafe_runs
 from .progress import bar as progress_bar
+from .records import lookup
 from .scenario import Scenario
 from .simulate import SimResult, simulate
 from .statistics import mean_ci, paired, rate_ci, rate_upper
 
-# Metrics summarised per variant, as dotted paths into SimResult.metrics.
+# Metrics summarised per variant, by their dotted names in metrics.json (records.lookup).
 SUMMARY_METRICS = (
     "official.error_trans", "official.error_rot", "official.avg_iter_ms",
     "aligned.error_trans", "aligned.error_rot", "cost", "mean_stage_cost",
@@ -51,11 +52,12 @@ class Variant:
         return controller_class(self.controller)(scenario, **self.options)
 
 
-def flatten(metrics: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Nested metrics as {"official.error_trans": ..., ...}."""
+def flatten(metrics: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Every metric of a run (its RunMetrics or their dict) by dotted name:
+    {"official.error_trans": ..., ...}."""
     out: dict[str, Any] = {}
     for k, v in metrics.items():
-        if isinstance(v, dict):
+        if isinstance(v, Mapping):
             out.update(flatten(v, f"{prefix}{k}."))
         else:
             out[f"{prefix}{k}"] = v
@@ -67,15 +69,14 @@ def summarize(results: Sequence[SimResult]) -> dict[str, Any]:
     return summarize_metrics([r.metrics for r in results])
 
 
-def summarize_metrics(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """Over runs (their metrics dicts): mean with its 95 % bootstrap interval (``low``,
+def summarize_metrics(runs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Over runs (their RunMetrics, or the dicts of metrics.json): mean with its 95 % bootstrap interval (``low``,
     ``high``: statistics.mean_ci), std, min and max of each summary metric; ``unsafe_runs``
     (metrics.is_unsafe) and ``unsafe_rate`` (estimate with its Clopper–Pearson interval and
     ``upper``, the one-sided 95 % upper bound); solver statuses summed."""
-    flat = [flatten(m) for m in runs]
     stats: dict[str, Any] = {}
     for key in SUMMARY_METRICS:
-        x = np.array([f[key] for f in flat], dtype=float)
+        x = np.array([lookup(m, key) for m in runs], dtype=float)
         ci = mean_ci(x) if np.all(np.isfinite(x)) else None
         stats[key] = {"mean": float(x.mean()), "std": float(x.std()), "min": float(x.min()), "max": float(x.max()),
                       "low": ci.low if ci else float("nan"), "high": ci.high if ci else float("nan")}
@@ -96,15 +97,14 @@ def paired_differences(results: dict[str, Sequence[SimResult]],
     """Every pair of variants (a, b) run on the same seeds: for each metric the mean of
     a − b with its 95 % bootstrap interval and the Wilcoxon signed-rank p-value."""
     names = list(results)
-    flat = {name: [flatten(r.metrics) for r in runs] for name, runs in results.items()}
     out = []
     for i, a in enumerate(names):
         for b in names[i + 1:]:
-            fa, fb = flat[a], flat[b]
-            if [r.seed for r in results[a]] != [r.seed for r in results[b]] or len(fa) < 2:
+            ra, rb = results[a], results[b]
+            if [r.seed for r in ra] != [r.seed for r in rb] or len(ra) < 2:
                 continue
-            out.append({"a": a, "b": b, **{key: paired(np.array([f[key] for f in fa]),
-                                                       np.array([f[key] for f in fb])).to_dict()
+            out.append({"a": a, "b": b, **{key: paired(np.array([lookup(r.metrics, key) for r in ra]),
+                                                       np.array([lookup(r.metrics, key) for r in rb])).to_dict()
                                            for key in metrics}})
     return out
 

@@ -29,7 +29,8 @@ from .metrics import is_unsafe, unsafe_steps
 from .progress import bar as progress_bar
 from .scenario import Scenario, Weights
 from .simulate import SimResult, simulate
-from .study import SUMMARY_METRICS, flatten
+from .records import lookup
+from .study import SUMMARY_METRICS
 
 REJECTED = math.inf  # the score of a trial with an unsafe run
 TUNING_SEEDS = 100   # tuning sees seeds 0–99 only; reports use held-out seeds from 1000
@@ -77,7 +78,7 @@ def score(runs: Sequence[SimResult], metric: str) -> tuple[float, float, int]:
     """(score, mean of ``metric``, unsafe steps) over runs; the score is REJECTED if any run
     is unsafe."""
     unsafe = sum(unsafe_steps(r.metrics) for r in runs)
-    value = float(np.mean([flatten(r.metrics)[metric] for r in runs]))
+    value = float(np.mean([lookup(r.metrics, metric) for r in runs]))
     return (REJECTED if any(is_unsafe(r.metrics) for r in runs) else value), value, int(unsafe)
 
 

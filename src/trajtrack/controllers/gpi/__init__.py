@@ -2,7 +2,7 @@
 
 ``GPI(scenario, **options)`` is the controller (options: :class:`GPISettings`);
 ``solve_policy`` the solve API (used by the CLI; options: :class:`SolverSettings`),
-returning a :class:`Solution` with ``stats``, ``save`` and ``load``.
+returning a :class:`Solution` with ``stats`` (:class:`SolveStats`), ``save`` and ``load``.
 """
 
 from .grid import PRESETS, Grid, resolve_grid
@@ -11,7 +11,8 @@ from .model import Factor, Model, build_model, separable_means
 from .policy import GPI
 from .settings import GPISettings, SolverSettings
 from .solve import Solution, gpi, problem_key, solve_policy
+from .stats import SolveStats
 
-__all__ = ["Factor", "GPI", "GPISettings", "Grid", "Model", "PRESETS", "Solution", "SolverSettings", "build_model",
+__all__ = ["Factor", "GPI", "GPISettings", "Grid", "Model", "PRESETS", "Solution", "SolveStats", "SolverSettings", "build_model",
            "cost_vector", "gpi", "problem_key", "resolve_grid", "separable_means", "solve_policy",
            "transition_matrix"]

@@ -46,8 +46,8 @@ class GPI(Controller):
         s = self.settings = GPISettings.make(settings, scenario, **options)
         super().__init__(scenario, s.solver.weights)
         self.solution = solve_policy(scenario, s.solver, cache=s.cache, progress=s.progress, controller=self.name)
-        times = self.solution.stats["time_s"]
-        self.build_time_s = float(times["load"] if self.solution.stats.get("cache") == "hit" else times["solve"])
+        stats = self.solution.stats
+        self.build_time_s = float(stats.time_s.load if stats.cache == "hit" else stats.time_s.solve)
         g = self.solution.grid
         self._nodes = (g.x_nodes, g.y_nodes, g.theta_nodes)
         self._table = self.solution.controls()

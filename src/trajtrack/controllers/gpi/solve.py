@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Iterable
 
@@ -33,19 +33,20 @@ from .kernels import make_kernel
 from .memory import memory_estimate
 from .model import Model, build_model
 from .settings import SolverSettings
+from .stats import MemoryUse, Residual, SolveStats, SolveTimes, Sweeps
 
 # the scenario fields a policy depends on (not steps, x0 or the scenario's weights, which
 # enter through the resolved weights; nor the plant, which enters as the kinematic model)
 POLICY_FIELDS = ("dt", "sigma", "controls", "workspace", "obstacles", "robot_radius", "reference")
 
 
-@dataclass
+@dataclass(frozen=True)
 class Solution:
     """A solved GPI problem.
 
     V (nt, ntheta, nx, ny) float64: the value at every grid state; policy (same shape)
-    int32: flat control index k·nomega + l into (v[k], omega[l]); stats: see
-    :func:`solve_policy`; key: the cache key of the problem that produced it.
+    int32: flat control index k·nomega + l into (v[k], omega[l]); stats: how it was solved
+    (or loaded); key: the cache key of the problem that produced it.
     """
 
     grid: Grid
@@ -54,7 +55,7 @@ class Solution:
     policy: np.ndarray
     v: np.ndarray
     omega: np.ndarray
-    stats: dict[str, Any] = field(default_factory=dict)
+    stats: SolveStats
     key: str = ""
 
     def controls(self) -> np.ndarray:
@@ -64,7 +65,7 @@ class Solution:
 
     def save(self, path: str | Path) -> None:
         """Write to an .npz file atomically (temporary file, then os.replace)."""
-        meta = {"grid": self.grid.to_dict(), "transitions": self.transitions, "stats": self.stats,
+        meta = {"grid": self.grid.to_dict(), "transitions": self.transitions, "stats": self.stats.to_dict(),
                 "key": self.key, "format": _cache.FORMAT_VERSION}
         atomic_write(path, lambda f: np.savez(f, V=self.V, policy=self.policy, v=self.v, omega=self.omega,
                                               meta=np.array(json.dumps(meta, default=float))))
@@ -90,7 +91,7 @@ class Solution:
                 or not np.all(np.isfinite(V)) or policy.min() < 0 or policy.max() >= n_u):
             raise ValueError(f"{path}: inconsistent arrays")
         return cls(grid, meta["transitions"], V, policy.astype(np.int32), arrays["v"], arrays["omega"],
-                   meta["stats"], meta["key"])
+                   SolveStats.from_dict(meta["stats"]), meta["key"])
 
 
 def sweep(kernel, V: np.ndarray, policy: np.ndarray, improve: bool) -> tuple[float, int]:
@@ -113,12 +114,10 @@ def sweep(kernel, V: np.ndarray, policy: np.ndarray, improve: bool) -> tuple[flo
 
 
 def gpi(model: Model, settings: SolverSettings | None = None,
-        progress: bool = True) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+        progress: bool = True) -> tuple[np.ndarray, np.ndarray, Sweeps]:
     """Run GPI on ``model`` from V = 0 with ``settings``' backend, evaluations, tol,
     max_iterations and workers; a sweep whose residual is not finite (V overflowed) ends it,
-    unconverged. Returns (V, policy, stats) with stats keys sweeps {improve, evaluate},
-    residuals [{sweep, kind, residual, changed}], converged, time_s {setup (kernel; for Ray:
-    start-up and actors), improve, evaluate}."""
+    unconverged. Returns (V, policy, how it went)."""
     s = settings or SolverSettings()
     t0 = time.perf_counter()
     if s.backend == "ray":
@@ -129,7 +128,7 @@ def gpi(model: Model, settings: SolverSettings | None = None,
         kernel = make_kernel(s.backend, model)
     V = np.zeros(model.shape)
     policy = np.full(model.shape, -1, dtype=np.int32)
-    history: list[dict[str, Any]] = []
+    history: list[Residual] = []
     times = {"setup": time.perf_counter() - t0, "improve": 0.0, "evaluate": 0.0}
     converged = False
     with progress_bar(s.max_iterations, "gpi", "improvement", progress, leave=False) as bar:
@@ -137,7 +136,7 @@ def gpi(model: Model, settings: SolverSettings | None = None,
             t0 = time.perf_counter()
             delta, changed = sweep(kernel, V, policy, improve=True)
             times["improve"] += time.perf_counter() - t0
-            history.append({"sweep": len(history), "kind": "improve", "residual": delta, "changed": changed})
+            history.append(Residual(len(history), "improve", delta, changed))
             bar.set_postfix(residual=f"{delta:.3g}", changed=changed)
             bar.update(1)
             if not math.isfinite(delta) or (changed == 0 and delta < s.tol):
@@ -146,14 +145,14 @@ def gpi(model: Model, settings: SolverSettings | None = None,
             t0 = time.perf_counter()
             for _ in range(s.evaluations):
                 delta, _ = sweep(kernel, V, policy, improve=False)
-                history.append({"sweep": len(history), "kind": "evaluate", "residual": delta, "changed": 0})
+                history.append(Residual(len(history), "evaluate", delta, 0))
                 if not delta >= s.tol:             # converged, or not finite
                     break
             times["evaluate"] += time.perf_counter() - t0
             if not math.isfinite(delta):
                 break
-    counts = {kind: sum(h["kind"] == kind for h in history) for kind in ("improve", "evaluate")}
-    return V, policy, {"sweeps": counts, "residuals": history, "converged": converged, "time_s": times}
+    counts = {kind: sum(h.kind == kind for h in history) for kind in ("improve", "evaluate")}
+    return V, policy, Sweeps(counts, tuple(history), converged, **times)
 
 
 def problem_key(scenario: Scenario, settings: SolverSettings) -> str:
@@ -178,9 +177,7 @@ def solve_policy(scenario: Scenario, settings: SolverSettings | None = None, *, 
     before anything is allocated. A problem whose costs or value are not finite (a grid too
     large for its weights) raises ConfigError naming ``grid``, and nothing is cached.
 
-    ``Solution.stats``: sweeps, residuals, converged, time_s {precompute, setup, improve,
-    evaluate, jit, solve (precompute + setup + improve + evaluate), load}, memory_bytes
-    {tables, value, explicit_tensor}, explicit_entries, cache ("hit", "miss", "off").
+    ``Solution.stats``: a :class:`~trajtrack.controllers.gpi.stats.SolveStats`.
     """
     s = SolverSettings.make(settings, scenario, **options)
     check.fits_memory("grid", memory_estimate(scenario, s, controller), "this GPI grid")
@@ -199,15 +196,13 @@ def solve_policy(scenario: Scenario, settings: SolverSettings | None = None, *, 
         for what, costs in (("state cost", model.state_cost), ("collision penalty", model.penalty),
                             ("control cost", model.control_cost)):
             _finite(s.grid, what, costs)
-        V, policy, stats = gpi(model, s, progress)
-    _finite(s.grid, "value", V, [h["residual"] for h in stats["residuals"]])
-    t = stats["time_s"]
-    stats["time_s"] = {"precompute": precompute, **t, "jit": jit,
-                       "solve": precompute + t["setup"] + t["improve"] + t["evaluate"]}
-    stats["memory_bytes"] = {"tables": model.nbytes, "value": V.nbytes + policy.nbytes,
-                             "explicit_tensor": model.explicit_bytes}
-    stats["explicit_entries"] = model.explicit_entries
-    stats["cache"] = "miss" if cache else "off"
+        V, policy, run = gpi(model, s, progress)
+    _finite(s.grid, "value", V, [h.residual for h in run.residuals])
+    times = SolveTimes(precompute, run.setup, run.improve, run.evaluate, jit,
+                       solve=precompute + run.setup + run.improve + run.evaluate)
+    stats = SolveStats(run.sweeps, run.residuals, run.converged, times,
+                       MemoryUse(model.nbytes, V.nbytes + policy.nbytes, model.explicit_bytes),
+                       model.explicit_entries, "miss" if cache else "off")
     sol = Solution(s.grid, s.transitions, V, policy, model.v, model.omega, stats, key)
     if folder is not None:
         _store(sol, folder, name)
@@ -239,9 +234,8 @@ def _load_cached(path: Path, key: str) -> Solution | None:
         sol = Solution.load(path, key)
     except ValueError:
         return None  # recompute and overwrite
-    sol.stats = {**sol.stats, "cache": "hit"}
-    sol.stats["time_s"] = {**sol.stats["time_s"], "load": time.perf_counter() - t0}
-    return sol
+    times = replace(sol.stats.time_s, load=time.perf_counter() - t0)
+    return replace(sol, stats=replace(sol.stats, cache="hit", time_s=times))
 
 
 _WARM: set[str] = set()
