@@ -283,3 +283,27 @@ def test_weights_are_parameters_so_a_weight_sweep_builds_once():
     np.testing.assert_array_equal(simulate(sc, fresh, seed=5).states, run_b.states)
     assert not np.array_equal(simulate(sc, a, seed=5).states, run_b.states)          # the weights do act
     assert CEC(sc, horizon=5)._solvers[0].function is not a._solvers[0].function     # another NLP: built anew
+
+
+def test_path_constraints_are_one_object_per_row():
+    """CEC's path rows: per obstacle its centre, nose and midpoint rows, then the four sides;
+    each row is the shape's distance (grown by the robot's radius) less its margin."""
+    import casadi as ca
+
+    from trajtrack.controllers.cec_nlp import Clearance, Points, path_constraints
+    from trajtrack.shapes import Box, Disc
+
+    sc = Scenario(robot_radius=0.1, obstacles=(Disc((-2.0, -2.0), 0.5), Box((1.0, 2.0), (0.6, 0.4), 0.3)))
+    rows = path_constraints(sc, nose=True, midpoint=True)
+    assert [(c.row, c.point) for c in rows] == [(0, "centre"), (0, "nose"), (0, "mid"), (1, "centre"), (1, "nose"),
+                                               (1, "mid"), (2, "centre"), (3, "centre"), (4, "centre"), (5, "centre")]
+    assert all(isinstance(c, Clearance) for c in rows) and rows[6].shape is sc.sides[0]
+    assert len(path_constraints(sc, nose=False, midpoint=False)) == 2 + 4
+    margins, mid = np.arange(12.0).reshape(6, 2) / 100, np.array([[0.03, 0.04], [0.05, 0.06]])
+    p = {"centre": np.array([0.2, -1.0]), "nose": np.array([-1.0, -1.2]), "mid": np.array([0.9, 1.1])}
+    at = Points(1, *(ca.DM(p[k]) for k in ("centre", "nose", "mid")), margins, mid)
+    for c in rows:
+        want = c.shape.distance(p[c.point][None], c.grow)[0] - {"centre": margins[c.row, 1], "nose": margins[c.row, 0],
+                                                                 "mid": mid[c.row % 2, 1]}[c.point]
+        got = float(c.expression(at, squared=False))
+        assert got == pytest.approx(want, abs=1e-2) and got <= want + 1e-12     # a box's smooth form: conservative

@@ -35,7 +35,7 @@ def test_run_simple_writes_metrics_and_figures(tmp_path, capsys):
 def test_gif_has_a_frame_every_other_step(tmp_path, capsys):
     cfg = tmp_path / "short.toml"
     cfg.write_text("steps = 30\n")
-    code, _, err = _run(capsys, "run", "--config", str(cfg), "--gif", "--out", str(tmp_path))
+    code, _, err = _run(capsys, "run", "--controller", "simple", "--config", str(cfg), "--gif", "--out", str(tmp_path))
     assert code == 0, err
     with Image.open(tmp_path / "run.gif") as im:
         assert im.n_frames == 16 and im.size[0] >= 300
@@ -44,7 +44,7 @@ def test_gif_has_a_frame_every_other_step(tmp_path, capsys):
 def test_no_noise_and_config(tmp_path, capsys):
     cfg = tmp_path / "c.toml"
     cfg.write_text('steps = 30\n[reference]\nkind = "circle"\nradius = 1.5\nperiod = 30.0\n')
-    code, _, err = _run(capsys, "run", "--config", str(cfg), "--no-noise", "--out", str(tmp_path / "o"))
+    code, _, err = _run(capsys, "run", "--controller", "simple", "--config", str(cfg), "--no-noise", "--out", str(tmp_path / "o"))
     assert code == 0, err
     m = json.loads((tmp_path / "o" / "metrics.json").read_text())
     assert m["steps"] == 30 and m["noise"] is False
@@ -52,7 +52,7 @@ def test_no_noise_and_config(tmp_path, capsys):
 
 
 def test_controller_options_reach_the_controller(tmp_path, capsys):
-    code, _, err = _run(capsys, "run", "--opt", "k_v=0.0", "--out", str(tmp_path))
+    code, _, err = _run(capsys, "run", "--controller", "simple", "--opt", "k_v=0.0", "--out", str(tmp_path))
     assert code == 0, err
     m = json.loads((tmp_path / "metrics.json").read_text())
     assert m["options"] == {"k_v": 0.0}
@@ -108,7 +108,7 @@ def test_entry_point_has_help_and_no_traceback(tmp_path):
 def test_config_controller_table_sets_defaults_and_opt_overrides(tmp_path, capsys):
     cfg = tmp_path / "c.toml"
     cfg.write_text("steps = 20\n[controller.simple]\nk_v = 0.0\nk_omega = 0.5\n")
-    assert main(["run", "--config", str(cfg), "--opt", "k_omega=0.7", "--out", str(tmp_path / "o")]) == 0
+    assert main(["run", "--controller", "simple", "--config", str(cfg), "--opt", "k_omega=0.7", "--out", str(tmp_path / "o")]) == 0
     m = json.loads((tmp_path / "o" / "metrics.json").read_text())
     assert m["options"] == {"k_v": 0.0, "k_omega": 0.7}
     cfg.write_text("[controller.warp]\nspeed = 1\n")

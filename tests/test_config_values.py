@@ -54,10 +54,10 @@ def _run_refused(tmp_path, capsys, text: str, field: str, *extra: str) -> str:
 @pytest.mark.parametrize("text, field", [
     ("[plant]\nkind = 'mujoco'\n[plant.mujoco]\ntimestep = 1e-9\n", "plant.mujoco.timestep"),
     ("[plant]\nkind = 'mujoco'\n[plant.mujoco]\ntimestep = 2.5e-5\n", "plant.mujoco.timestep"),   # 20,000 a step
-    ("[plant.mujoco]\nchassis_mass = 1e-9\n", "plant.mujoco.chassis_mass"),
-    ("[plant.mujoco]\nkv = 1e9\n", "plant.mujoco.kv"),
-    ("[plant.mujoco]\nwheel_speed_limit = 1e300\n", "plant.mujoco.wheel_speed_limit"),
-    ("[plant.mujoco]\nchassis_size = [0.38, 1e-9, 0.15]\n", "plant.mujoco.chassis_size[1]"),
+    ("[plant]\nkind = 'mujoco'\n[plant.mujoco]\nchassis_mass = 1e-9\n", "plant.mujoco.chassis_mass"),
+    ("[plant]\nkind = 'mujoco'\n[plant.mujoco]\nkv = 1e9\n", "plant.mujoco.kv"),
+    ("[plant]\nkind = 'mujoco'\n[plant.mujoco]\nwheel_speed_limit = 1e300\n", "plant.mujoco.wheel_speed_limit"),
+    ("[plant]\nkind = 'mujoco'\n[plant.mujoco]\nchassis_size = [0.38, 1e-9, 0.15]\n", "plant.mujoco.chassis_size[1]"),
     ("dt = 1e-9\n[reference]\nperiod = 2e-9\n", "dt"),
     ("dt = 1e9\n", "dt"),
 ])
@@ -65,12 +65,17 @@ def test_physical_parameters_are_bounded_from_both_sides(tmp_path, capsys, text,
     _run_refused(tmp_path, capsys, text, field)
 
 
+def test_a_mujoco_table_for_another_plant_is_refused(tmp_path, capsys):
+    for text in ("[plant.mujoco]\nkv = 3.0\n", "[plant]\nkind = 'euler'\n[plant.mujoco]\nkv = 3.0\n"):
+        assert "plant kind is 'euler'" in _run_refused(tmp_path, capsys, text, "plant.mujoco")
+
+
 def test_the_mujoco_substeps_are_bounded_relative_to_dt():
     sc = Scenario().replace(plant="mujoco")
-    mj = sc.mujoco
-    assert sc.replace(dt=0.1, mujoco=dataclasses.replace(mj, timestep=1e-5)).mujoco.timestep == 1e-5  # 10,000
-    with pytest.raises(ConfigError) as exc:
-        sc.replace(mujoco=dataclasses.replace(mj, timestep=1e-5))      # dt 0.5 s: 50,000 physics steps
+    mj = sc.plant_params
+    assert sc.replace(dt=0.1, plant_params=dataclasses.replace(mj, timestep=1e-5)).plant_params.timestep == 1e-5
+    with pytest.raises(ConfigError) as exc:                            # 10,000 physics steps above, 50,000 here
+        sc.replace(plant_params=dataclasses.replace(mj, timestep=1e-5))
     assert exc.value.field == "plant.mujoco.timestep" and "10,000" in exc.value.problem
 
 
@@ -99,7 +104,7 @@ def test_integers_too_large_for_a_float_are_refused_by_name(tmp_path, capsys, te
 
 
 def test_an_option_too_large_for_a_float_is_refused_by_name(tmp_path, capsys):
-    _run_refused(tmp_path, capsys, "", "k_v", "--opt", "k_v=" + "9" * 400)
+    _run_refused(tmp_path, capsys, "", "k_v", "--controller", "simple", "--opt", "k_v=" + "9" * 400)
 
 
 # ---------------------------------------------------------------- seeds

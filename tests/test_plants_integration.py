@@ -38,13 +38,15 @@ needs_mujoco = pytest.mark.skipif(not HAVE_MUJOCO, reason="mujoco is not install
 
 # ---------------------------------------------------------------- plant field
 def test_plant_round_trips_through_dict_and_toml(tmp_path):
-    sc = Scenario(plant="mujoco", mujoco=MujocoParams(kv=3.0), robot_radius=0.2)
+    sc = Scenario(plant="mujoco", plant_params=MujocoParams(kv=3.0), robot_radius=0.2)
     assert Scenario.from_dict(sc.to_dict()) == sc
     path = tmp_path / "s.toml"
     path.write_text(sc.to_toml())
     assert Scenario.from_toml(path) == sc
     assert sc.to_dict()["plant"]["kind"] == "mujoco" and sc.to_dict()["plant"]["mujoco"]["kv"] == 3.0
-    assert "mujoco" not in Scenario().to_dict()["plant"]          # the default model is not written out
+    assert Scenario().to_dict()["plant"] == {"kind": "euler"}    # a plant without parameters writes none
+    assert sc.replace(plant="exact").plant_params is None          # a new plant takes its own defaults
+    assert sc.replace(plant="exact").replace(plant="mujoco").plant_params == MujocoParams()
     assert Scenario.from_dict({"plant": "exact"}).plant == "exact"  # shorthand for [plant] kind = "exact"
     assert Scenario.from_dict({"plant": {"kind": "exact"}}).model == "exact"
     assert Scenario(plant="mujoco").model == "exact" and Scenario().model == "euler"

@@ -17,7 +17,6 @@ from . import validation as check
 from .errors import ConfigError
 from .fileio import dumps_toml, read_toml
 from .plants.spec import PLANTS
-from .plants.params import MujocoParams
 from .references import Lissajous, Reference, reference_from_dict
 from .shapes import Disc, Shape, shape_from_dict, sides
 from .weights import Weights
@@ -25,7 +24,6 @@ from .weights import Weights
 CONTROL_KEYS = ("v_min", "v_max", "omega_min", "omega_max")
 SCENARIO_KEYS = ("dt", "steps", "x0", "sigma", "controls", "workspace", "obstacles", "robot_radius", "reference",
                  "weights", "plant")
-PLANT_KEYS = ("kind", "mujoco")
 # Limits that keep a run's cost within this machine (README "Bad input"): steps of a run and
 # rows of the reference table, each at most a million (minutes of CPU, megabytes of memory).
 MAX_STEPS = 1_000_000
@@ -33,7 +31,6 @@ MAX_PERIOD_STEPS = 1_000_000
 MAX_OBSTACLES = 200          # discs of a scenario (each adds rows to every NLP stage and a GPI mask)
 DT_RANGE = (1e-3, 1e3)       # s: the control step
 LEAST_WIDTH = 1e-3           # m: the workspace's least width
-MAX_SUBSTEPS = 10_000        # MuJoCo physics steps per control step dt
 
 
 Obstacle = Disc   # a disc, under the name the obstacles had before they had shapes
@@ -46,9 +43,12 @@ class Scenario:
     ``workspace`` is (x_min, x_max, y_min, y_max); ``sigma`` the noise standard
     deviations of (x, y, θ) per step; ``steps`` the number of control steps;
     ``robot_radius`` the robot's body, a disc about its centre (a collision is a centre
-    closer than disc radius + robot_radius); ``plant`` what the simulator steps: "euler"
-    (the forward-Euler unicycle), "exact" (the exact unicycle) or "mujoco" (a MuJoCo
-    differential-drive robot with model ``mujoco``), each plus the additive noise.
+    closer than disc radius + robot_radius); ``plant`` what the simulator steps, a
+    registered plant (:data:`~trajtrack.plants.PLANTS`): "euler" (the forward-Euler
+    unicycle), "exact" (the exact unicycle) or "mujoco" (a MuJoCo differential-drive
+    robot), each plus the additive noise; ``plant_params`` that plant's parameters (an
+    instance of its spec's ``params`` class, e.g. MujocoParams; None gives its defaults,
+    and stays None for a plant without parameters).
     """
 
     dt: float = 0.5
@@ -65,12 +65,12 @@ class Scenario:
     weights: Weights = field(default_factory=Weights)
     robot_radius: float = 0.0
     plant: str = "euler"
-    mujoco: MujocoParams = field(default_factory=MujocoParams)
+    plant_params: Any = None
 
     def __post_init__(self) -> None:
         dt = check.number("dt", self.dt, *DT_RANGE, what=f"a time step in [{DT_RANGE[0]:g}, {DT_RANGE[1]:g}] s")
-        check.set_fields(self, plant=check.one_of("plant.kind", self.plant, tuple(PLANTS)),
-                         mujoco=check.instance("plant.mujoco", self.mujoco, MujocoParams))
+        plant = check.one_of("plant.kind", self.plant, tuple(PLANTS))
+        check.set_fields(self, plant=plant, plant_params=PLANTS[plant].params_for(plant, self.plant_params))
         check.set_fields(self, dt=dt, steps=check.integer("steps", self.steps, 1, MAX_STEPS),
                          x0=check.vector("x0", self.x0, 3, (check.coordinate, check.coordinate, check.angle)),
                          **{k: check.finite(f"controls.{k}", getattr(self, k)) for k in CONTROL_KEYS})
@@ -105,19 +105,9 @@ class Scenario:
                                                   f"got {self.reference.period:g} s")
         self._check_geometry()
         self._check_start()
-        if self.plant == "mujoco":
-            self._check_substeps()
-
-    def _check_substeps(self) -> None:
-        """The MuJoCo physics step divides dt into at most MAX_SUBSTEPS steps."""
-        dt, h = self.dt, self.mujoco.timestep
-        n = dt / h
-        if abs(n - round(n)) > 1e-9 * max(1.0, n):
-            raise ConfigError("plant.mujoco.timestep", f"must divide dt = {dt:g} s, got {h:g} s")
-        if round(n) > MAX_SUBSTEPS:
-            raise ConfigError("plant.mujoco.timestep", f"must be at least dt / {MAX_SUBSTEPS:,} = "
-                                                       f"{dt / MAX_SUBSTEPS:g} s (at most {MAX_SUBSTEPS:,} "
-                                                       f"physics steps a control step), got {h:g} s")
+        hook = getattr(self.plant_params, "check", None)
+        if callable(hook):
+            hook(self)
 
     def _check_controls(self, ws: tuple[float, ...]) -> None:
         """Ordered bounds, and finite in a physical sense: a step at full speed may not cross
@@ -196,7 +186,11 @@ class Scenario:
         return np.array([self.v_max, self.omega_max])
 
     def replace(self, **changes: Any) -> "Scenario":
-        """A copy with some fields changed (validated again)."""
+        """A copy with some fields changed (validated again). A new ``plant`` without
+        ``plant_params`` takes the new plant's default parameters."""
+        new = changes.get("plant", self.plant)
+        if "plant_params" not in changes and not (isinstance(new, str) and new == self.plant):
+            changes["plant_params"] = None
         return dataclasses.replace(self, **changes)
 
     # ---------------------------------------------------------------- files
@@ -229,8 +223,8 @@ class Scenario:
         if "weights" in data:
             changes["weights"] = Weights.from_dict(check.table("weights", data["weights"]), base.weights)
         if "plant" in data:
-            changes.update(_plant_from(data["plant"]))
-        return dataclasses.replace(base, **changes)
+            changes.update(_plant_from(data["plant"], base))
+        return base.replace(**changes)
 
     @classmethod
     def from_toml(cls, path: str | Path) -> "Scenario":
@@ -256,11 +250,11 @@ class Scenario:
         }
 
     def _plant_dict(self) -> dict[str, Any]:
-        """The ``[plant]`` table: ``kind``, and the ``[plant.mujoco]`` model where it is
-        used or differs from the default."""
+        """The ``[plant]`` table: ``kind``, and the ``[plant.<kind>]`` parameters where the
+        plant has them."""
         out: dict[str, Any] = {"kind": self.plant}
-        if self.plant == "mujoco" or self.mujoco != MujocoParams():
-            out["mujoco"] = self.mujoco.to_dict()
+        if self.plant_params is not None:
+            out[self.plant] = self.plant_params.to_dict()
         return out
 
     def to_toml(self) -> str:
@@ -268,14 +262,20 @@ class Scenario:
         return dumps_toml(self.to_dict())
 
 
-def _plant_from(raw: Any) -> dict[str, Any]:
-    """Scenario fields from ``plant = "KIND"`` or a ``[plant]`` table (``kind`` and an
-    optional ``[plant.mujoco]`` table of :class:`MujocoParams`)."""
+def _plant_from(raw: Any, base: Scenario) -> dict[str, Any]:
+    """Scenario fields from ``plant = "KIND"`` or a ``[plant]`` table: ``kind`` (default
+    ``base``'s) and the ``[plant.<kind>]`` table its spec's ``params`` class reads (the
+    defaults overridden by its keys)."""
     if isinstance(raw, str):
         return {"plant": raw}
     table = check.table("plant", raw)
-    check.known_keys("plant", table, PLANT_KEYS)
-    out = {"plant": table["kind"]} if "kind" in table else {}
-    if "mujoco" in table:
-        out["mujoco"] = MujocoParams.from_dict(table["mujoco"])
+    kind = check.one_of("plant.kind", table.get("kind", base.plant), tuple(PLANTS))
+    for key in table:
+        if key not in ("kind", kind) and key in PLANTS:
+            raise ConfigError(f"plant.{check.key_name(key)}", f"is the table of plant {key!r}, but the plant kind "
+                                                             f"is {kind!r} (set [plant] kind = {key!r} to use it)")
+    out: dict[str, Any] = {"plant": kind}
+    if kind in table:
+        out["plant_params"] = PLANTS[kind].read_params(kind, table[kind])
+    check.known_keys("plant", table, ("kind", kind) if PLANTS[kind].params is not None else ("kind",))
     return out

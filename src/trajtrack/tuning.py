@@ -21,7 +21,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from . import interrupts, validation as check
-from .controllers import REGISTRY, check_options, controller_class, make_controller, option_names
+from .controllers import DEFAULT, REGISTRY, check_options, controller_class, make_controller, option_names
 from .cluster import connect
 from .errors import ConfigError
 from .fileio import atomic_write, dumps_toml, jsonable
@@ -116,7 +116,7 @@ class TuneResult:
         return header + dumps_toml({**scenario.to_dict(), "controller": {self.controller: opts}})
 
 
-def tune_controller(scenario: Scenario, controller: str = "cec", metric: str = "aligned.error_trans",
+def tune_controller(scenario: Scenario, controller: str = DEFAULT, metric: str = "aligned.error_trans",
                     samples: int = 16, seeds: int = 3, seed: int = 0, options: dict[str, Any] | None = None,
                     address: str | None = None, progress: bool = True) -> TuneResult:
     """Search the cost weights of ``controller`` and its :func:`tuning_space` with Ray Tune.

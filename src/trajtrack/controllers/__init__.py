@@ -9,7 +9,7 @@ from typing import Any
 
 from ..scenario import Scenario
 from .base import Controller, FunctionController, as_controller, check_scenario
-from .registry import REGISTRY, check_name, check_options, controller_class, option_names, register, settings_of
+from .registry import DEFAULT, REGISTRY, check_name, check_options, controller_class, option_names, register, settings_of
 
 _LAZY = {"SimpleController": ".simple", "CEC": ".cec", "GPI": ".gpi", "Hybrid": ".hybrid"}
 
@@ -29,6 +29,6 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-__all__ = ["CEC", "Controller", "FunctionController", "GPI", "Hybrid", "REGISTRY", "SimpleController", "as_controller",
+__all__ = ["CEC", "DEFAULT", "Controller", "FunctionController", "GPI", "Hybrid", "REGISTRY", "SimpleController", "as_controller",
            "check_name", "check_scenario", "check_options", "controller_class", "make_controller", "option_names",
            "register", "settings_of"]

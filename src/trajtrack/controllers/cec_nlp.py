@@ -1,10 +1,12 @@
-"""CEC's NLP, stage by stage: the Euler successor, the path rows with their margin
-parameters (centre, nose and midpoint of each step against every obstacle; the
-workspace's sides), the optional risk cost, and the solvers' options (docs/problem.md §4)."""
+"""CEC's NLP, stage by stage: the successor, the path rows (:class:`Clearance` objects: the
+centre, nose and midpoint of each step against every obstacle, and the workspace's
+sides, each with its margin parameter), the optional risk cost, and the solvers'
+options (docs/problem.md §4)."""
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
@@ -12,40 +14,92 @@ import numpy as np
 
 from ..dynamics import casadi_step, wrap
 from ..scenario import Scenario
+from ..shapes import Shape
 from .settings import Settings
+
+
+@dataclass(frozen=True)
+class Points:
+    """The points of stage k a path row reads, each indexed [0], [1] for x, y: the successor's
+    ``centre``, its ``nose`` and the step's ``mid``-point; the margin parameters ``margins``
+    (obstacles then sides, × T) and ``mid_margins`` (obstacles × T)."""
+
+    k: int
+    centre: Any
+    nose: Any
+    mid: Any
+    margins: Any
+    mid_margins: Any
+
+
+@dataclass(frozen=True)
+class Clearance:
+    """A path row: ``shape``'s clearance (grown by ``grow`` m, the robot's radius) at one
+    ``point`` of a stage ("centre", "nose" or "mid") less its margin, row ``row`` of the
+    margin parameters: margins[row, k] at the centre, the first stage's margins[row, 0] at
+    the nose (the reaction margin), mid_margins[row, k] at the midpoint. ``offset``: the
+    margin is taken off the clearance at no margin (a workspace side, whose clearance is
+    that difference), so the row and the risk cost share that expression."""
+
+    shape: Shape
+    row: int
+    point: str
+    grow: float
+    offset: bool = False
+
+    def free(self, at: Points) -> Any:
+        """The clearance at no margin (the exact form: the risk cost's)."""
+        p = getattr(at, self.point)
+        return self.shape.clearance(p[0], p[1], self.grow, 0.0, ca.sqrt)
+
+    def expression(self, at: Points, squared: bool, free: Any = None) -> Any:
+        """The row at stage ``at`` (≥ 0 when clear; ``squared``: the squared-distance form);
+        ``free``: :meth:`free`, where it is built already."""
+        if self.point == "mid":
+            margin = at.mid_margins[self.row, at.k]
+        else:
+            margin = at.margins[self.row, 0 if self.point == "nose" else at.k]
+        if self.offset:
+            return (self.free(at) if free is None else free) - margin
+        p = getattr(at, self.point)
+        return self.shape.clearance(p[0], p[1], self.grow, margin, ca.sqrt, squared)
+
+
+def path_constraints(sc: Scenario, nose: bool, midpoint: bool) -> tuple[Clearance, ...]:
+    """CEC's path rows on ``sc``: per obstacle its centre row, then its nose and midpoint rows
+    (with ``nose``, ``midpoint``); then each side of the workspace at the centre."""
+    rows: list[Clearance] = []
+    points = ("centre",) + ("nose",) * nose + ("mid",) * midpoint
+    for i, shape in enumerate(sc.obstacles):
+        rows += [Clearance(shape, i, point, sc.robot_radius) for point in points]
+    n = len(sc.obstacles)
+    return (*rows, *(Clearance(side, n + j, "centre", 0.0, offset=True) for j, side in enumerate(sc.sides)))
 
 
 def stage_rows(s: Settings, sc: Scenario, k: int, x: ca.SX, u: ca.SX, *, margins: Any, mid_margins: Any,
                nose: float, nose_speed: float, spread: float) -> tuple[ca.SX, list, Any]:
     """Stage k (x (3,), u) of a CEC with settings ``s``: the successor under the scenario's
     kinematic model (``sc.model``: Euler, or exact for the exact and MuJoCo plants), its
-    path rows (≥ 0 when clear, slack added) with the margins (m) ``margins`` (obstacles then
-    sides, × T) and ``mid_margins`` (the steps' midpoints, obstacles × T), parameters or
-    numbers, and its risk cost λ·Σ_i Φ(−c_i/σ_k), σ_k = ``spread`` (m).
+    path rows (:func:`path_constraints`, ≥ 0 when clear, slack added) with the margins (m)
+    ``margins`` (obstacles then sides, × T) and ``mid_margins`` (the steps' midpoints,
+    obstacles × T), parameters or numbers, and its risk cost λ·Σ_i Φ(−c_i/σ_k) over the
+    centre's clearances c_i, σ_k = ``spread`` (m).
 
     The nose point p + L(cos θ, sin θ), L = ``nose`` (m), keeps the first-stage margin
     margins[:, 0] (shortened to nothing at ``nose_speed`` m/s, 0: a fixed nose): facing an
     obstacle the centre keeps L more, tangent to it none (risk.reaction_nose)."""
-    M, MM = margins, mid_margins
     nxt = casadi_step(x, u, sc.dt, sc.model)
-    squared = s.obstacle_form == "squared"
-    rr, n = sc.robot_radius, len(sc.obstacles)
     length = nose * ca.fmax(0.0, 1.0 - u[0] / nose_speed) if nose_speed > 0 else nose
-    nose_pt = nxt[:2] + length * ca.vertcat(ca.cos(nxt[2]), ca.sin(nxt[2]))
-    mid = 0.5 * (x[:2] + nxt[:2])
-    rows = []
-    for i, shape in enumerate(sc.obstacles):
-        rows.append(shape.clearance(nxt[0], nxt[1], rr, M[i, k], ca.sqrt, squared))
-        if nose:
-            rows.append(shape.clearance(nose_pt[0], nose_pt[1], rr, M[i, 0], ca.sqrt, squared))
-        if s.midpoint:
-            rows.append(shape.clearance(mid[0], mid[1], rr, MM[i, k], ca.sqrt, squared))
-    walls = [side.clearance(nxt[0], nxt[1], 0.0, 0.0) for side in sc.sides]
-    rows += [d - M[n + j, k] for j, d in enumerate(walls)]
-    risk = 0
-    if s.risk_weight:
-        clear = [shape.clearance(nxt[0], nxt[1], rr, 0.0, ca.sqrt) for shape in sc.obstacles] + walls
-        risk = s.risk_weight * sum(0.5 * (1.0 + ca.erf(-q / (spread * math.sqrt(2.0)))) for q in clear)
+    at = Points(k, (nxt[0], nxt[1]), nxt[:2] + length * ca.vertcat(ca.cos(nxt[2]), ca.sin(nxt[2])),
+                0.5 * (x[:2] + nxt[:2]), margins, mid_margins)
+    squared = s.obstacle_form == "squared"
+    rows, clear = [], []
+    for c in path_constraints(sc, bool(nose), s.midpoint):
+        priced = bool(s.risk_weight) and c.point == "centre"
+        free = c.free(at) if priced or c.offset else None
+        rows.append(c.expression(at, squared, free))
+        clear += [free] if priced else []
+    risk = s.risk_weight * sum(0.5 * (1.0 + ca.erf(-q / (spread * math.sqrt(2.0)))) for q in clear) if clear else 0
     slack = u[2] if s.soft else 0
     return nxt, [row + slack for row in rows], risk
 

@@ -140,6 +140,7 @@ class _Registry(dict):
 
 REGISTRY: dict[str, type] = _Registry(simple=".simple:SimpleController", cec=".cec:CEC", gpi=".gpi:GPI",
                                      hybrid=".hybrid:Hybrid")
+DEFAULT = "cec"   # the controller a command runs or tunes when none is named
 
 
 def register(name: str, cls: type | str, replace: bool = False) -> None:

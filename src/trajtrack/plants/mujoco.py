@@ -231,5 +231,5 @@ class MujocoPlant:
 
 
 def mujoco_plant(scenario: Any) -> MujocoPlant:
-    """The MuJoCo plant of ``scenario``: its ``mujoco`` parameters, ``dt``, obstacles and ``x0``."""
-    return MujocoPlant(scenario.mujoco, scenario.dt, scenario.obstacles, scenario.x0)
+    """The MuJoCo plant of ``scenario``: its ``plant_params`` (MujocoParams), ``dt``, obstacles and ``x0``."""
+    return MujocoPlant(scenario.plant_params, scenario.dt, scenario.obstacles, scenario.x0)

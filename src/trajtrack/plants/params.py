@@ -22,6 +22,7 @@ RANGES: dict[str, tuple[float, float]] = {
     "friction": (0.01, 10.0), "caster_radius": (0.001, 5.0), "caster_friction": (0.0001, 10.0),
     "kv": (1e-4, 1e4), "torque_limit": (1e-3, 1e5), "wheel_speed_limit": (0.01, 1e4), "timestep": (1e-5, 0.02),
 }
+MAX_SUBSTEPS = 10_000        # physics steps per control step dt
 
 
 def _f(name: str) -> str:
@@ -100,6 +101,17 @@ class MujocoParams:
         if self.caster_friction > self.friction:
             raise ConfigError(_f("caster_friction"), f"must not exceed friction ({self.friction:g}), "
                                                      f"got {self.caster_friction:g}")
+
+    def check(self, scenario: Any) -> None:
+        """ConfigError naming ``plant.mujoco.timestep`` unless the physics step divides the
+        scenario's dt (s) into at most MAX_SUBSTEPS steps."""
+        dt, h = scenario.dt, self.timestep
+        n = dt / h
+        if abs(n - round(n)) > 1e-9 * max(1.0, n):
+            raise ConfigError(_f("timestep"), f"must divide dt = {dt:g} s, got {h:g} s")
+        if round(n) > MAX_SUBSTEPS:
+            raise ConfigError(_f("timestep"), f"must be at least dt / {MAX_SUBSTEPS:,} = {dt / MAX_SUBSTEPS:g} s "
+                                              f"(at most {MAX_SUBSTEPS:,} physics steps a control step), got {h:g} s")
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "MujocoParams":

@@ -19,14 +19,20 @@ class Residual(Record):
 
 
 @dataclass(frozen=True)
-class Sweeps(Record):
-    """GPI's iteration (:func:`~trajtrack.controllers.gpi.solve.gpi`): ``sweeps`` {improve,
-    evaluate} counts, ``residuals`` per sweep, ``converged``, and the seconds of ``setup``
-    (the kernel; for Ray: start-up and actors), ``improve`` and ``evaluate``."""
+class Iteration(Record):
+    """How GPI's iteration went: ``sweeps`` {improve, evaluate} counts, ``residuals`` per
+    sweep, ``converged``."""
 
     sweeps: dict[str, int]
     residuals: tuple[Residual, ...]
     converged: bool
+
+
+@dataclass(frozen=True)
+class Sweeps(Iteration):
+    """GPI's iteration (:func:`~trajtrack.controllers.gpi.solve.gpi`) and the seconds of
+    ``setup`` (the kernel; for Ray: start-up and actors), ``improve`` and ``evaluate``."""
+
     setup: float
     improve: float
     evaluate: float
@@ -58,14 +64,11 @@ class MemoryUse(Record):
 
 
 @dataclass(frozen=True)
-class SolveStats(Record):
-    """A solution's statistics: ``sweeps`` {improve, evaluate}, ``residuals``, ``converged``,
-    ``time_s``, ``memory_bytes``, ``explicit_entries`` (the nonzero transitions an explicit
-    tensor would hold) and ``cache`` ("hit", "miss" or "off")."""
+class SolveStats(Iteration):
+    """A solution's statistics: its iteration, ``time_s``, ``memory_bytes``,
+    ``explicit_entries`` (the nonzero transitions an explicit tensor would hold) and
+    ``cache`` ("hit", "miss" or "off")."""
 
-    sweeps: dict[str, int]
-    residuals: tuple[Residual, ...]
-    converged: bool
     time_s: SolveTimes
     memory_bytes: MemoryUse
     explicit_entries: int
