@@ -29,7 +29,7 @@ ROWS: list[tuple[int, list[str | None]]] = [
     (0, ["fileio", "references", "weights", "shapes", "shapes.box", "shapes.disc", "shapes.side", "shapes.shape", "validation",
          "records", "errors"]),
     (0, ["problem", "scenario", "plants.spec", "plants.mujoco", "plants.kinematic", "dynamics", "plants.params"]),
-    (1, ["metrics", "plants", "progress", "interrupts", "cluster", "statistics", "artefacts"]),
+    (1, ["scenarios", "bound", "metrics", "plants", "progress", "interrupts", "cluster", "statistics", "artefacts"]),
     (2, ["controllers.value_kernel", "controllers.compiled", "controllers.base", "controllers.settings",
          "controllers.risk", "controllers.route"]),
     (2, ["controllers.gpi.settings", "controllers.gpi.distributed", "controllers.gpi.kernels", "controllers.gpi.model",

@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Iterator, Sequence
 
 from . import interrupts
 from .errors import ConfigError
@@ -62,12 +63,10 @@ def _out_file(args: argparse.Namespace, default: str | None) -> Path | None:
 
 
 def _caches(controller: str) -> bool:
-    """Whether the controller's settings have a ``cache`` option (what --no-cache turns off)."""
-    from .controllers import settings_of
-    from .validation import field_names
+    """Whether the controller names a ``cache`` option (what --no-cache turns off)."""
+    from .controllers import option_names
 
-    settings = settings_of(controller, "--controller")
-    return settings is not None and "cache" in field_names(settings)
+    return "cache" in (option_names(controller, "--controller") or ())
 
 
 def _begin(args: argparse.Namespace) -> None:
@@ -219,3 +218,69 @@ def _rounded(value: Any) -> Any:
     if isinstance(value, dict):
         return {k: _rounded(v) for k, v in value.items()}
     return [_rounded(v) for v in value] if isinstance(value, list) else value
+
+
+def cmd_bound(args: argparse.Namespace) -> int:
+    import json
+    import math
+
+    from .bound import lower_bound
+    from .experiments import load_config
+
+    scenario, _ = load_config(args.config)
+    interrupts.phase("work")
+    with _flags("margin", "cell"):
+        bound = lower_bound(scenario, args.margin, args.cell)
+    if args.json:   # JSON has no infinity: where no path exists, the numbers are null
+        print(json.dumps({k: None if isinstance(v, float) and not math.isfinite(v) else v
+                          for k, v in bound.to_dict().items()}))
+        return 0
+    print(f"bound: {bound.per_step:.4f} m a step (mean over steps 1..{bound.steps}; margin {bound.margin:g} m, "
+          f"cell {bound.cell:g} m) on {args.config or 'the default scenario'}")
+    return 0
+
+
+@contextmanager
+def _flags(*names: str) -> Iterator[None]:
+    """A ConfigError naming one of ``names`` names its flag (``--name``) instead."""
+    try:
+        yield
+    except ConfigError as exc:
+        if exc.field in names:
+            raise ConfigError(f"--{exc.field}", exc.problem) from None
+        raise
+
+
+def cmd_scenario_random(args: argparse.Namespace) -> int:
+    from .fileio import atomic_write, check_output_file
+    from .scenarios import Family, draw
+
+    family = Family() if args.family is None else Family.from_toml(args.family)
+    out = check_output_file(args.out or f"runs/map-{args.seed}.toml", "--out")
+    picture = check_output_file(out.with_suffix(".png"), "--out")
+    interrupts.phase("work")
+    drawn = draw(args.seed, family)
+    sc = drawn.scenario
+    atomic_write(out, sc.to_toml())
+    _map_figure(drawn, picture, f"map seed {args.seed}")
+    reasons = ", ".join(f"{drawn.reasons.count(r)} {r}" for r in sorted(set(drawn.reasons)))
+    print(f"scenario random --seed {args.seed}: {type(sc.reference).__name__} of period {sc.reference.period:g} s, "
+          f"{len(sc.obstacles)} obstacles, robot radius {sc.robot_radius:.3g} m, {sc.plant} plant; "
+          f"rejected draws: {drawn.rejected}" + (f" ({reasons})" if reasons else ""))
+    print(f"wrote {out}, {picture}")
+    return 0
+
+
+def _map_figure(drawn, path: Path, title: str) -> None:
+    """The map (workspace, obstacles, reference), its start and the check's path."""
+    import matplotlib.pyplot as plt
+
+    from .plots import draw_robot, draw_scene, save_figure
+
+    fig, ax = plt.subplots(figsize=(6, 6))
+    draw_scene(ax, drawn.scenario)
+    ax.plot(*drawn.witness.path.T, "-", lw=1.0, color="tab:blue", label="the check's path", zorder=4)
+    draw_robot(ax, drawn.scenario, drawn.scenario.x0, "tab:green")
+    ax.set_title(f"{title}: {drawn.rejected} rejected draws")
+    ax.legend(loc="upper right", fontsize=8)
+    save_figure(fig, path)

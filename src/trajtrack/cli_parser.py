@@ -8,7 +8,8 @@ import argparse
 from typing import Any
 
 from . import __version__
-from .cli_commands import cmd_compare, cmd_gpi_solve, cmd_options, cmd_run, cmd_sweep, cmd_tune
+from .cli_commands import (cmd_bound, cmd_compare, cmd_gpi_solve, cmd_options, cmd_run, cmd_scenario_random,
+                           cmd_sweep, cmd_tune)
 from .errors import ConfigError
 
 
@@ -79,15 +80,15 @@ def _add_options(sub) -> None:
 
 def _add_run(sub) -> None:
     """The ``run`` command."""
-    from .controllers import REGISTRY
+    from .controllers import DEFAULT, REGISTRY
     from .validation import MOST_SEED
 
     p = sub.add_parser("run", help="simulate one controller on a scenario and write its metrics and figures",
                        description="Simulate one closed-loop run and write metrics.json, trajectory.png, "
                                    "errors.png (and run.gif with --gif) into --out.")
-    p.add_argument("--controller", default="simple", metavar="NAME",
+    p.add_argument("--controller", default=DEFAULT, metavar="NAME",
                    help=f"controller to run: {', '.join(REGISTRY)}, or your own as module:Class or "
-                        "path/to/file.py:Class (default: simple)")
+                        f"path/to/file.py:Class (default: {DEFAULT})")
     _add_scenario_flags(p)
     p.add_argument("--seed", type=_integer(0, MOST_SEED), default=0,
                    help="noise seed, an integer >= 0 (default: 0)")
@@ -101,14 +102,19 @@ def _add_run(sub) -> None:
     p.set_defaults(func=cmd_run)
 
 
+def _tools(sub, name: str, help: str, description: str):
+    """A command ``name`` of subcommands (``trajtrack NAME COMMAND``); returns their subparsers."""
+    group = sub.add_parser(name, help=help, description=description)
+    tools = group.add_subparsers(dest=f"{name}_command", metavar="COMMAND", parser_class=_Parser)
+    tools.required = True
+    return tools
+
+
 def _add_gpi(sub) -> None:
     """The ``gpi solve`` command."""
     from .cluster import MOST_WORKERS
 
-    gp = sub.add_parser("gpi", help="GPI tools: solve a policy ahead of time",
-                        description="Generalized policy iteration tools.")
-    gsub = gp.add_subparsers(dest="gpi_command", metavar="COMMAND", parser_class=_Parser)
-    gsub.required = True
+    gsub = _tools(sub, "gpi", "GPI tools: solve a policy ahead of time", "Generalized policy iteration tools.")
     p = gsub.add_parser("solve", help="solve (or load from the cache) a GPI policy and print its statistics",
                         description="Solve the GPI problem of a scenario and print sweeps, residuals, times and "
                                     "memory. The solution goes to the cache (see TRAJTRACK_CACHE_DIR) that "
@@ -169,6 +175,7 @@ def _add_sweep(sub) -> None:
 
 def _add_tune(sub) -> None:
     """The ``tune`` command."""
+    from .controllers import DEFAULT
     from .tuning import TUNING_SEEDS
     from .validation import MOST_RUNS, MOST_SEED
 
@@ -178,9 +185,9 @@ def _add_tune(sub) -> None:
                                    "score each "
                                    "trial on K seeds, reject any trial with an unsafe run, print the best and "
                                    "write it as a scenario TOML.")
-    p.add_argument("--controller", default="cec", metavar="NAME",
-                   help="controller to tune, one that declares a tuning space: cec, gpi, hybrid, or your own "
-                        "(default: cec)")
+    p.add_argument("--controller", default=DEFAULT, metavar="NAME",
+                   help="controller to tune (its cost weights and the options its tuning space declares), "
+                        f"or your own as module:Class (default: {DEFAULT})")
     p.add_argument("--metric", default="aligned.error_trans", help="metric to minimise (default: aligned.error_trans)")
     p.add_argument("--samples", type=_integer(1, MOST_RUNS), default=16, metavar="N",
                    help=f"number of trials (default: 16; at most {MOST_RUNS:,})")
@@ -195,6 +202,44 @@ def _add_tune(sub) -> None:
     p.set_defaults(func=cmd_tune)
 
 
+def _number(text: str) -> float | str:
+    """An argparse type: a number where the text reads as one (else the text, which the
+    command refuses in validation's words, naming the flag)."""
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def _add_bound(sub) -> None:
+    """The ``bound`` command."""
+    p = sub.add_parser("bound", help="print the noise-free lower bound on a scenario's mean per-step error",
+                       description="Dynamic programming over a grid of positions: no path that keeps --margin m "
+                                   "off every obstacle (grown by the robot's radius) and the workspace border at "
+                                   "its samples, and moves at most v_max*dt a step, has a smaller mean distance "
+                                   "to the reference over steps 1..N (trajtrack.bound.lower_bound).")
+    p.add_argument("--config", metavar="FILE", help="scenario TOML file (default: the default scenario)")
+    p.add_argument("--margin", type=_number, default=0.0, metavar="M", help="clearance kept, m (default: 0)")
+    p.add_argument("--cell", type=_number, default=0.025, metavar="C", help="grid cell, m (default: 0.025)")
+    p.add_argument("--json", action="store_true", help="print the bound as JSON")
+    p.set_defaults(func=cmd_bound)
+
+
+def _add_scenario(sub) -> None:
+    """The ``scenario random`` command."""
+    from .validation import MOST_SEED
+
+    ssub = _tools(sub, "scenario", "scenario tools: draw a random well-posed map", "Scenario tools.")
+    p = ssub.add_parser("random", help="draw a well-posed map of the scenario family",
+                        description="Draw the map of --seed from the scenario family (trajtrack.scenarios), "
+                                    "drawing again where it is not well-posed; write it as TOML to --out and "
+                                    "its picture beside it (.png), and print the rejected draws.")
+    p.add_argument("--seed", type=_integer(0, MOST_SEED), default=0, help="map seed, an integer >= 0 (default: 0)")
+    p.add_argument("--out", metavar="FILE", help="output TOML (default: runs/map-<seed>.toml)")
+    p.add_argument("--family", metavar="FILE", help="family TOML file overriding the family's parameters")
+    p.set_defaults(func=cmd_scenario_random)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every command."""
     parser = _Parser(prog="trajtrack", formatter_class=argparse.RawDescriptionHelpFormatter, description=(
@@ -207,11 +252,14 @@ def build_parser() -> argparse.ArgumentParser:
         "  trajtrack gpi solve --grid fine                solve and cache a GPI policy\n"
         "  trajtrack tune --controller cec --samples 32   Ray Tune search of the cost weights\n"
         "  trajtrack options cec                          CEC's options, defaults and resolved values\n"
+        "  trajtrack scenario random --seed 3             a well-posed random map, runs/map-3.toml and .png\n"
+        "  trajtrack bound --config runs/map-3.toml       its noise-free lower bound (m a step)\n"
         "Each COMMAND has its own --help."))
     parser.add_argument("--version", action="version", version=f"trajtrack {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
 
-    for add in (_add_run, _add_gpi, _add_compare, _add_sweep, _add_tune, _add_options):
+    for add in (_add_run, _add_gpi, _add_compare, _add_sweep, _add_tune, _add_options, _add_bound,
+                _add_scenario):
         add(sub)
     return parser
