@@ -168,3 +168,41 @@ def test_the_report_says_each_variants_resolved_design(tmp_path):
     line = next(x for x in text.splitlines() if x.startswith("- cec: "))
     assert "'routed': True" in line and "'cap_steps': 5" in line
     assert not any(x.startswith("- simple: ") for x in text.splitlines())      # no design, no line
+
+
+@pytest.mark.parametrize("options, idle", [
+    ({"margin": 0.3}, "margin"),                                   # the default risk sets the margins
+    ({"risk": None, "margin_base": 0.1}, "margin_base"),           # no risk tube: its base does nothing
+    ({"retry": False, "retry_max_iter": 80}, "retry_max_iter"),
+    ({"soft": False, "slack_weight": 1e3}, "slack_weight"),
+    ({"nose": 0.0, "nose_speed": 0.5}, "nose_speed"),
+    ({"route": False, "route_speed": 0.5}, "route_speed"),
+])
+def test_an_option_the_others_switch_off_is_warned_of(options, idle):
+    with pytest.warns(UserWarning, match=f"cec option {idle} has no effect"):
+        settings = CECSettings.make(**options)
+    assert idle in settings.idle()
+
+
+def test_options_that_take_effect_are_not_warned_of(recwarn):
+    CECSettings.make(risk=None, margin=0.3, horizon=8, nose=0.1, nose_speed=0.5)
+    assert not [w for w in recwarn if issubclass(w.category, UserWarning)]
+    assert CECSettings().idle() == {"margin": CECSettings().idle()["margin"]}   # only margin under the default risk
+
+
+def test_opt_takes_tables_and_dotted_keys_over_the_files_table(tmp_path, capsys):
+    """``--opt weights.Q=[16,16]`` sets one key of the weights table, over the scenario file's
+    [controller.cec] table; ``--opt 'weights={...}'`` a whole table."""
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[controller.cec]\nhorizon = 8\nweights = { q = 0.5 }\n")
+    assert main(["options", "cec", "--config", str(cfg), "--opt", "weights.Q=[16, 16]", "--json"]) == 0
+    rows = {r["name"]: r for r in json.loads(capsys.readouterr().out)}
+    assert rows["weights"]["value"]["Q"] == [16.0, 16.0] and rows["weights"]["value"]["q"] == 0.5
+    assert rows["horizon"]["value"] == 8
+    assert main(["options", "cec", "--opt", "weights={Q=[2.0, 3.0], R=[0.01, 0.01]}", "--json"]) == 0
+    rows = {r["name"]: r for r in json.loads(capsys.readouterr().out)}
+    assert rows["weights"]["value"]["Q"] == [2.0, 3.0] and rows["weights"]["value"]["R"] == [0.01, 0.01]
+    assert main(["options", "cec", "--opt", "weights.Q=[1, 2, 3]"]) == 2
+    assert "weights.Q" in capsys.readouterr().err
+    assert main(["options", "cec", "--opt", "horizon=8", "--opt", "horizon.x=1"]) == 2
+    assert "--opt: horizon is given a value and keys" in capsys.readouterr().err

@@ -63,10 +63,16 @@ def test_tune_cec_writes_a_config_that_run_accepts(local_ray, tmp_path, capsys):
     cfg.write_text("steps = 40\n")
     out = tmp_path / "best.toml"
     code = main(["tune", "--controller", "cec", "--samples", "3", "--seeds", "1", "--config", str(cfg),
-                 "--out", str(out)])
+                 "--held-out", "2", "--out", str(out)])
     assert code == 0, capsys.readouterr().err
     printed = capsys.readouterr().out
-    assert "best mean aligned.error_trans" in printed
+    rows = {line.split(" aligned")[0].strip(): line for line in printed.splitlines() if "aligned.error_trans =" in line}
+    assert set(rows) == {"best", "defaults", "best, held-out", "defaults, held-out"}, printed
+    assert "seeds 0-0" in rows["defaults"] and "seeds 1000-1001" in rows["best, held-out"]
+    # the baseline row is the defaults on the same seed
+    _, default_value, _ = evaluate(sc, "cec", {}, "aligned.error_trans", 1)
+    assert float(rows["defaults"].split("= ")[1].split()[0]) == pytest.approx(default_value, abs=1e-3)
+    assert out.read_text().startswith("# trajtrack tune --controller cec") and "# defaults, held-out" in out.read_text()
     scenario, options = load_config(out)
     assert scenario == sc
     best = options["cec"]

@@ -41,7 +41,7 @@ ROWS: list[tuple[int, list[str | None]]] = [
     (2, ["controllers", "controllers.options", "controllers.registry", "controllers.simple", "controllers.hybrid",
          "controllers.value_tail"]),
     (3, [None, "distributed", "simulate", None, None, None]),
-    (4, ["cli", "cli_parser", "cli_commands", "tuning", "envs", "experiments", "config", "report", "plots", "study",
+    (4, ["cli", "cli_parser", "cli_bench", "cli_commands", "tuning", "envs", "bench", "experiments", "config", "report", "plots", "study",
          "trajtrack"]),
 ]
 ORDER = [m for _, row in ROWS for m in reversed(row) if m is not None]

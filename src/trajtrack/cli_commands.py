@@ -17,21 +17,41 @@ from .errors import ConfigError
 
 
 def _parse_options(pairs: Sequence[str]) -> dict[str, Any]:
-    """``KEY=VALUE`` pairs, VALUE in TOML syntax (bare words are strings)."""
+    """``KEY=VALUE`` pairs, VALUE in TOML syntax (bare words are strings); a dotted KEY
+    (``weights.Q``) sets a key of a table option."""
     from .fileio import loads_toml
     from .validation import shown
 
     options: dict[str, Any] = {}
     for pair in pairs:
         key, sep, text = pair.partition("=")
-        key = key.strip()
-        if not sep or not key:
-            raise ConfigError("--opt", f"expected KEY=VALUE, got {shown(pair)}")
+        parts = [part.strip() for part in key.split(".")]
+        if not sep or not all(parts):
+            raise ConfigError("--opt", f"expected KEY=VALUE or TABLE.KEY=VALUE, got {shown(pair)}")
         try:
-            options[key] = loads_toml(f"v = {text}", "--opt")["v"]
+            value = loads_toml(f"v = {text}", "--opt")["v"]
         except ConfigError:
-            options[key] = text
-    return options
+            value = text
+        table = options
+        for i, part in enumerate(parts[:-1]):
+            table = table.setdefault(part, {})
+            if not isinstance(table, dict):
+                raise ConfigError("--opt", f"{'.'.join(parts[:i + 1])} is given a value and keys: {shown(pair)}")
+        table[parts[-1]] = value
+    return _over({}, options)
+
+
+def _over(base: dict[str, Any], given: dict[str, Any]) -> dict[str, Any]:
+    """``given`` options over ``base``: a table over a table (or a value with ``to_dict``,
+    such as Weights) key by key, anything else replaced."""
+    out = dict(base)
+    for key, value in given.items():
+        old = out.get(key)
+        if isinstance(value, dict) and (isinstance(old, dict) or hasattr(old, "to_dict")):
+            out[key] = _over(old if isinstance(old, dict) else old.to_dict(), value)
+        else:
+            out[key] = value
+    return out
 
 
 def _load(args: argparse.Namespace):
@@ -83,7 +103,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .experiments import run, write_run
 
     scenario, defaults = _load(args)
-    options = {**defaults.get(args.controller, {}), **_parse_options(args.opt)}
+    options = _over(defaults.get(args.controller, {}), _parse_options(args.opt))
     if args.no_cache and _caches(args.controller):
         options["cache"] = False
     out = _out_folder(args, f"runs/{args.controller}-{args.seed}")
@@ -167,11 +187,11 @@ def cmd_tune(args: argparse.Namespace) -> int:
     interrupts.phase("work")
     result = tune_controller(scenario, args.controller, metric=args.metric, samples=args.samples, seeds=args.seeds,
                              seed=args.seed, options=defaults.get(args.controller), address=args.address,
-                             progress=True)
+                             progress=True, held_out=args.held_out)
     w = result.best_options["weights"]
     safe = sum(1 for t in result.trials if t["unsafe"] == 0)
-    print(f"tune {args.controller}: {len(result.trials)} trials, {safe} safe; best mean "
-          f"{args.metric} = {result.best_value:.4f} over {args.seeds} seed(s)")
+    print(f"tune {args.controller}: {len(result.trials)} trials, {safe} safe")
+    print("\n".join(f"  {line}" for line in result.lines()))
     print(f"  weights Q = {list(w.Q)}, q = {w.q}, R = {list(w.R)}, gamma = {w.gamma}")
     extra = {k: v for k, v in result.best_options.items() if k != "weights"}
     if extra:
@@ -190,7 +210,7 @@ def cmd_options(args: argparse.Namespace) -> int:
     from .fileio import jsonable
 
     scenario, defaults = _load(args)
-    rows = describe(args.controller, scenario, {**defaults.get(args.controller, {}), **_parse_options(args.opt)},
+    rows = describe(args.controller, scenario, _over(defaults.get(args.controller, {}), _parse_options(args.opt)),
                     "--controller")
     if args.json:
         print(json.dumps([jsonable(vars(r)) for r in rows], indent=2, ensure_ascii=False))

@@ -8,6 +8,7 @@ import argparse
 from typing import Any
 
 from . import __version__
+from .cli_bench import cmd_bench
 from .cli_commands import (cmd_bound, cmd_compare, cmd_gpi_solve, cmd_options, cmd_run, cmd_scenario_random,
                            cmd_sweep, cmd_tune)
 from .errors import ConfigError
@@ -131,14 +132,14 @@ def _add_gpi(sub) -> None:
     p.set_defaults(func=cmd_gpi_solve)
 
 
-def _add_seeds(p, default: int | None, default_help: str) -> None:
+def _add_seeds(p, default: int | None, default_help: str, start: int = 0) -> None:
     """--seeds and --seed-start: the noise seeds K..K+N-1 of a study."""
     from .validation import MOST_RUNS, MOST_SEED
 
     p.add_argument("--seeds", type=_integer(1, MOST_RUNS), default=default, metavar="N",
                    help=f"number of noise seeds (default: {default_help}; at most {MOST_RUNS:,})")
-    p.add_argument("--seed-start", type=_integer(0, MOST_SEED), default=0, metavar="K",
-                   help="first noise seed (default: 0; the defaults were tuned on 0-99, report held-out seeds "
+    p.add_argument("--seed-start", type=_integer(0, MOST_SEED), default=start, metavar="K",
+                   help=f"first noise seed (default: {start}; the defaults were tuned on 0-99, report held-out seeds "
                         "from 1000)")
 
 
@@ -176,8 +177,7 @@ def _add_sweep(sub) -> None:
 def _add_tune(sub) -> None:
     """The ``tune`` command."""
     from .controllers import DEFAULT
-    from .tuning import TUNING_SEEDS
-    from .validation import MOST_RUNS, MOST_SEED
+    from .validation import MOST_RUNS, MOST_SEED, TUNING_SEEDS
 
     p = sub.add_parser("tune", help="search a controller's cost weights with Ray Tune",
                        description="Search the cost weights (Q and R diagonals, q) and what the controller "
@@ -195,6 +195,9 @@ def _add_tune(sub) -> None:
                    help=f"noise seeds 0..K-1 per trial (default: 3; at most {TUNING_SEEDS}: tuning uses seeds "
                         f"0-{TUNING_SEEDS - 1} only)")
     p.add_argument("--seed", type=_integer(0, MOST_SEED), default=0, help="seed of the search itself (default: 0)")
+    p.add_argument("--held-out", type=_integer(0, MOST_RUNS), default=10, metavar="K",
+                   help="score the best and the defaults again on the held-out seeds 1000..1000+K-1 (default: 10; "
+                        "0: none)")
     p.add_argument("--config", metavar="FILE", help="scenario TOML file to tune on")
     p.add_argument("--out", metavar="FILE", help="output TOML (default: runs/tune-<controller>.toml)")
     p.add_argument("--address", metavar="HOST:PORT", default=None, type=_address,
@@ -240,6 +243,31 @@ def _add_scenario(sub) -> None:
     p.set_defaults(func=cmd_scenario_random)
 
 
+def _add_bench(sub) -> None:
+    """The ``bench`` command."""
+    from .controllers import REGISTRY
+    from .validation import MOST_RUNS, MOST_SEED
+
+    p = sub.add_parser("bench", help="run a suite of maps x controllers x seeds and write a leaderboard",
+                       description="Run every controller with its library defaults over the shipped maps and "
+                                   "K maps of the family, noise seeds from --seed-start, resuming from "
+                                   "--out/runs/, and write leaderboard.md and leaderboard.json into --out.")
+    p.add_argument("--controllers", default=",".join(REGISTRY), metavar="A,B",
+                   help="comma-separated controllers (default: all registered)")
+    p.add_argument("--shipped", action=argparse.BooleanOptionalAction, default=True,
+                   help="include the maps of examples/scenarios (default: yes)")
+    p.add_argument("--maps", type=_integer(0, MOST_RUNS), default=0, metavar="K",
+                   help="maps of the family (default: 0)")
+    p.add_argument("--map-seed", type=_integer(0, MOST_SEED), default=0, metavar="M",
+                   help="first map seed of the family (default: 0)")
+    _add_seeds(p, 10, "10", start=1000)
+    p.add_argument("--out", default="runs/bench", metavar="DIR", help="output folder (default: runs/bench)")
+    p.add_argument("--file-options", action="store_true",
+                   help="use the shipped files' [controller.*] tables (default: library defaults)")
+    _add_ray_flags(p, "each (controller, seed) of a map as a task")
+    p.set_defaults(func=cmd_bench)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every command."""
     parser = _Parser(prog="trajtrack", formatter_class=argparse.RawDescriptionHelpFormatter, description=(
@@ -254,12 +282,13 @@ def build_parser() -> argparse.ArgumentParser:
         "  trajtrack options cec                          CEC's options, defaults and resolved values\n"
         "  trajtrack scenario random --seed 3             a well-posed random map, runs/map-3.toml and .png\n"
         "  trajtrack bound --config runs/map-3.toml       its noise-free lower bound (m a step)\n"
+        "  trajtrack bench --maps 20 --seeds 10           a leaderboard in runs/bench/\n"
         "Each COMMAND has its own --help."))
     parser.add_argument("--version", action="version", version=f"trajtrack {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
 
     for add in (_add_run, _add_gpi, _add_compare, _add_sweep, _add_tune, _add_options, _add_bound,
-                _add_scenario):
+                _add_scenario, _add_bench):
         add(sub)
     return parser

@@ -52,7 +52,8 @@ class RunMetrics(Record):
     ``out_of_bounds`` the samples x_1..x_N in an obstacle or outside the workspace;
     ``path_collisions`` the segments p_t → p_{t+1} that meet an obstacle or leave it and
     ``min_clearance`` (m) their least clearance; ``step_time_ms``; ``build_time_s`` the
-    controller's set-up; ``compiled`` whether its solver is generated C; ``clipped_controls``
+    controller's set-up and ``compile_time_s`` the part of it spent compiling C (0: its
+    libraries came from the cache); ``compiled`` whether its solver is generated C; ``clipped_controls``
     and ``non_finite_controls`` the outputs clipped into U or replaced by a stop; ``solver``
     the count of each step status; ``controller_weights`` the controller's own cost weights
     (None: the scenario's); ``design`` what a controller resolved for the run (CEC's design).
@@ -72,6 +73,7 @@ class RunMetrics(Record):
     min_clearance: float
     step_time_ms: StepTimes
     build_time_s: float = 0.0
+    compile_time_s: float = 0.0
     compiled: bool = False
     clipped_controls: int = 0
     non_finite_controls: int = 0

@@ -86,7 +86,7 @@ def simulate(scenario: Scenario, controller: Controller | Callable[[int, np.ndar
     metrics = compute_metrics(
         scenario, states, refs, controls, step_time, iter_time,
         controller=ctrl.name, seed=seed, noise=noise, build_time_s=float(ctrl.build_time_s),
-        compiled=bool(report["compiled"]), clipped_controls=int(clipped.sum()), non_finite_controls=int(bad.sum()),
+        compiled=bool(report["compiled"]), compile_time_s=float(report.get("compile_time_s", 0.0)), clipped_controls=int(clipped.sum()), non_finite_controls=int(bad.sum()),
         # every declared status (zeros kept) first, then any other it reported
         solver={s: int(counts.get(s, 0)) for s in dict.fromkeys(ctrl.statuses + tuple(counts))},
         controller_weights=None if own is None else own.to_dict(), design=report.get("design"))

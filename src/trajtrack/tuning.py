@@ -27,13 +27,13 @@ from .errors import ConfigError
 from .fileio import atomic_write, dumps_toml, jsonable
 from .metrics import is_unsafe, unsafe_steps
 from .progress import bar as progress_bar
+from .records import lookup
 from .scenario import Scenario, Weights
 from .simulate import SimResult, simulate
-from .records import lookup
 from .study import SUMMARY_METRICS
+from .validation import HELD_OUT, TUNING_SEEDS
 
 REJECTED = math.inf  # the score of a trial with an unsafe run
-TUNING_SEEDS = 100   # tuning sees seeds 0–99 only; reports use held-out seeds from 1000
 
 
 WEIGHT_SPACE = {"Qx": ("loguniform", 0.5, 40.0), "Qy": ("loguniform", 0.5, 40.0), "q": ("loguniform", 0.05, 10.0),
@@ -83,10 +83,25 @@ def score(runs: Sequence[SimResult], metric: str) -> tuple[float, float, int]:
 
 
 def evaluate(scenario: Scenario, controller: str, options: dict[str, Any], metric: str,
-             seeds: int) -> tuple[float, float, int]:
-    """Build the controller once and score it on seeds 0..seeds−1 (see :func:`score`)."""
+             seeds: int | range) -> tuple[float, float, int]:
+    """Build the controller once and score it on ``seeds`` (a range, or n: 0..n−1; see :func:`score`)."""
     ctrl = make_controller(controller, scenario, **options)
-    return score([simulate(scenario, ctrl, seed=s) for s in range(seeds)], metric)
+    return score([simulate(scenario, ctrl, seed=s) for s in (range(seeds) if isinstance(seeds, int) else seeds)],
+                 metric)
+
+
+@dataclass(frozen=True)
+class Scored:
+    """A set-up scored on ``seeds`` (first, end): ``value`` the mean metric, ``unsafe`` its unsafe steps."""
+
+    seeds: tuple[int, int]
+    value: float
+    unsafe: int
+
+
+def _scored(scenario: Scenario, controller: str, options: dict[str, Any], metric: str, seeds: range) -> Scored:
+    _, value, unsafe = evaluate(scenario, controller, options, metric, seeds)
+    return Scored((seeds.start, seeds.stop), value, unsafe)
 
 
 def _trial(config: dict[str, Any], scenario: Scenario, controller: str, metric: str, seeds: int,
@@ -100,30 +115,47 @@ def _trial(config: dict[str, Any], scenario: Scenario, controller: str, metric: 
 
 @dataclass
 class TuneResult:
-    """The best options found, their mean metric, and every trial's config and score."""
+    """The best options found, their mean metric, and every trial's config and score;
+    ``best``: the best on the tuning seeds; ``baseline``: the controller's defaults (with
+    the fixed options) on the same seeds; ``held_out``: the best and the defaults again on
+    held-out seeds (from HELD_OUT)."""
 
     controller: str
     metric: str
     best_options: dict[str, Any]
     best_value: float
     trials: list[dict[str, Any]] = field(default_factory=list)
+    best: Scored | None = None
+    baseline: Scored | None = None
+    held_out: dict[str, Scored] = field(default_factory=dict)
 
     def to_toml(self, scenario: Scenario) -> str:
         """The scenario with a ``[controller.NAME]`` table of the best options."""
         opts = jsonable(self.best_options)
         header = (f"# trajtrack tune --controller {self.controller} --metric {self.metric}: best mean "
-                  f"{self.best_value:.4f} over {len(self.trials)} trials\n\n")
+                  f"{self.best_value:.4f} over {len(self.trials)} trials\n")
+        header += "".join(f"# {line}\n" for line in self.lines()) + "\n"
         return header + dumps_toml({**scenario.to_dict(), "controller": {self.controller: opts}})
+
+    def lines(self) -> list[str]:
+        """The search's result against the defaults, a line each: tuning seeds, then held-out."""
+        def row(what: str, r: Scored) -> str:
+            return (f"{what:<18s} {self.metric} = {r.value:.4f} on seeds {r.seeds[0]}-{r.seeds[1] - 1}, "
+                    f"unsafe steps {r.unsafe}")
+        named = {"best": self.best, "defaults": self.baseline, **self.held_out}
+        return [row(name, r) for name, r in named.items() if r is not None]
 
 
 def tune_controller(scenario: Scenario, controller: str = DEFAULT, metric: str = "aligned.error_trans",
                     samples: int = 16, seeds: int = 3, seed: int = 0, options: dict[str, Any] | None = None,
-                    address: str | None = None, progress: bool = True) -> TuneResult:
+                    address: str | None = None, progress: bool = True, held_out: int = 0) -> TuneResult:
     """Search the cost weights of ``controller`` and its :func:`tuning_space` with Ray Tune.
 
     ``samples`` trials drawn reproducibly from ``seed``, each scored on ``seeds`` noise
     seeds; lower ``metric`` (a summary metric such as "aligned.error_trans") is better.
-    ``options`` are fixed controller options under the sampled ones. Every argument is
+    ``options`` are fixed controller options under the sampled ones. The defaults (with
+    ``options``) are scored on the same seeds as the baseline, and, with ``held_out`` = K,
+    the best and the defaults on the held-out seeds HELD_OUT..HELD_OUT+K−1. Every argument is
     checked before Ray starts. A SIGINT or SIGTERM is not Tune's to take (it would stop
     the trials and return what they had): it raises KeyboardInterrupt, as elsewhere.
     """
@@ -133,6 +165,7 @@ def tune_controller(scenario: Scenario, controller: str = DEFAULT, metric: str =
                                       f"(choose from {', '.join(SUMMARY_METRICS)})")
     check.integer("--samples", samples, 1, check.MOST_RUNS)
     check.integer("--seed", seed, 0, check.MOST_SEED)
+    check.integer("--held-out", held_out, 0, check.MOST_RUNS)
     if check.integer("--seeds", seeds) > TUNING_SEEDS:
         raise ConfigError("--seeds", f"tuning uses seeds 0–{TUNING_SEEDS - 1} only (seeds from 1000 are held out "
                                      f"for reports), got {seeds:,}")
@@ -147,8 +180,13 @@ def tune_controller(scenario: Scenario, controller: str = DEFAULT, metric: str =
     if not safe:
         raise ConfigError("--samples", f"none of the {samples} trials was safe; try more samples")
     best = min(safe, key=lambda t: t["score"])
+    found = {**base, **trial_options(best["config"], scenario, space)}
+    held = range(HELD_OUT, HELD_OUT + held_out)
     return TuneResult(controller, metric, {**(options or {}), **trial_options(best["config"], scenario, space)},
-                      best["value"], trials)
+                      best["value"], trials, Scored((0, seeds), best["value"], best["unsafe"]),
+                      _scored(scenario, controller, base, metric, range(seeds)),
+                      {"best, held-out": _scored(scenario, controller, found, metric, held),
+                       "defaults, held-out": _scored(scenario, controller, base, metric, held)} if held_out else {})
 
 
 def _trainable(fn: Any, **parameters: Any) -> Any:

@@ -26,6 +26,8 @@ T = TypeVar("T")
 
 MOST_SEED = 2**63 - 1      # the largest noise seed (or first seed) accepted
 MOST_RUNS = 100_000        # seeds of one study, trials of one search
+TUNING_SEEDS = 100         # tuning sees noise seeds 0–99 only; reports use held-out seeds from 1000
+HELD_OUT = 1000            # the first held-out noise seed
 MOST_NAME = 200            # characters of a name (a variant's, a controller's)
 MOST_TEXT = 2_000          # characters of a free text (a sweep's description)
 MOST_LENGTH = 1e6          # m: any coordinate or length (float steps stay below 1e-9 m)

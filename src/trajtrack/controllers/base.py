@@ -93,9 +93,10 @@ class Controller(ABC):
 
     def report(self) -> dict[str, Any]:
         """What a run's metrics.json says of this controller beyond its statuses:
-        ``compiled`` (whether it runs compiled code) and ``design`` (its resolved options as
-        plain data, or None)."""
-        return {"compiled": False, "design": None}
+        ``compiled`` (whether it runs compiled code), ``compile_time_s`` (the part of
+        ``build_time_s`` spent compiling C; 0 when it was found in the cache) and ``design``
+        (its resolved options as plain data, or None)."""
+        return {"compiled": False, "compile_time_s": 0.0, "design": None}
 
     @abstractmethod
     def __call__(self, t: int, state: np.ndarray) -> np.ndarray:

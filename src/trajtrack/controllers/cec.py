@@ -27,6 +27,7 @@ from .cec_layout import Layout
 from .cec_nlp import Solver, safe_control
 from .cec_problem import build, weight_values
 from .cec_settings import CECSettings, check_fits, default_weights
+from .compiled import compile_seconds
 from .terminal import QuadraticTerminal, TerminalCost
 
 
@@ -80,9 +81,9 @@ class CEC(Controller):
         self._table = table
         self.guard = Guard(scenario, s.guard, d.risk)
         self.n_builds = 0
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), compile_seconds()
         self._build()
-        self.build_time_s = time.perf_counter() - t0
+        self.build_time_s, self.compile_time_s = time.perf_counter() - t0, compile_seconds() - c0
         self.reset()
 
     @staticmethod
@@ -119,8 +120,8 @@ class CEC(Controller):
         self.n_builds += 1
 
     def report(self) -> dict[str, Any]:
-        """Whether the primary solver runs compiled code, and the design."""
-        return {"compiled": bool(self.compiled), "design": self.design.to_dict()}
+        """Whether the primary solver runs compiled code, the build's compile time, the design."""
+        return {"compiled": bool(self.compiled), "compile_time_s": self.compile_time_s, "design": self.design.to_dict()}
 
     # ------------------------------------------------------------------ run
     def reset(self) -> None:

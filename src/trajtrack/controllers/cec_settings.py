@@ -102,6 +102,25 @@ class CECSettings(Settings):
     """Solve on compiled code (:mod:`~trajtrack.controllers.compiled`); "auto": when a C compiler is found, not
     with ``rebuild_every_step``."""
 
+    def idle(self) -> dict[str, str]:
+        """Options that the others switch off: the fixed margin under a risk level, the
+        risk tube's options without one, the retry's cap without retries, the slack's
+        weights without slack, the nose's speed without a nose, the route's speed without a route."""
+        off = {}
+        if self.risk is not None:
+            off["margin"] = f"risk = {self.risk!r} sets the margins (give risk = none for a fixed margin)"
+        else:
+            off.update(dict.fromkeys(("margin_base", "cap_steps"), "risk is none: the margin is the fixed margin"))
+        if not self.retry:
+            off["retry_max_iter"] = "retry is false"
+        if not self.soft:
+            off.update(dict.fromkeys(("slack_weight", "slack_quad"), "soft is false: the path rows have no slack"))
+        if self.nose == 0:
+            off["nose_speed"] = "nose is 0"
+        if self.route is False:
+            off["route_speed"] = "route is false"
+        return off
+
     def __post_init__(self) -> None:
         check.set_fields(
             self, horizon=check.integer("horizon", self.horizon, 1, MAX_HORIZON),

@@ -22,6 +22,7 @@ import hashlib
 import os
 import shutil
 import subprocess
+import time
 import warnings
 from pathlib import Path
 from typing import Sequence
@@ -69,6 +70,15 @@ def _source(solver: ca.Function) -> str:
     return gen.dump()
 
 
+_COMPILING = [0.0]   # seconds this process has spent compiling
+
+
+def compile_seconds() -> float:
+    """Seconds this process has spent compiling C libraries (what a build's
+    ``compile_time_s`` is the growth of)."""
+    return _COMPILING[0]
+
+
 def libraries(sources: Sequence[str], stem: str = "nlp", what: str = "the NLP") -> list[Path | Exception]:
     """The shared library ``<stem>-<hash>.so`` of each C source (the hash of the source, the
     compiler and its flags), or the error that kept it from being built (RuntimeError with the
@@ -100,6 +110,7 @@ def _compile(cc: str, todo: dict[str, tuple[str, str]], work: Path, folder: Path
     publish each that builds into ``folder``; its path there, or the compiler's error."""
     jobs: dict[str, subprocess.Popen] = {}
     out: dict[str, Path | Exception] = {}
+    t0 = time.perf_counter()
     try:
         for name, (key, source) in todo.items():
             c_file = work / f"{name}.c"
@@ -122,6 +133,7 @@ def _compile(cc: str, todo: dict[str, tuple[str, str]], work: Path, folder: Path
             if proc.poll() is None:            # interrupted: stop the compiler
                 proc.kill()
                 proc.wait()
+        _COMPILING[0] += time.perf_counter() - t0
     return out
 
 

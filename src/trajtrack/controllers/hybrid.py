@@ -21,6 +21,7 @@ from ..scenario import Scenario, Weights
 from .base import Controller, check_scenario
 from .cec import CEC
 from .cec_settings import CECSettings, check_fits
+from .compiled import compile_seconds
 from .gpi.settings import SolverSettings
 from .gpi.solve import Solution, solve_policy
 from .settings import Settings
@@ -199,7 +200,7 @@ class Hybrid(Controller):
         s = HybridSettings.make(settings, scenario, **options)
         weights = s.cec.weights or scenario.weights
         s = self.settings = dataclasses.replace(s, cec=dataclasses.replace(s.cec, weights=weights))
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), compile_seconds()
         solution = solve_policy(scenario, dataclasses.replace(s.gpi, weights=weights), cache=s.cache,
                                 progress=s.progress, controller=self.name)
         self.terminal = ValueTerminal(solution, s, weights, scenario.period_steps)
@@ -207,6 +208,7 @@ class Hybrid(Controller):
         self.cec = CEC(scenario, s.cec, terminal=self.terminal)
         super().__init__(scenario, weights)
         self.build_time_s = prepared + self.cec.build_time_s
+        self.compile_time_s = compile_seconds() - c0
 
     @classmethod
     def resolved_options(cls, scenario: Scenario, settings: HybridSettings) -> dict[str, Any]:
@@ -230,7 +232,7 @@ class Hybrid(Controller):
         self.cec.reset()
 
     def report(self) -> dict[str, Any]:
-        return self.cec.report()
+        return {**self.cec.report(), "compile_time_s": self.compile_time_s}
 
     def __call__(self, t: int, state: np.ndarray) -> np.ndarray:
         u = self.cec(t, state)

@@ -210,7 +210,9 @@ def check_options(name: Any, options: dict[str, Any], field: str = "controller")
     settings_type = settings_of(name, field)
     check.instance("options", options, dict, "a dict of keyword options")
     if settings_type is not None:
-        settings_type.make(**options)
+        with warnings.catch_warnings():    # an idle option is warned of where the controller is built
+            warnings.simplefilter("ignore", UserWarning)
+            settings_type.make(**options)
         return
     allowed = _keywords(name, field) if options else None
     for key in options if allowed is not None else ():

@@ -10,6 +10,7 @@ import dataclasses
 import functools
 import inspect
 import textwrap
+import warnings
 from typing import Any, ClassVar, TypeVar
 
 from .. import validation as check
@@ -46,12 +47,21 @@ class Settings:
 
     def with_options(self: S, **options: Any) -> S:
         """A copy with keyword ``options`` changed (validated again); an unknown one raises
-        ConfigError naming it."""
+        ConfigError naming it, and one that has no effect under the others (:meth:`idle`)
+        is warned of (UserWarning)."""
         names = self.option_names()
         for key in options:
             if key not in names:
                 raise self._unknown(key)
-        return dataclasses.replace(self, **options)
+        new = dataclasses.replace(self, **options)
+        for key, why in new.idle().items():
+            if key in options:
+                warnings.warn(f"{self.controller} option {key} has no effect: {why}", UserWarning, stacklevel=3)
+        return new
+
+    def idle(self) -> dict[str, str]:
+        """The options that have no effect under the others' values: name -> why (here none)."""
+        return {}
 
     @classmethod
     def make(cls: type[S], settings: S | None = None, scenario: Scenario | None = None, **options: Any) -> S:
