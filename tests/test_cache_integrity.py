@@ -203,6 +203,7 @@ def test_the_estimate_holds_a_gpi_solve_and_its_lookahead(short):
     sc = short.replace(plant="exact")              # a position factor per lookahead control
     grid = dataclasses.replace(SMALL, lookahead_nv=40, lookahead_nomega=60)
     settings = SolverSettings(grid=grid, backend="numpy")
+    GPI(sc, grid=SMALL, backend="numpy", cache=False, progress=False)   # the lookahead kernel compiled (once)
     tracemalloc.start()
     try:
         ctrl = GPI(sc, grid=grid, backend="numpy", cache=False, progress=False)

@@ -13,6 +13,7 @@ from ...scenario import Scenario
 from ..base import Controller
 from ..settings import risk_level
 from .grid import nearest_index
+from .lookahead import Lookahead
 from .model import auto_margin, axis_weights, position_factors, separable_means
 from .settings import GPISettings
 from .solve import solve_policy
@@ -27,7 +28,8 @@ class GPI(Controller):
     naming ``grid`` where the machine cannot hold it).
 
     ``solution`` is the solved :class:`Solution` (its ``stats`` say how it was solved);
-    ``control_costs`` (lookahead_nv, lookahead_nomega) the uᵀRu of the lookahead controls.
+    ``control_costs`` (lookahead_nv, lookahead_nomega) the uᵀRu of the lookahead controls;
+    ``exact_steps`` counts the lookahead steps the fused kernel left to the NumPy path.
     """
 
     name = "gpi"
@@ -56,21 +58,37 @@ class GPI(Controller):
         self.control_costs = control_cost(np.stack(np.meshgrid(self._v, self._om, indexing="ij"), axis=-1),
                                           self.weights)
         self.risk = risk_level(scenario, s.risk)
+        self._look = Lookahead(scenario, self.solution.V, self._nodes, self._v, self._om, self._pos,
+                               self.control_costs, self.weights.gamma, self.risk)
+        self.exact_steps = 0
+        if s.lookup == "lookahead":
+            self._look.warm_up()
 
     def __call__(self, t: int, state: np.ndarray) -> np.ndarray:
-        sc = self.scenario
-        e = to_error(np.asarray(state, dtype=float), sc.ref(t))
+        sc, x, look = self.scenario, np.asarray(state, dtype=float), self._look
         if self.settings.lookup == "nearest":
-            return self._table[(t % sc.period_steps,) + self.node(e)].copy()
+            return self._table[(t % sc.period_steps,) + self.node(to_error(x, sc.ref(t)))].copy()
+        fast = look.fast_risk or self.risk is None
+        u = look.choose(t, x, None if fast else self._position_risks(t, to_error(x, sc.ref(t))))
+        if u < 0:
+            self.exact_steps += 1
+            u = self._exact_choice(t, to_error(x, sc.ref(t)))
+        elif self.risk is not None:
+            self.status = "ok"
+        k, l = divmod(u, len(self._om))
+        return np.array([self._v[k], self._om[l]])
+
+    def _exact_choice(self, t: int, e: np.ndarray) -> int:
+        """The lookahead's flat control index by the NumPy path (:meth:`_reference_q`,
+        :meth:`step_risks`), for the steps the fused kernel leaves undecided."""
         means = self.successor_means(t, e)
-        q = self.q_values(t, e, means)
+        q = self._reference_q(t, e, means)
         if self.risk is not None:
             risk = self.step_risks(t, e, means)
             safe = risk <= self.risk
             self.status = "ok" if safe.any() else "over_risk"
             q = np.where(safe, q, np.inf) if safe.any() else risk
-        k, l = np.unravel_index(int(np.argmin(q)), self.control_costs.shape)
-        return np.array([self._v[k], self._om[l]])
+        return int(np.argmin(q))
 
     def node(self, e: np.ndarray) -> tuple[int, int, int]:
         """Nearest grid node (θ̃ index, p̃x index, p̃y index) of an error state e (3,)."""
@@ -85,15 +103,20 @@ class GPI(Controller):
         sc = self.scenario
         return separable_means(e, self._v, self._om, sc.ref(t), sc.ref(t + 1), sc.dt, sc.model)
 
-    def q_values(self, t: int, e: np.ndarray, means: tuple | None = None) -> np.ndarray:
+    def q_values(self, t: int, e: np.ndarray) -> np.ndarray:
         """Lookahead Q(u) = uᵀRu + γ E V_{t+1}(e'(u) + w), shape (lookahead_nv, lookahead_nomega);
         V_{t+1} is interpolated multilinearly and the expectation over w is exact for the
-        interpolant (the "interp" factors at the continuous mean)."""
+        interpolant (the "interp" factors at the continuous mean). By the fused kernel
+        (:class:`~trajtrack.controllers.gpi.lookahead.Lookahead`)."""
+        return self._look.q_values(t, np.asarray(e, dtype=float))
+
+    def _reference_q(self, t: int, e: np.ndarray, means: tuple) -> np.ndarray:
+        """:meth:`q_values` by NumPy from :meth:`successor_means` ``means``."""
         sc = self.scenario
         V = self.solution.V[(t + 1) % sc.period_steps]
         na, nx, ny = V.shape
         xn, yn, thn = self._nodes
-        mx, mth = means or self.successor_means(t, e)   # (P', 2), (nω',)
+        mx, mth = means   # (P', 2), (nω',)
         sx, sy, st = sc.sigma
         X = axis_weights(mx[:, 0], xn, sx, "interp")
         Y = axis_weights(mx[:, 1], yn, sy, "interp")
@@ -109,7 +132,10 @@ class GPI(Controller):
         """For each lookahead control, a bound on the chance that the step from error state
         e (3,) at t is unsafe, its segment meeting a disc or leaving the workspace
         (:func:`~trajtrack.problem.segment_risk`), shape (lookahead_nv, lookahead_nomega)."""
+        return self._position_risks(t, e, means)[self._pos]
+
+    def _position_risks(self, t: int, e: np.ndarray, means: tuple | None = None) -> np.ndarray:
+        """:meth:`step_risks` per position factor, (P',)."""
         sc = self.scenario
         mx, _ = means or self.successor_means(t, e)
-        risk = segment_risk(sc, e[:2] + sc.ref(t)[:2], mx + sc.ref(t + 1)[:2], max(sc.sigma[0], sc.sigma[1]))   # (P',)
-        return risk[self._pos]
+        return segment_risk(sc, e[:2] + sc.ref(t)[:2], mx + sc.ref(t + 1)[:2], max(sc.sigma[0], sc.sigma[1]))

@@ -1,0 +1,300 @@
+"""GPI's online one-step lookahead as one fused Numba kernel (see :class:`Lookahead`).
+
+For error state e at t it forms the mean successors under the lookahead controls
+(:func:`~.model.separable_means`), their "interp" factors X (P', ≤ nx), Y (P', ≤ ny),
+Θ (nω', ≤ 3·nθ) (:func:`~.model.axis_weights`), Q(u) = uᵀRu + γ Σ Θ·(X V_{t+1} Yᵀ) over
+the (position factor, θ̃ node) pairs some control reaches, and walks the controls by
+increasing Q, bounding each position factor's step risk when first reached
+(:func:`~trajtrack.problem.segment_risk`: discs and sides here, other shapes passed in).
+
+The walk returns the first control whose risk is within ε, unless the choice is not
+certain: a risk within a relative ``RISK_TOL`` of ε, a runner-up allowed control within
+``Q_TOL``·max(1, |Q|, max V_{t+1}) of the winner's Q, a window end or a disc's edge within
+``EDGE_TOL`` m of a node or of p, or no allowed control. Then it returns −1 and the
+caller decides by the NumPy path; these margins exceed the rounding by many orders of
+magnitude, so whenever the kernel decides, the NumPy path decides the same.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from ... import dynamics
+from ...shapes import Disc
+from .model import TAIL_SIGMAS
+
+RISK_TOL = 1e-6
+Q_TOL = 1e-10
+EDGE_TOL = 1e-9
+_SQRT_2PI = math.sqrt(2 * math.pi)
+
+
+@nb.njit(cache=True)
+def _ndtr(x):
+    """Φ(x), the standard normal CDF (Cephes' ndtr on libm's erf/erfc)."""
+    y = x * 0.7071067811865476
+    z = abs(y)
+    if z < 0.7071067811865476:
+        return 0.5 + 0.5 * math.erf(y)
+    r = 0.5 * math.erfc(z)
+    return 1.0 - r if y > 0 else r
+
+
+@nb.njit(cache=True)
+def _ramp(mu, z, sigma):
+    """E[(X − z)⁺] for X ~ N(mu, sigma²)."""
+    d = mu - z
+    if sigma == 0:
+        return max(d, 0.0)
+    s = d / sigma
+    return d * _ndtr(s) + sigma * math.exp(-0.5 * s * s) / _SQRT_2PI
+
+
+@nb.njit(cache=True)
+def _search(nodes, x, right):
+    """(i, near): i = np.searchsorted(nodes, x, side="right" if right else "left"), near
+    whether x lies within EDGE_TOL of nodes[i − 1] or nodes[i]."""
+    lo, hi = 0, nodes.shape[0]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if nodes[mid] < x or (right and nodes[mid] == x):
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo, (lo > 0 and x - nodes[lo - 1] <= EDGE_TOL) or (lo < nodes.shape[0] and nodes[lo] - x <= EDGE_TOL)
+
+
+@nb.njit(cache=True)
+def _window(mu, nodes, sigma, w, row):
+    """The "interp" window of mean mu (m or rad) over increasing nodes (n,), its weights
+    into w[row, :cnt]; returns (lo, cnt, uncertain): uncertain where an end of mu ± 4σ
+    lies within EDGE_TOL of a node."""
+    n = nodes.shape[0]
+    ia, near_a = _search(nodes, mu - TAIL_SIGMAS * sigma, True)
+    ib, near_b = _search(nodes, mu + TAIL_SIGMAS * sigma, False)
+    lo = min(max(ia - 1, 0), n - 1)
+    cnt = max(min(max(ib, 0), n - 1), lo) - lo + 1
+    ramp = _ramp(mu, nodes[lo], sigma)
+    prev, total = 1.0, 0.0                         # prev: S_{k−1} (w_0 = 1 − S_0)
+    for k in range(cnt):
+        s = 0.0
+        if k < cnt - 1:                            # S_k over the cell [lo + k, lo + k + 1]
+            after = _ramp(mu, nodes[lo + k + 1], sigma)
+            s = (ramp - after) / (nodes[lo + k + 1] - nodes[lo + k])
+            ramp = after
+        w[row, k] = max(prev - s, 0.0)
+        total += w[row, k]
+        prev = s
+    for k in range(cnt):
+        w[row, k] /= total
+    return lo, cnt, near_a or near_b
+
+
+_sinc_series = nb.njit(cache=True)(dynamics._sinc_series)
+
+
+@nb.njit(cache=True)
+def _sinc(a):
+    """:func:`~trajtrack.dynamics.sinc` of a float."""
+    return _sinc_series(a * a) if abs(a) < dynamics.SINC_SERIES_BELOW else math.sin(a) / a
+
+
+@nb.njit(cache=True)
+def _wrap(x):
+    """:func:`~trajtrack.dynamics.wrap` of a float."""
+    out = (x + math.pi) % (2 * math.pi) - math.pi
+    return out - 2 * math.pi if out >= math.pi else out
+
+
+@nb.njit(cache=True)
+def _risk(px, py, qx, qy, sig, sides, discs, dfac):
+    """segment_risk of the step p → q (m): the sides (4, 3: axis, sign, offset) and the
+    discs (nd, 3: cx, cy, grown radius) with their per-call factors dfac (nd, 5: d0, ux,
+    uy, sin, cos); at most 1."""
+    total = 0.0
+    for s in range(sides.shape[0]):
+        x = qx if sides[s, 0] == 0 else qy
+        total += _ndtr(-(sides[s, 1] * (x - sides[s, 2])) / sig)
+    for d in range(discs.shape[0]):
+        d0, ux, uy, sa, ca = dfac[d, 0], dfac[d, 1], dfac[d, 2], dfac[d, 3], dfac[d, 4]
+        mx, my = qx - px, qy - py
+        mu, mn = mx * ux + my * uy, my * ux - mx * uy
+        shadow = min(mu * sa - mn * ca, mu * sa + mn * ca, mu - d0 * ca * ca)
+        inside = discs[d, 2] - math.hypot(qx - discs[d, 0], qy - discs[d, 1])
+        total += _ndtr(shadow / sig) + _ndtr(inside / sig)
+    return min(total, 1.0)
+
+
+@nb.njit(cache=True)
+def _disc_factors(px, py, discs, dfac):
+    """Per-call factors of each disc seen from p (m) into dfac; returns −1 where p lies
+    within EDGE_TOL of a disc's edge, 1 where p is inside one (every risk 1), else 0."""
+    state = 0
+    for d in range(discs.shape[0]):
+        cx, cy, rad = discs[d, 0] - px, discs[d, 1] - py, discs[d, 2]
+        d0 = max(math.sqrt(cx * cx + cy * cy), 1e-12)
+        if abs(d0 - rad) <= EDGE_TOL:
+            return -1
+        if d0 <= rad:
+            state = 1
+        dfac[d, 0], dfac[d, 1], dfac[d, 2] = d0, cx / d0, cy / d0
+        dfac[d, 3], dfac[d, 4] = rad / d0, math.sqrt(max(d0 * d0 - rad * rad, 0.0)) / d0
+    return state
+
+
+@nb.njit(cache=True)
+def _weights(e, r, rn, xn, yn, th_ext, v, om, dt, exact, sigma, na, xlo, xcnt, xw, ylo, ycnt, yw,
+             tlo, tcnt, tw, mxy):
+    """The means (:func:`~trajtrack.dynamics.error_step`) and windows of every position
+    factor and heading into the buffers; returns whether some window end is uncertain."""
+    nw, th = om.shape[0], e[2] + r[2]
+    uncertain = False
+    for c in range(xlo.shape[0]):
+        k, l = (c // nw, c % nw) if exact else (c, 0)
+        if exact:                                  # the chord of the arc
+            half = 0.5 * dt * om[l]
+            chord = dt * v[k] * _sinc(half)
+            dx, dy = chord * math.cos(th + half), chord * math.sin(th + half)
+        else:
+            dx, dy = dt * v[k] * math.cos(th), dt * v[k] * math.sin(th)
+        mx, my = e[0] + dx + r[0] - rn[0], e[1] + dy + r[1] - rn[1]
+        mxy[c, 0], mxy[c, 1] = mx, my
+        xlo[c], xcnt[c], u1 = _window(mx, xn, sigma[0], xw, c)
+        ylo[c], ycnt[c], u2 = _window(my, yn, sigma[1], yw, c)
+        uncertain = uncertain or u1 or u2
+    for l in range(nw):
+        mth = _wrap(e[2] + dt * om[l] + r[2] - rn[2])
+        lo, tcnt[l], u3 = _window(mth, th_ext, sigma[2], tw, l)
+        tlo[l] = lo % na
+        uncertain = uncertain or u3 or tcnt[l] > na
+    return uncertain
+
+
+@nb.njit(cache=True)
+def _q_all(V, pos, ccost, gamma, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw, A, stamp, Q):
+    """Q (nv·nω,) of every lookahead control, flat k·nω + l; A[c, a] = X_c V[a] Y_cᵀ is
+    formed once per reached (c, a) pair (stamp[c, a] == stamp[-1, -1] marks this call's)."""
+    na = V.shape[0]
+    nv, nw = pos.shape
+    stamp[-1, -1] += 1
+    call = stamp[-1, -1]
+    for k in range(nv):
+        for l in range(nw):
+            c = pos[k, l]
+            ev = 0.0
+            for kt in range(tcnt[l]):
+                a = tlo[l] + kt
+                a = a - na if a >= na else a
+                if stamp[c, a] != call:
+                    acc = 0.0
+                    x0, y0, ny = xlo[c], ylo[c], ycnt[c]
+                    for i in range(xcnt[c]):
+                        row = 0.0
+                        for j in range(ny):
+                            row += yw[c, j] * V[a, x0 + i, y0 + j]
+                        acc += xw[c, i] * row
+                    A[c, a] = acc
+                    stamp[c, a] = call
+                ev += tw[l, kt] * A[c, a]
+            Q[k * nw + l] = ccost[k, l] + gamma * ev
+
+
+@nb.njit(cache=True)
+def _choose(x, r, rn, V, vmax, eps, given, xn, yn, th_ext, v, om, dt, exact, sigma, pos, ccost, gamma,
+            sides, discs, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw, mxy, A, stamp, Q,
+            dfac, rstate):
+    """The flat index of the lookahead's control at state x (3,): the least Q among the
+    controls whose risk is within eps (eps < 0: no filter), or −1 where that is not certain
+    (see the module's docstring). ``given`` (P',): the position factors' risks, or empty:
+    bounded here (discs and sides)."""
+    na = V.shape[0]
+    e = np.array([x[0] - r[0], x[1] - r[1], _wrap(x[2] - r[2])])    # to_error
+    if _weights(e, r, rn, xn, yn, th_ext, v, om, dt, exact, sigma, na, xlo, xcnt, xw, ylo, ycnt, yw,
+                tlo, tcnt, tw, mxy):
+        return -1
+    _q_all(V, pos, ccost, gamma, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw, A, stamp, Q)
+    px, py = e[0] + r[0], e[1] + r[1]
+    sig = max(sigma[0], sigma[1])
+    if eps >= 0 and given.shape[0] == 0 and _disc_factors(px, py, discs, dfac) != 0:
+        return -1
+    rstate[:] = 0                                  # per position factor: 1 allowed, 2 not, 3 uncertain
+    nw = pos.shape[1]
+    order = np.argsort(Q)
+    best, tol = -1, 0.0
+    for u in order:
+        if best >= 0 and Q[u] > Q[best] + tol:
+            break
+        c = pos[u // nw, u % nw]
+        if rstate[c] == 0:
+            if eps < 0:
+                rstate[c] = 1
+            elif given.shape[0] > 0:
+                rstate[c] = 1 if given[c] <= eps else 2
+            else:
+                risk = _risk(px, py, mxy[c, 0] + rn[0], mxy[c, 1] + rn[1], sig, sides, discs, dfac)
+                rstate[c] = 3 if abs(risk - eps) <= RISK_TOL * eps else (1 if risk <= eps else 2)
+        if rstate[c] == 2:
+            continue
+        if best >= 0 or rstate[c] == 3:
+            return -1
+        best, tol = u, Q_TOL * max(1.0, abs(Q[u]), vmax)
+    return best
+
+
+class Lookahead:
+    """The fused lookahead of a GPI controller on ``scenario``: value tables V (nt, nθ, nx,
+    ny), grid nodes (m, rad), lookahead controls v (nv',), ω (nω',), position factors pos
+    (nv', nω'), control costs (nv', nω'), discount γ, per-step risk ε (None: no filter).
+    Holds its buffers, reused every call (not thread-safe)."""
+
+    def __init__(self, scenario, V, nodes, v, om, pos, control_costs, gamma, risk) -> None:
+        xn, yn, thn = (np.ascontiguousarray(n, dtype=float) for n in nodes)
+        nt, na, nx, ny = V.shape
+        npos, nw = int(pos.max()) + 1, len(om)
+        self.scenario, self.V, self.vmax = scenario, np.ascontiguousarray(V), V.reshape(nt, -1).max(axis=1)
+        self.eps = -1.0 if risk is None else float(risk)
+        discs = [o for o in scenario.obstacles if isinstance(o, Disc)]
+        self.fast_risk = len(discs) == len(scenario.obstacles) and max(scenario.sigma[:2]) > 0
+        sides = [(s.axis, s.sign, s.offset) for s in scenario.sides]
+        rr = scenario.robot_radius
+        self.static = (xn, yn, np.concatenate([thn - 2 * math.pi, thn, thn + 2 * math.pi]),
+                       np.asarray(v, dtype=float), np.asarray(om, dtype=float), float(scenario.dt),
+                       scenario.model == "exact", np.asarray(scenario.sigma, dtype=float),
+                       np.ascontiguousarray(pos, dtype=np.int64), np.ascontiguousarray(control_costs, dtype=float),
+                       float(gamma), np.array(sides, dtype=float).reshape(-1, 3),
+                       np.array([(*o.center, o.radius + rr) for o in discs], dtype=float).reshape(-1, 3))
+        self.windows = (np.zeros(npos, np.int64), np.zeros(npos, np.int64), np.zeros((npos, nx)),
+                        np.zeros(npos, np.int64), np.zeros(npos, np.int64), np.zeros((npos, ny)),
+                        np.zeros(nw, np.int64), np.zeros(nw, np.int64), np.zeros((nw, 3 * na)),
+                        np.zeros((npos, 2)))
+        self.tables = (np.zeros((npos, na)), np.zeros((npos + 1, na), np.int64), np.zeros(len(v) * nw),
+                       np.zeros((len(discs), 5)), np.zeros(npos, np.int8))
+        self.no_risks = np.zeros(0)
+
+    def _ref(self, t: int) -> tuple[np.ndarray, np.ndarray, int]:
+        table, n = self.scenario.reference_table, self.scenario.period_steps
+        return table[t % n], table[(t + 1) % n], (t + 1) % n
+
+    def q_values(self, t: int, e: np.ndarray) -> np.ndarray:
+        """Q(u) of every lookahead control at error state e (3,) and step t, (nv', nω')."""
+        r, rn, t1 = self._ref(t)
+        _weights(e, r, rn, *self.static[:8], self.V.shape[1], *self.windows)
+        _q_all(self.V[t1], *self.static[8:11], *self.windows[:9], *self.tables[:3])
+        return self.tables[2].reshape(self.static[9].shape).copy()
+
+    def choose(self, t: int, x: np.ndarray, risks: np.ndarray | None = None) -> int:
+        """The flat index k·nω' + l of the lookahead's control at state x (3,) and step t, or
+        −1 where the kernel cannot be certain (:func:`_choose`); ``risks`` (P',) the position
+        factors' risks where :attr:`fast_risk` is False."""
+        r, rn, t1 = self._ref(t)
+        given = self.no_risks if risks is None else risks
+        return int(_choose(x, r, rn, self.V[t1], self.vmax[t1], self.eps, given, *self.static,
+                           *self.windows, *self.tables))
+
+    def warm_up(self) -> None:
+        """Compile :func:`_choose` (or load it from Numba's cache)."""
+        x0 = np.array(self.scenario.x0, dtype=float)
+        self.choose(0, x0, None if self.fast_risk else np.zeros(self.tables[4].shape[0]))
