@@ -1,10 +1,11 @@
-# Two commands for a fresh machine: `make run` (the main job) and `make test`.
+# Two commands for a fresh machine: `make run` (the main job) and `make test`; `make docs`
+# regenerates the generated pages and builds the documentation site into site/.
 PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: run test bench clean
+.PHONY: run test docs docs-deps bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -17,6 +18,18 @@ run: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m pytest
+
+DOCS_STAMP := $(VENV)/.docs-stamp
+$(DOCS_STAMP): pyproject.toml | $(STAMP)
+	$(PY) -m pip install -q -e ".[docs]"
+	touch $(DOCS_STAMP)
+
+docs-deps: $(DOCS_STAMP)
+
+docs: $(DOCS_STAMP)  # the options and results pages from the code and benchmarks/results, then the site
+	$(PY) docs/gen_options.py
+	$(PY) docs/gen_results.py
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict -d site
 
 bench: $(STAMP)  # writes the results files the README cites
 	$(PY) benchmarks/bench_cec.py --out benchmarks/results/cec.md
@@ -34,4 +47,4 @@ bench: $(STAMP)  # writes the results files the README cites
 	sh benchmarks/run_safety.sh  # long (about an hour on 2 cores); resumable, writes benchmarks/results/safety.md
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache
+	rm -rf $(VENV) runs .pytest_cache site

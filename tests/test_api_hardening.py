@@ -169,7 +169,7 @@ def test_a_non_finite_output_stops_the_robot_is_counted_and_warned_once(bad):
     with warnings.catch_warnings(record=True) as seen:
         warnings.simplefilter("always")
         r = simulate(sc, lambda t, x: (bad, 0.3) if t in nan_steps else (0.4, 0.2), noise=False)
-    assert set(r.metrics) == OLD_KEYS | {"non_finite_controls", "design"}
+    assert set(r.metrics) == OLD_KEYS | {"non_finite_controls", "design", "compile_time_s"}
     assert r.metrics["non_finite_controls"] == 3
     assert r.metrics["clipped_controls"] == 3
     assert r.non_finite.tolist() == [t in nan_steps for t in range(8)]

@@ -38,7 +38,19 @@ def test_gif_has_a_frame_every_other_step(tmp_path, capsys):
     code, _, err = _run(capsys, "run", "--controller", "simple", "--config", str(cfg), "--gif", "--out", str(tmp_path))
     assert code == 0, err
     with Image.open(tmp_path / "run.gif") as im:
-        assert im.n_frames == 16 and im.size[0] >= 300
+        assert im.n_frames == 16 and im.size == (800, 800)
+
+
+def test_run_quiet_prints_only_what_it_wrote_and_figures_take_a_format(tmp_path, capsys):
+    cfg = tmp_path / "short.toml"
+    cfg.write_text("steps = 20\n")
+    code, stdout, err = _run(capsys, "run", "--controller", "simple", "--config", str(cfg), "--quiet", "--format", "svg",
+                             "--dpi", "72", "--out", str(tmp_path / "o"))
+    assert code == 0 and err == "", err
+    assert stdout.count("\n") == 1 and stdout.startswith("wrote ") and "trajectory.svg" in stdout
+    assert (tmp_path / "o" / "errors.svg").read_text().lstrip().startswith("<?xml")
+    code, _, err = _run(capsys, "run", "--format", "gif", "--out", str(tmp_path / "p"))
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "--format" in err
 
 
 def test_no_noise_and_config(tmp_path, capsys):

@@ -206,3 +206,14 @@ def test_opt_takes_tables_and_dotted_keys_over_the_files_table(tmp_path, capsys)
     assert "weights.Q" in capsys.readouterr().err
     assert main(["options", "cec", "--opt", "horizon=8", "--opt", "horizon.x=1"]) == 2
     assert "--opt: horizon is given a value and keys" in capsys.readouterr().err
+
+
+def test_none_is_spelt_none_in_toml_and_opt(tmp_path, capsys):
+    """An option that takes None (CEC's risk: the fixed margin) takes "none" from a file or --opt."""
+    assert CECSettings.make(risk="none").risk is None and CECSettings.make(cap_steps="none").cap_steps is None
+    assert main(["options", "cec", "--opt", "risk=none", "--opt", "margin=0.2", "--json"]) == 0
+    out = capsys.readouterr()
+    rows = {r["name"]: r for r in json.loads(out.out)}
+    assert rows["risk"]["value"] is None and rows["margin"]["value"] == 0.2 and "no effect" not in out.err
+    with pytest.raises(ConfigError, match='must be "auto", none or'):
+        CECSettings.make(risk="nothing")

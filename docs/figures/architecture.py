@@ -32,8 +32,8 @@ ROWS: list[tuple[int, list[str | None]]] = [
     (1, ["scenarios", "bound", "metrics", "plants", "progress", "interrupts", "cluster", "statistics", "artefacts"]),
     (2, ["controllers.value_kernel", "controllers.compiled", "controllers.base", "controllers.settings",
          "controllers.risk", "controllers.route"]),
-    (2, ["controllers.gpi.settings", "controllers.gpi.distributed", "controllers.gpi.kernels", "controllers.gpi.model",
-         "controllers.gpi.grid"]),
+    (2, ["controllers.gpi.settings", "controllers.gpi.distributed", "controllers.gpi.kernels", "controllers.gpi.lookahead",
+         "controllers.gpi.model", "controllers.gpi.grid"]),
     (2, ["controllers.gpi", "controllers.gpi.dense", "controllers.gpi.policy", "controllers.gpi.solve",
          "controllers.gpi.memory", "controllers.gpi.cache", "controllers.gpi.stats"]),
     (2, ["controllers.terminal", "controllers.cec_nlp", "controllers.cec_layout", "controllers.cec_settings"]),
@@ -41,8 +41,9 @@ ROWS: list[tuple[int, list[str | None]]] = [
     (2, ["controllers", "controllers.options", "controllers.registry", "controllers.simple", "controllers.hybrid",
          "controllers.value_tail"]),
     (3, [None, "distributed", "simulate", None, None, None]),
-    (4, ["cli", "cli_parser", "cli_bench", "cli_commands", "tuning", "envs", "bench", "experiments", "config", "report", "plots", "study",
-         "trajtrack"]),
+    (4, ["plots", "plots.animation", "plots.sweep", "plots.runs", "plots.scene", "plots.style"]),
+    (4, ["cli", "cli_parser", "cli_flags", "cli_bench", "cli_maps", "cli_commands", "tuning", "envs", "bench",
+         "leaderboard", "experiments", "config", "report", "report_html", "viewer", "study", "trajtrack"]),
 ]
 ORDER = [m for _, row in ROWS for m in reversed(row) if m is not None]
 

@@ -8,9 +8,8 @@ from __future__ import annotations
 
 import argparse
 import sys
-from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Iterator, Sequence
+from typing import Any, Sequence
 
 from . import interrupts
 from .errors import ConfigError
@@ -109,9 +108,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     out = _out_folder(args, f"runs/{args.controller}-{args.seed}")
     _begin(args)
     result = run(scenario, args.controller, seed=args.seed, noise=not args.no_noise, options=options,
-                 progress=sys.stderr.isatty())
-    paths = write_run(scenario, result, out, gif=args.gif, options=options)
-    print("\n".join(report.summary_lines(result.metrics)))
+                 progress=not args.quiet)
+    paths = write_run(scenario, result, out, gif=args.gif, options=options, fmt=args.format, dpi=args.dpi)
+    if not args.quiet:
+        print("\n".join(report.summary_lines(result.metrics)))
     print(f"wrote {', '.join(str(p) for p in paths)}")
     return 0
 
@@ -122,14 +122,17 @@ def _check_ray_flags(args: argparse.Namespace) -> None:
 
 
 def _run_study(args: argparse.Namespace, study, out: Path) -> int:
-    """Run a checked study (on Ray with --ray), then write it into ``out`` and print its summary."""
-    from .report import summary_table, write_study
+    """Run a checked study (on Ray with --ray), then write it into ``out`` and print its
+    summary (with --quiet only the last line)."""
+    from .report import shown_seed, summary_table, write_study
 
+    seed = shown_seed(study.seeds, args.show_seed)
     _begin(args)
-    study.run(progress=True, use_ray=args.ray)
-    paths = write_study(study, out)
-    print(summary_table(study.summary()))
-    print(f"report: {out / 'report.md'}  ({len(paths)} files in {out})")
+    study.run(progress=not args.quiet, use_ray=args.ray)
+    paths = write_study(study, out, fmt=args.format, dpi=args.dpi, seed=seed, gif=args.gif)
+    if not args.quiet:
+        print(summary_table(study.summary()))
+    print(f"wrote {out / 'report.html'}, {out / 'report.md'}  ({len(paths)} files in {out})")
     return 0
 
 
@@ -180,14 +183,27 @@ def cmd_gpi_solve(args: argparse.Namespace) -> int:
 
 def cmd_tune(args: argparse.Namespace) -> int:
     from .experiments import load_config
+    from .fileio import check_output_file
+    from .report_html import write_tune_html
     from .tuning import tune_controller, write_best
 
     scenario, defaults = load_config(args.config)
     out = _out_file(args, f"runs/tune-{args.controller}.toml")
+    page = check_output_file(out.with_suffix(".html"), "--out")
     interrupts.phase("work")
     result = tune_controller(scenario, args.controller, metric=args.metric, samples=args.samples, seeds=args.seeds,
                              seed=args.seed, options=defaults.get(args.controller), address=args.address,
-                             progress=True, held_out=args.held_out)
+                             progress=not args.quiet, held_out=args.held_out)
+    write_best(result, scenario, out)
+    write_tune_html(result, page)
+    if not args.quiet:
+        _tune_summary(args, result)
+    print(f"wrote {out}, {page}  (use: trajtrack run --controller {args.controller} --config {out})")
+    return 0
+
+
+def _tune_summary(args: argparse.Namespace, result) -> None:
+    """What ``tune`` prints about its search: trials, the best against the defaults, the options."""
     w = result.best_options["weights"]
     safe = sum(1 for t in result.trials if t["unsafe"] == 0)
     print(f"tune {args.controller}: {len(result.trials)} trials, {safe} safe")
@@ -196,9 +212,6 @@ def cmd_tune(args: argparse.Namespace) -> int:
     extra = {k: v for k, v in result.best_options.items() if k != "weights"}
     if extra:
         print("  options " + ", ".join(f"{k} = {v}" for k, v in extra.items()))
-    write_best(result, scenario, out)
-    print(f"wrote {out}  (use: trajtrack run --controller {args.controller} --config {out})")
-    return 0
 
 
 def cmd_options(args: argparse.Namespace) -> int:
@@ -238,69 +251,3 @@ def _rounded(value: Any) -> Any:
     if isinstance(value, dict):
         return {k: _rounded(v) for k, v in value.items()}
     return [_rounded(v) for v in value] if isinstance(value, list) else value
-
-
-def cmd_bound(args: argparse.Namespace) -> int:
-    import json
-    import math
-
-    from .bound import lower_bound
-    from .experiments import load_config
-
-    scenario, _ = load_config(args.config)
-    interrupts.phase("work")
-    with _flags("margin", "cell"):
-        bound = lower_bound(scenario, args.margin, args.cell)
-    if args.json:   # JSON has no infinity: where no path exists, the numbers are null
-        print(json.dumps({k: None if isinstance(v, float) and not math.isfinite(v) else v
-                          for k, v in bound.to_dict().items()}))
-        return 0
-    print(f"bound: {bound.per_step:.4f} m a step (mean over steps 1..{bound.steps}; margin {bound.margin:g} m, "
-          f"cell {bound.cell:g} m) on {args.config or 'the default scenario'}")
-    return 0
-
-
-@contextmanager
-def _flags(*names: str) -> Iterator[None]:
-    """A ConfigError naming one of ``names`` names its flag (``--name``) instead."""
-    try:
-        yield
-    except ConfigError as exc:
-        if exc.field in names:
-            raise ConfigError(f"--{exc.field}", exc.problem) from None
-        raise
-
-
-def cmd_scenario_random(args: argparse.Namespace) -> int:
-    from .fileio import atomic_write, check_output_file
-    from .scenarios import Family, draw
-
-    family = Family() if args.family is None else Family.from_toml(args.family)
-    out = check_output_file(args.out or f"runs/map-{args.seed}.toml", "--out")
-    picture = check_output_file(out.with_suffix(".png"), "--out")
-    interrupts.phase("work")
-    drawn = draw(args.seed, family)
-    sc = drawn.scenario
-    atomic_write(out, sc.to_toml())
-    _map_figure(drawn, picture, f"map seed {args.seed}")
-    reasons = ", ".join(f"{drawn.reasons.count(r)} {r}" for r in sorted(set(drawn.reasons)))
-    print(f"scenario random --seed {args.seed}: {type(sc.reference).__name__} of period {sc.reference.period:g} s, "
-          f"{len(sc.obstacles)} obstacles, robot radius {sc.robot_radius:.3g} m, {sc.plant} plant; "
-          f"rejected draws: {drawn.rejected}" + (f" ({reasons})" if reasons else ""))
-    print(f"wrote {out}, {picture}")
-    return 0
-
-
-def _map_figure(drawn, path: Path, title: str) -> None:
-    """The map (workspace, obstacles, reference), its start and the check's path."""
-    import matplotlib.pyplot as plt
-
-    from .plots import draw_robot, draw_scene, save_figure
-
-    fig, ax = plt.subplots(figsize=(6, 6))
-    draw_scene(ax, drawn.scenario)
-    ax.plot(*drawn.witness.path.T, "-", lw=1.0, color="tab:blue", label="the check's path", zorder=4)
-    draw_robot(ax, drawn.scenario, drawn.scenario.x0, "tab:green")
-    ax.set_title(f"{title}: {drawn.rejected} rejected draws")
-    ax.legend(loc="upper right", fontsize=8)
-    save_figure(fig, path)

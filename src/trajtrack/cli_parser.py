@@ -1,17 +1,17 @@
 """The argument parser of ``trajtrack``: one ``_add_*`` function per command, each naming
-its ``cmd_*`` function (:mod:`trajtrack.cli_commands`), and the argument types that refuse
-a bad value in :mod:`trajtrack.validation`'s words."""
+its ``cmd_*`` function (:mod:`trajtrack.cli_commands`); the argument types and the flags
+several commands share are in :mod:`trajtrack.cli_flags`."""
 
 from __future__ import annotations
 
 import argparse
-from typing import Any
 
 from . import __version__
 from .cli_bench import cmd_bench
-from .cli_commands import (cmd_bound, cmd_compare, cmd_gpi_solve, cmd_options, cmd_run, cmd_scenario_random,
-                           cmd_sweep, cmd_tune)
-from .errors import ConfigError
+from .cli_commands import cmd_compare, cmd_gpi_solve, cmd_options, cmd_run, cmd_sweep, cmd_tune
+from .cli_maps import cmd_bound, cmd_scenario_random
+from .cli_flags import add_figure_flags as _add_figure_flags, add_quiet as _add_quiet
+from .cli_flags import address as _address, integer as _integer
 
 
 class UsageError(Exception):
@@ -21,31 +21,6 @@ class UsageError(Exception):
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, no usage dump
         raise UsageError(message)
-
-
-def _address(text: str) -> str:
-    """An argparse type: a Ray address, not blank (its form is checked by cluster.connect)."""
-    from .validation import shown
-
-    if not text.strip():
-        raise argparse.ArgumentTypeError(f"expected HOST:PORT, ray://HOST:PORT or auto, got {shown(text)}")
-    return text
-
-
-def _integer(least: int, most: int):
-    """An argparse type: an integer from ``least`` to ``most``, refused in validation's words."""
-    def parse(text: str) -> int:
-        from .validation import integer
-
-        try:
-            value: Any = int(text)
-        except ValueError:
-            value = text
-        try:
-            return integer("", value, least, most)
-        except ConfigError as exc:
-            raise argparse.ArgumentTypeError(exc.problem) from None
-    return parse
 
 
 def _add_scenario_flags(p: argparse.ArgumentParser,
@@ -86,7 +61,7 @@ def _add_run(sub) -> None:
 
     p = sub.add_parser("run", help="simulate one controller on a scenario and write its metrics and figures",
                        description="Simulate one closed-loop run and write metrics.json, trajectory.png, "
-                                   "errors.png (and run.gif with --gif) into --out.")
+                                   "errors.png (--format: .pdf or .svg; and run.gif with --gif) into --out.")
     p.add_argument("--controller", default=DEFAULT, metavar="NAME",
                    help=f"controller to run: {', '.join(REGISTRY)}, or your own as module:Class or "
                         f"path/to/file.py:Class (default: {DEFAULT})")
@@ -95,11 +70,12 @@ def _add_run(sub) -> None:
                    help="noise seed, an integer >= 0 (default: 0)")
     p.add_argument("--no-noise", action="store_true", help="run without motion noise")
     p.add_argument("--out", metavar="DIR", help="output folder (default: runs/<controller>-<seed>/)")
-    p.add_argument("--gif", action="store_true", help="also write an animation run.gif")
+    p.add_argument("--gif", action="store_true", help="also write an animation run.gif (800 px)")
     p.add_argument("--opt", action="append", default=[], metavar="KEY=VALUE",
                    help="controller option, VALUE in TOML syntax, e.g. --opt horizon=15 (repeatable)")
     p.add_argument("--no-cache", action="store_true",
                    help="do not read or write cached solutions (for controllers that cache them)")
+    _add_figure_flags(p)
     p.set_defaults(func=cmd_run)
 
 
@@ -149,7 +125,8 @@ def _add_compare(sub) -> None:
 
     p = sub.add_parser("compare", help="run several controllers over many seeds and write a report",
                        description="Run every controller over seeds K..K+N-1 and write results.json, report.md, "
-                                   "trajectories.png, errors.png and timing.png into --out.")
+                                   "report.html (sortable tables, the figures, a trajectory viewer; opens "
+                                   "offline), trajectories.png, errors.png and timing.png into --out.")
     p.add_argument("--controllers", default=",".join(REGISTRY),
                    metavar="A,B", help="comma-separated controllers, each a name, module:Class or "
                                        "path/to/file.py:Class (default: all registered)")
@@ -158,6 +135,7 @@ def _add_compare(sub) -> None:
     p.add_argument("--no-noise", action="store_true", help="run without motion noise")
     p.add_argument("--out", default="runs/compare", metavar="DIR", help="output folder (default: runs/compare)")
     _add_ray_flags(p, "each (controller, seed) as a task")
+    _add_figure_flags(p, study=True)
     p.set_defaults(func=cmd_compare)
 
 
@@ -165,12 +143,14 @@ def _add_sweep(sub) -> None:
     """The ``sweep`` command."""
     p = sub.add_parser("sweep", help="run named variants of a controller from a sweep file",
                        description="Run the [[variant]] tables of FILE (each overrides controller options or "
-                                   "the controller's cost weights) and write the compare files plus sweep.png.")
+                                   "the controller's cost weights) and write the compare files plus sweep.png "
+                                   "(each metric per variant with its 95 % interval).")
     p.add_argument("file", metavar="FILE.toml", help="sweep file, e.g. examples/sweeps/cec_tuning.toml")
     _add_seeds(p, None, "the file's, else 5")
     _add_scenario_flags(p, "scenario TOML file (the sweep file's [scenario] table goes on top of it and of --plant)")
     p.add_argument("--out", metavar="DIR", help="output folder (default: runs/sweep-<file name>)")
     _add_ray_flags(p, "each (variant, seed) as a task")
+    _add_figure_flags(p, study=True)
     p.set_defaults(func=cmd_sweep)
 
 
@@ -184,7 +164,7 @@ def _add_tune(sub) -> None:
                                    "declares (CEC: horizon; the hybrid: horizon and value weight) with Ray Tune, "
                                    "score each "
                                    "trial on K seeds, reject any trial with an unsafe run, print the best and "
-                                   "write it as a scenario TOML.")
+                                   "write it as a scenario TOML, with its trials in a page beside it (.html).")
     p.add_argument("--controller", default=DEFAULT, metavar="NAME",
                    help="controller to tune (its cost weights and the options its tuning space declares), "
                         f"or your own as module:Class (default: {DEFAULT})")
@@ -202,6 +182,7 @@ def _add_tune(sub) -> None:
     p.add_argument("--out", metavar="FILE", help="output TOML (default: runs/tune-<controller>.toml)")
     p.add_argument("--address", metavar="HOST:PORT", default=None, type=_address,
                    help="join this Ray cluster (default: $RAY_ADDRESS, else start a local one)")
+    _add_quiet(p)
     p.set_defaults(func=cmd_tune)
 
 

@@ -6,7 +6,9 @@ from typing import Any
 
 
 def bar(total: int, desc: str, unit: str, enabled: bool = True, **options: Any):
-    """A tqdm bar on stderr; with ``enabled`` False, one that draws nothing (same methods)."""
+    """A tqdm bar on stderr, drawn only where ``enabled`` and stderr is a terminal (piped
+    or redirected, it draws nothing, so a log gets no carriage returns); otherwise one that
+    draws nothing (same methods)."""
     from tqdm.auto import tqdm
 
-    return tqdm(total=total, desc=desc, unit=unit, disable=not enabled, **options)
+    return tqdm(total=total, desc=desc, unit=unit, disable=None if enabled else True, **options)

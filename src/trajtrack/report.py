@@ -1,5 +1,6 @@
-"""Writing results: a run's metrics.json and figures, a study's results.json, report.md
-and figures, the summary table, and the environment a report was made in."""
+"""Writing results: a run's metrics.json and figures, a study's results.json, report.md,
+report.html (:mod:`trajtrack.report_html`) and figures, the summary table, and the
+environment a report was made in."""
 
 from __future__ import annotations
 
@@ -7,22 +8,24 @@ import os
 import platform
 from importlib import metadata
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Iterable, Sequence
 
 from . import plots
-from .fileio import atomic_write, jsonable, output_folder, write_json
 from .controllers.gpi.stats import SolveStats
+from .errors import ConfigError
+from .fileio import atomic_write, jsonable, output_folder, write_json
 from .metrics import RunMetrics
 from .scenario import Scenario
 from .simulate import SimResult
-from .study import Study, paired_differences, summarize
+from .report_html import write_html
+from .study import Study, paired_differences
 
 # (summary metric, column title, decimals, with its 95 % interval)
 COLUMNS = [("aligned.error_trans", "aligned err", 1, True), ("official.error_trans", "official err", 1, True),
            ("aligned.error_rot", "heading err", 1, True), ("mean_stage_cost", "mean stage cost", 3, True),
            ("cost", "cost J", 2, True), ("min_clearance", "min clearance m", 3, True),
            ("step_time_ms.median", "median ms", 3, False), ("step_time_ms.p99", "p99 ms", 2, False),
-           ("build_time_s", "build s", 2, False)]
+           ("build_time_s", "build s", 2, False), ("compile_time_s", "of it compiling s", 2, False)]
 
 
 def _pct(x: float) -> str:
@@ -81,7 +84,7 @@ def summary_lines(m: RunMetrics) -> list[str]:
         f"  collisions {m.collisions}   out of bounds {m.out_of_bounds}   clipped controls {m.clipped_controls}"
         f"   non-finite controls {m.non_finite_controls}",
         f"  step time median {st.median:.3f} ms   p99 {st.p99:.3f} ms   max {st.max:.3f} ms"
-        f"   build {m.build_time_s:.2f} s",
+        f"   build {m.build_time_s:.2f} s ({m.compile_time_s:.2f} s of it compiling C)",
         "  status " + ", ".join(f"{k} {v}" for k, v in m.solver.items()),
     ]
     if m.design:
@@ -115,45 +118,74 @@ def gpi_stats_lines(stats: SolveStats) -> list[str]:
 
 
 def write_run(scenario: Scenario, result: SimResult, out: str | Path, gif: bool = False,
-              options: dict[str, Any] | None = None) -> list[Path]:
-    """Write metrics.json, trajectory.png, errors.png (and run.gif) into the folder ``out``,
-    replacing it as a whole (see :func:`~trajtrack.fileio.output_folder`); returns the paths."""
+              options: dict[str, Any] | None = None, fmt: str = "png", dpi: int = plots.DPI) -> list[Path]:
+    """Write metrics.json, trajectory.FMT, errors.FMT (``fmt`` png, pdf or svg, at ``dpi``)
+    and with ``gif`` run.gif into the folder ``out``, replacing it as a whole (see
+    :func:`~trajtrack.fileio.output_folder`); returns the paths."""
     doc = {**result.metrics.to_dict(), "options": jsonable(options or {}), "scenario": scenario.to_dict()}
     with output_folder(out) as tmp:
         names = [write_json(tmp / "metrics.json", doc).name]
-        for name, fig in (("trajectory.png", plots.plot_trajectory(scenario, result)),
-                          ("errors.png", plots.plot_errors(scenario, result))):
-            names.append(plots.save_figure(fig, tmp / name).name)
+        for stem, draw in (("trajectory", plots.plot_trajectory), ("errors", plots.plot_errors)):
+            names.append(plots.save_figure(draw(scenario, result), tmp / f"{stem}.{fmt}", fmt, dpi).name)
         if gif:
             names.append(plots.save_gif(scenario, result, tmp / "run.gif").name)
     return [Path(out) / name for name in names]
 
 
-def study_figures(study: Study) -> dict[str, Any]:
-    """The figures of a study by file name: trajectories (first seed), errors, timing, and
-    for a sweep one panel per variant titled with its mean errors."""
-    first = {name: runs[0] for name, runs in study.results.items()}
+def shown_seed(seeds: Sequence[int], seed: int | None) -> int:
+    """The seed whose runs a study's figures and viewer show: ``seed`` (one of ``seeds``,
+    else ConfigError naming --show-seed), default the first."""
+    if seed is None:
+        return seeds[0]
+    if seed not in seeds:
+        raise ConfigError("--show-seed", f"must be one of the study's seeds {seeds[0]}–{seeds[-1]}, got {seed}")
+    return seed
+
+
+def shown_runs(study: Study, seed: int) -> dict[str, SimResult]:
+    """Each variant's run on ``seed``, by variant name."""
+    return {name: next(r for r in runs if r.seed == seed) for name, runs in study.results.items()}
+
+
+def study_figures(study: Study, fmt: str = "png", seed: int | None = None,
+                  summary: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The figures of a study by file name (suffix ``fmt``): the trajectories of ``seed``
+    (default the first; one panel per variant past two), errors, timing, and for a sweep
+    each metric per variant with its interval."""
+    seed = shown_seed(study.seeds, seed)
     figures = {
-        "trajectories.png": plots.plot_trajectory(study.scenario, list(first.values()),
-                                                  title=f"trajectories, seed {study.seeds[0]}", labels=list(first)),
-        "errors.png": plots.plot_errors(study.scenario, study.results),
-        "timing.png": plots.plot_timing(study.results),
+        f"trajectories.{fmt}": plots.plot_trajectories(study.scenario, shown_runs(study, seed),
+                                                        title=f"trajectories, seed {seed}"),
+        f"errors.{fmt}": plots.plot_errors(study.scenario, study.results),
+        f"timing.{fmt}": plots.plot_timing(study.results),
     }
     if study.kind == "sweep":
-        titles = {}
-        for name, runs in study.results.items():
-            s = summarize(runs)["metrics"]
-            titles[name] = (f"{name}\naligned {s['aligned.error_trans']['mean']:.1f}, official "
-                            f"{s['official.error_trans']['mean']:.1f}, coll. {s['collisions']['mean']:.1f}")
-        figures["sweep.png"] = plots.plot_panels(study.scenario, first, titles)
+        figures[f"sweep.{fmt}"] = plots.plot_sweep(summary or study.summary(), seeds=len(study.seeds))
     return figures
 
 
-def write_study(study: Study, out: str | Path) -> list[Path]:
-    """Write results.json, report.md and the figures of ``study`` into the folder ``out``,
+def render_figures(figures: dict[str, Any], fmt: str, dpi: int) -> tuple[dict[str, bytes], dict[str, bytes]]:
+    """Each figure's file bytes (``fmt`` at ``dpi``) and the image report.html embeds (the
+    same, or a PNG for a PDF), by name; the figures are closed."""
+    files, images = {}, {}
+    for name, fig in figures.items():
+        try:
+            files[name] = plots.render(fig, fmt, dpi)
+            images[name] = files[name] if fmt != "pdf" else plots.render(fig, "png", min(dpi, 150))
+        finally:
+            plots.plt.close(fig)
+    return files, images
+
+
+def write_study(study: Study, out: str | Path, fmt: str = "png", dpi: int = plots.DPI, seed: int | None = None,
+                gif: bool = False) -> list[Path]:
+    """Write results.json, report.md, report.html and the figures of ``study`` (``fmt`` png,
+    pdf or svg at ``dpi``; trajectories and viewer of ``seed``, default the first; with
+    ``gif`` an animation of every variant on that seed, KIND.gif) into the folder ``out``,
     replacing it as a whole (see :func:`~trajtrack.fileio.output_folder`); returns the paths."""
     summary = study.summary()
     pairs = paired_differences(study.results)
+    seed = shown_seed(study.seeds, seed)
     doc = {
         "kind": study.kind, "seeds": study.seeds, "noise": study.noise,
         "variants": [{"name": v.name, "controller": v.controller, "options": jsonable(v.options)}
@@ -164,13 +196,44 @@ def write_study(study: Study, out: str | Path) -> list[Path]:
         "scenario": study.scenario.to_dict(),
         "environment": environment(),
     }
-    figures = study_figures(study)
+    files, images = render_figures(study_figures(study, fmt, seed, summary), fmt, dpi)
+    names = ["results.json", *files, *([f"{study.kind}.gif"] if gif else []), "report.md", "report.html"]
     with output_folder(out) as tmp:
         write_json(tmp / "results.json", doc)
-        for name, fig in figures.items():
-            plots.save_figure(fig, tmp / name)
-        atomic_write(tmp / "report.md", study_report(study, summary, figures, pairs))
-    return [Path(out) / name for name in ("results.json", *figures, "report.md")]
+        for name, data in files.items():
+            atomic_write(tmp / name, data)
+        if gif:
+            plots.save_gif(study.scenario, shown_runs(study, seed), tmp / f"{study.kind}.gif")
+        atomic_write(tmp / "report.md", study_report(study, summary, names[1:-2], pairs))
+        write_html(tmp / "report.html", f"trajtrack {study.kind}", study_tables(study, summary, pairs), images,
+                   runs=shown_runs(study, seed), scenario=study.scenario,
+                   notes=[study_line(study), UNSAFE_NOTE, f"The trajectories and the viewer show seed {seed}."],
+                   blocks={"Scenario (TOML)": study.scenario.to_toml(), "Environment": _environment_text()})
+    return [Path(out) / name for name in names]
+
+
+SUMMARY_CAPTION = "Summary (mean over seeds [95 % bootstrap interval])"
+PAIRED_CAPTION = "Paired differences (same seeds; mean [95 % interval], Wilcoxon signed-rank p)"
+UNSAFE_NOTE = ("An unsafe run has a sample in a disc or outside the workspace, or a step whose segment meets a "
+               "disc or leaves it (metrics.is_unsafe); its rate has the exact Clopper–Pearson interval and the "
+               "one-sided 95 % upper bound.")
+
+
+def study_line(study: Study) -> str:
+    """What a study ran: variants, seeds, noise, steps."""
+    return (f"{len(study.variants)} variant(s) × {len(study.seeds)} seed(s) ({study.seeds[0]}–{study.seeds[-1]}), "
+            f"noise {'on' if study.noise else 'off'}, {study.scenario.steps} steps of {study.scenario.dt} s.")
+
+
+def setup_table(study: Study) -> str:
+    """Markdown table of each variant's controller and options."""
+    rows = ["| variant | controller | options |", "| --- | --- | --- |"]
+    return "\n".join(rows + [f"| {v.name} | {v.controller} | `{jsonable(v.options)}` |" for v in study.variants])
+
+
+def study_tables(study: Study, summary: dict[str, Any], pairs: list[dict[str, Any]]) -> dict[str, str]:
+    """The tables of a study's reports by caption: summary, paired differences, set-up."""
+    return {SUMMARY_CAPTION: summary_table(summary), PAIRED_CAPTION: paired_table(pairs), "Set-up": setup_table(study)}
 
 
 def study_report(study: Study, summary: dict[str, Any], figures: Iterable[str],
@@ -178,27 +241,23 @@ def study_report(study: Study, summary: dict[str, Any], figures: Iterable[str],
     """report.md: the table with its intervals, the paired differences, the figures and the
     set-up needed to repeat the study."""
     sc = study.scenario
-    lines = [f"# trajtrack {study.kind}", "",
-             f"{len(study.variants)} variant(s) × {len(study.seeds)} seed(s) "
-             f"({study.seeds[0]}–{study.seeds[-1]}), noise {'on' if study.noise else 'off'}, "
-             f"{sc.steps} steps of {sc.dt} s.", "",
-             "## Summary (mean over seeds [95 % bootstrap interval])", "",
-             "An unsafe run has a sample in a disc or outside the workspace, or a step whose "
-             "segment meets a disc or leaves it (metrics.is_unsafe); its rate has the exact "
-             "Clopper–Pearson interval and the one-sided 95 % upper bound.", "",
-             summary_table(summary), "",
-             "## Paired differences (same seeds; mean [95 % interval], Wilcoxon signed-rank p)", "",
-             paired_table(pairs or []), ""]
-    lines += [f"![{f}]({f})" for f in figures] + [""]
-    lines += ["## Set-up", "", "| variant | controller | options |", "| --- | --- | --- |"]
-    lines += [f"| {v.name} | {v.controller} | `{jsonable(v.options)}` |" for v in study.variants]
+    lines = [f"# trajtrack {study.kind}", "", study_line(study), "", "Open report.html for sortable tables and a "
+             "trajectory viewer.", ""]
+    for caption, table in study_tables(study, summary, pairs or []).items():
+        lines += [f"## {caption}", "", *([UNSAFE_NOTE, ""] if caption == SUMMARY_CAPTION else []), table, ""]
+        if caption == PAIRED_CAPTION:
+            lines += [f"![{f}]({f})" if not f.endswith(".pdf") else f"[{f}]({f})" for f in figures] + [""]
     designs = {name: runs[0].metrics.design for name, runs in study.results.items() if runs}
     if any(designs.values()):
-        lines += ["", "Resolved design (the options' \"auto\" values for this scenario):", ""]
-        lines += [f"- {name}: `{d}`" for name, d in designs.items() if d]
-    lines += ["", "Environment: " + ", ".join(f"{k} {v}" for k, v in environment().items()), "",
+        lines += ["Resolved design (the options' \"auto\" values for this scenario):", ""]
+        lines += [f"- {name}: `{d}`" for name, d in designs.items() if d] + [""]
+    lines += ["Environment: " + ", ".join(f"{k} {v}" for k, v in environment().items()), "",
               "Scenario:", "", "```toml", sc.to_toml().rstrip(), "```", ""]
     return "\n".join(lines)
+
+
+def _environment_text() -> str:
+    return "\n".join(f"{k}: {v}" for k, v in environment().items())
 
 
 def environment() -> dict[str, str]:

@@ -14,7 +14,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from . import validation as check
+from . import interrupts, validation as check
 from .controllers import check_name, check_options, controller_class
 from .distributed import simulate_many
 from .errors import ConfigError
@@ -31,6 +31,7 @@ SUMMARY_METRICS = (
     "aligned.error_trans", "aligned.error_rot", "cost", "mean_stage_cost",
     "collisions", "out_of_bounds", "path_collisions", "min_clearance", "clipped_controls",
     "non_finite_controls", "step_time_ms.median", "step_time_ms.p99", "step_time_ms.max", "build_time_s",
+    "compile_time_s",
 )
 
 
@@ -143,8 +144,10 @@ class Study:
             jobs = [(self.scenario, built[v.name], seed, self.noise) for v in self.variants for seed in self.seeds]
 
             def done(i: int, result: SimResult) -> None:
-                bar.set_postfix_str(f"{self.variants[i // len(self.seeds)].name} seed {result.seed}")
+                where = f"{self.variants[i // len(self.seeds)].name} seed {result.seed}"
+                bar.set_postfix_str(where)
                 bar.update(1)
+                interrupts.phase(where)       # a marker for tests, where no bar is drawn
 
             if use_ray:
                 results = simulate_many(jobs, on_done=done)

@@ -150,10 +150,13 @@ def check_risk(field: str, value: Any) -> float:
 
 
 def auto_or(value: Any, field: str, rule, none: bool = False) -> Any:
-    """"auto", (with ``none``) None, or a value checked by ``rule(field, value)``; its
-    ConfigError names "auto" (and None) among what the field takes."""
+    """"auto", (with ``none``) None — or "none", its spelling in TOML and ``--opt`` — or a
+    value checked by ``rule(field, value)``; its ConfigError names "auto" (and none) among
+    what the field takes."""
     if (isinstance(value, str) and value == "auto") or (none and value is None):
         return value
+    if none and isinstance(value, str) and value == "none":
+        return None
     try:
         return rule(field, value)
     except ConfigError as e:
