@@ -100,3 +100,12 @@ def test_tune_hybrid_searches_its_horizon_and_value_weight(local_ray):
     s, value, _ = evaluate(sc, "hybrid", {**small, "cache": False, "progress": False, **best},
                            "aligned.error_trans", 1)
     assert value == pytest.approx(result.best_value, abs=1e-6)
+
+
+def test_the_result_says_when_the_defaults_do_as_well():
+    from trajtrack.tuning import Scored, TuneResult
+
+    worse = TuneResult("cec", "aligned.error_trans", {}, 25.0, [], Scored((0, 2), 25.0, 0), Scored((0, 2), 22.5, 0))
+    assert "the defaults do at least as well" in worse.lines()[-1]
+    better = TuneResult("cec", "aligned.error_trans", {}, 20.0, [], Scored((0, 2), 20.0, 0), Scored((0, 2), 22.5, 0))
+    assert not any("defaults do" in line for line in better.lines()) and len(better.lines()) == 2

@@ -143,7 +143,10 @@ class TuneResult:
             return (f"{what:<18s} {self.metric} = {r.value:.4f} on seeds {r.seeds[0]}-{r.seeds[1] - 1}, "
                     f"unsafe steps {r.unsafe}")
         named = {"best": self.best, "defaults": self.baseline, **self.held_out}
-        return [row(name, r) for name, r in named.items() if r is not None]
+        out = [row(name, r) for name, r in named.items() if r is not None]
+        if self.best is not None and self.baseline is not None and self.baseline.value <= self.best.value:
+            out.append("the defaults do at least as well on the tuning seeds: keep them, or search more (--samples)")
+        return out
 
 
 def tune_controller(scenario: Scenario, controller: str = DEFAULT, metric: str = "aligned.error_trans",
