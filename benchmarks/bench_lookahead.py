@@ -15,7 +15,6 @@ over the passes, and checks that both return the same control at every state.
 from __future__ import annotations
 
 import argparse
-import math
 import time
 from pathlib import Path
 
@@ -24,7 +23,7 @@ import numpy as np
 from provenance import provenance
 from trajtrack import simulate
 from trajtrack.controllers import make_controller
-from trajtrack.controllers.gpi.model import axis_weights, separable_means
+from trajtrack.controllers.gpi.model import separable_means
 from trajtrack.dynamics import to_error
 from trajtrack.experiments import load_config
 from trajtrack.fileio import atomic_write
@@ -37,20 +36,9 @@ def numpy_lookahead(ctrl, t: int, state: np.ndarray) -> np.ndarray:
     """The lookahead as GPI.__call__ computed it before the fused kernel (the baseline)."""
     sc = ctrl.scenario
     e = to_error(np.asarray(state, dtype=float), sc.ref(t))
-    mx, mth = separable_means(e, ctrl._v, ctrl._om, sc.ref(t), sc.ref(t + 1), sc.dt, sc.model)
-    V = ctrl.solution.V[(t + 1) % sc.period_steps]
-    na, nx, ny = V.shape
-    xn, yn, thn = ctrl._nodes
-    sx, sy, st = sc.sigma
-    X = axis_weights(mx[:, 0], xn, sx, "interp")
-    Y = axis_weights(mx[:, 1], yn, sy, "interp")
-    TH = axis_weights(mth, thn, st, "interp", period=2 * math.pi)
-    ix = np.minimum(X.lo[:, None] + np.arange(X.w.shape[1]), nx - 1)
-    iy = np.minimum(Y.lo[:, None] + np.arange(Y.w.shape[1]), ny - 1)
-    A = np.einsum("avij,vi,vj->va", V[:, ix[:, :, None], iy[:, None, :]], X.w, Y.w)
-    ia = (TH.lo[:, None] + np.arange(TH.w.shape[1])) % na
-    EV = np.einsum("vlk,lk->vl", A[ctrl._pos[:, :, None], ia[None, :, :]], TH.w)
-    q = ctrl.control_costs + ctrl.weights.gamma * EV
+    means = separable_means(e, ctrl._v, ctrl._om, sc.ref(t), sc.ref(t + 1), sc.dt, sc.model)
+    mx, sx, sy = means[0], sc.sigma[0], sc.sigma[1]
+    q = ctrl._reference_q(t, e, means)       # the NumPy Q the fused kernel replaced (kept as its fallback)
     if ctrl.risk is not None:
         risk = segment_risk(sc, e[:2] + sc.ref(t)[:2], mx + sc.ref(t + 1)[:2], max(sx, sy))[ctrl._pos]
         safe = risk <= ctrl.risk

@@ -17,6 +17,8 @@ DOCS = ROOT / "docs"
 
 def _script(name):
     spec = importlib.util.spec_from_file_location(f"docs_{name}", DOCS / f"{name}.py")
+    if str(DOCS) not in sys.path:
+        sys.path.insert(0, str(DOCS))      # the generators import docs/pages.py
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module          # dataclasses look their module up
     spec.loader.exec_module(module)
