@@ -23,27 +23,18 @@ import numpy as np
 from provenance import provenance
 from trajtrack import simulate
 from trajtrack.controllers import make_controller
-from trajtrack.controllers.gpi.model import separable_means
 from trajtrack.dynamics import to_error
 from trajtrack.experiments import load_config
 from trajtrack.fileio import atomic_write
-from trajtrack.problem import segment_risk
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def numpy_lookahead(ctrl, t: int, state: np.ndarray) -> np.ndarray:
-    """The lookahead as GPI.__call__ computed it before the fused kernel (the baseline)."""
+    """The lookahead by the NumPy path the fused kernel replaced (GPI keeps it as its
+    fallback, ``_exact_choice``): the baseline."""
     sc = ctrl.scenario
-    e = to_error(np.asarray(state, dtype=float), sc.ref(t))
-    means = separable_means(e, ctrl._v, ctrl._om, sc.ref(t), sc.ref(t + 1), sc.dt, sc.model)
-    mx, sx, sy = means[0], sc.sigma[0], sc.sigma[1]
-    q = ctrl._reference_q(t, e, means)       # the NumPy Q the fused kernel replaced (kept as its fallback)
-    if ctrl.risk is not None:
-        risk = segment_risk(sc, e[:2] + sc.ref(t)[:2], mx + sc.ref(t + 1)[:2], max(sx, sy))[ctrl._pos]
-        safe = risk <= ctrl.risk
-        q = np.where(safe, q, np.inf) if safe.any() else risk
-    k, l = np.unravel_index(int(np.argmin(q)), ctrl.control_costs.shape)
+    k, l = divmod(ctrl._exact_choice(t, to_error(np.asarray(state, dtype=float), sc.ref(t))), len(ctrl._om))
     return np.array([ctrl._v[k], ctrl._om[l]])
 
 

@@ -7,7 +7,7 @@ import pytest
 
 from trajtrack import bench
 from trajtrack.bench import BenchMap, run_bench
-from trajtrack.leaderboard import finite
+from trajtrack.fileio import json_nulls
 from trajtrack.cli import main
 from trajtrack.config import load_config
 from trajtrack.metrics import RunMetrics, is_unsafe
@@ -58,7 +58,7 @@ def test_leaderboard_numbers_equal_the_runs(tmp_path):
         mine = [r.aligned.error_trans / r.steps for r in runs[m.map, "simple"]]
         assert m.per_step == pytest.approx(np.mean(mine))
         assert m.bound_ratio == pytest.approx(np.mean(mine) / bounds[m.map])
-    assert json.loads((out / "leaderboard.json").read_text()) == finite(board.to_dict())
+    assert json.loads((out / "leaderboard.json").read_text()) == json_nulls(board.to_dict())
     assert "| simple |" in (out / "leaderboard.md").read_text()
     page = (out / "report.html").read_text()
     assert "Pooled over the maps" in page and "Worst maps" in page and "<img" in page and "<script src=" not in page

@@ -23,8 +23,8 @@ from typing import Any, Sequence
 from .bound import Bound, lower_bound
 from .config import load_config
 from .errors import ConfigError
-from .fileio import atomic_write, jsonable, write_json
-from .leaderboard import Leaderboard, finite, leaderboard, markdown, write_report
+from .fileio import atomic_write, json_nulls, jsonable, write_json
+from .leaderboard import Leaderboard, leaderboard, markdown, write_report
 from .metrics import RunMetrics
 from .plants import PLANTS
 from .scenario import Scenario
@@ -89,7 +89,7 @@ def _bound(out: Path, m: BenchMap) -> float:
     else:
         b: Bound = lower_bound(m.scenario)
         value = b.per_step if b.feasible else None
-        write_json(path, finite(b.to_dict()))
+        write_json(path, json_nulls(b.to_dict()))
     return math.inf if value is None else float(value)
 
 
@@ -129,7 +129,7 @@ def run_bench(maps: Sequence[BenchMap | tuple[str, Scenario]], controllers: Sequ
         bounds[m.name] = _bound(out, m)
         configs[m.name] = m.config or str(atomic_write(out / "maps" / f"{_safe(m.name)}.toml", m.scenario.to_toml()))
     board = leaderboard(runs, bounds, configs, seeds, command)
-    write_json(out / "leaderboard.json", finite(board.to_dict()))
+    write_json(out / "leaderboard.json", json_nulls(board.to_dict()))
     atomic_write(out / "leaderboard.md", markdown(board))
     write_report(board, out / "report.html")
     return board

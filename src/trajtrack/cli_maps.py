@@ -13,18 +13,17 @@ from .errors import ConfigError
 
 def cmd_bound(args: argparse.Namespace) -> int:
     import json
-    import math
 
     from .bound import lower_bound
     from .experiments import load_config
+    from .fileio import json_nulls
 
     scenario, _ = load_config(args.config)
     interrupts.phase("work")
     with _flags("margin", "cell"):
         bound = lower_bound(scenario, args.margin, args.cell)
     if args.json:   # JSON has no infinity: where no path exists, the numbers are null
-        print(json.dumps({k: None if isinstance(v, float) and not math.isfinite(v) else v
-                          for k, v in bound.to_dict().items()}))
+        print(json.dumps(json_nulls(bound.to_dict())))
         return 0
     print(f"bound: {bound.per_step:.4f} m a step (mean over steps 1..{bound.steps}; margin {bound.margin:g} m, "
           f"cell {bound.cell:g} m) on {args.config or 'the default scenario'}")

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import os
 import shutil
 import tempfile
@@ -123,6 +124,15 @@ def jsonable(value: Any) -> Any:
     if value is None or isinstance(value, (bool, int, float, str)):
         return value
     return repr(value)
+
+
+def json_nulls(value: Any) -> Any:
+    """Plain data (dicts, lists, numbers) with each inf and nan as None (JSON has neither)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: json_nulls(v) for k, v in value.items()}
+    return [json_nulls(v) for v in value] if isinstance(value, list) else value
 
 
 def write_json(path: str | Path, obj: Any) -> Path:

@@ -7,7 +7,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -82,15 +81,6 @@ class Leaderboard(Record):
 def per_step(m: RunMetrics) -> float:
     """A run's mean per-step error: aligned.error_trans / steps (m)."""
     return m.aligned.error_trans / m.steps
-
-
-def finite(value: Any) -> Any:
-    """Plain data with inf and nan as None (JSON has neither)."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: finite(v) for k, v in value.items()}
-    return [finite(v) for v in value] if isinstance(value, list) else value
 
 
 def _ratio(a: float, b: float) -> float:

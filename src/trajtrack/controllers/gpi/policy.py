@@ -68,11 +68,11 @@ class GPI(Controller):
         sc, x, look = self.scenario, np.asarray(state, dtype=float), self._look
         if self.settings.lookup == "nearest":
             return self._table[(t % sc.period_steps,) + self.node(to_error(x, sc.ref(t)))].copy()
-        fast = look.fast_risk or self.risk is None
-        u = look.choose(t, x, None if fast else self._position_risks(t, to_error(x, sc.ref(t))))
+        e = None if look.fast_risk or self.risk is None else to_error(x, sc.ref(t))
+        u = look.choose(t, x, None if e is None else self._position_risks(t, e))
         if u < 0:
             self.exact_steps += 1
-            u = self._exact_choice(t, to_error(x, sc.ref(t)))
+            u = self._exact_choice(t, to_error(x, sc.ref(t)) if e is None else e)
         elif self.risk is not None:
             self.status = "ok"
         k, l = divmod(u, len(self._om))
@@ -130,7 +130,7 @@ class GPI(Controller):
 
     def step_risks(self, t: int, e: np.ndarray, means: tuple | None = None) -> np.ndarray:
         """For each lookahead control, a bound on the chance that the step from error state
-        e (3,) at t is unsafe, its segment meeting a disc or leaving the workspace
+        e (3,) at t is unsafe, its segment meeting an obstacle or leaving the workspace
         (:func:`~trajtrack.problem.segment_risk`), shape (lookahead_nv, lookahead_nomega)."""
         return self._position_risks(t, e, means)[self._pos]
 
