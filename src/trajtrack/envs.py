@@ -4,7 +4,7 @@ Observation (4,) float64: the error state (p̃x, p̃y in m, θ̃ in rad) and the
 reference (k mod period) / period ∈ [0, 1). Action (2,): (v, ω) in a Box of U, two real
 numbers (:func:`trajtrack.controllers.base.control`), finite; one outside U is clipped
 into it. Reward: minus the stage cost of the scenario's weights. Terminated on an unsafe
-step (the robot's centre in a disc grown by the robot's radius, or outside the
+step (the robot's centre in an obstacle grown by the robot's radius, or outside the
 workspace). The robot moves as the scenario's plant. Episodes are truncated by the
 environment itself after ``scenario.steps`` steps, whichever scenario ``gym.make`` or
 :func:`make` is given (registered without a fixed ``max_episode_steps``; one passed to

@@ -164,8 +164,8 @@ def step_risk(scenario: Scenario, states: np.ndarray, controls: np.ndarray) -> n
 
 
 def unsafe_steps(metrics: Mapping[str, Any]) -> int:
-    """Steps of a run that are unsafe: the sample x_{t+1} in a disc or outside the
-    workspace, or the segment p_t → p_{t+1} meeting a disc or leaving it (a step counted
+    """Steps of a run that are unsafe: the sample x_{t+1} in an obstacle or outside the
+    workspace, or the segment p_t → p_{t+1} meeting an obstacle or leaving it (a step counted
     by both is counted by each)."""
     return int(metrics["collisions"] + metrics["out_of_bounds"] + metrics["path_collisions"])
 

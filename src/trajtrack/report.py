@@ -214,9 +214,9 @@ def write_study(study: Study, out: str | Path, fmt: str = "png", dpi: int = plot
 
 SUMMARY_CAPTION = "Summary (mean over seeds [95 % bootstrap interval])"
 PAIRED_CAPTION = "Paired differences (same seeds; mean [95 % interval], Wilcoxon signed-rank p)"
-UNSAFE_NOTE = ("An unsafe run has a sample in a disc or outside the workspace, or a step whose segment meets a "
-               "disc or leaves it (metrics.is_unsafe); its rate has the exact Clopper–Pearson interval and the "
-               "one-sided 95 % upper bound.")
+UNSAFE_NOTE = ("An unsafe run has a sample in an obstacle or outside the workspace, or a step whose segment meets "
+               "an obstacle or leaves it (metrics.is_unsafe); its rate has the exact Clopper–Pearson interval and "
+               "the one-sided 95 % upper bound.")
 
 
 def study_line(study: Study) -> str:

@@ -90,7 +90,7 @@ class CECSettings(Settings):
     resume: bool = True
     """Continue a primary solve stopped at ``max_iter`` once from where it stopped."""
     guard: float = 3.0
-    """κ (0: off, else ≥ 1): where the noise-free chord of the plan's first step meets a disc or leaves the
+    """κ (0: off, else ≥ 1): where the noise-free chord of the plan's first step meets an obstacle or leaves the
     workspace and its risk bound exceeds max(ε, κ × the least over a grid of speeds), solve again with v_0 bounded
     to the speeds within it (status "guarded")."""
     route: bool | str = "auto"

@@ -178,7 +178,7 @@ class Model:
 
     x: Factor over (nt, na, P, nx); y: Factor over (nt, na, P, ny), P position factors;
     th: Factor over (nt, na, nomega); pos (nv, nomega) the position factor of each control. Costs: ``state_cost`` (na, nx, ny) = p̃ᵀQp̃ + q·h(θ̃);
-    ``penalty`` (nt, nx, ny) = collision_penalty where p̃ + r_t lies in a disc grown by
+    ``penalty`` (nt, nx, ny) = collision_penalty where p̃ + r_t lies in an obstacle grown by
     the margin or outside the workspace shrunk by it; ``control_cost`` (nv, nomega) = uᵀRu.
     The stage cost of (t, a, i, j, k, l) is state_cost[a, i, j] + penalty[t, i, j]
     + control_cost[k, l].
