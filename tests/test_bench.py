@@ -118,3 +118,27 @@ def test_cli_bad_input_names_the_flag(tmp_path, capsys, argv, flag):
     _, err = capsys.readouterr()
     assert code == 2 and flag in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "o").exists()
+
+
+def test_a_controller_is_lost_where_it_is_over_twice_the_best(tmp_path):
+    # two variants of the proportional baseline, one with a tenth of its gains: on each map
+    # "× the best" is each one's error over the lesser of the two, and the pooled row counts
+    # the maps where that is over LOST
+    from trajtrack.leaderboard import LOST, leaderboard
+
+    out = tmp_path / "b"
+    fast = run_bench(_maps(), ["simple"], SEEDS, out, progress=False)
+    slow = run_bench([BenchMap(n, sc, {"simple": {"k_v": 0.05, "k_omega": 0.1}}) for n, sc in _maps()], ["simple"],
+                     SEEDS, tmp_path / "c", progress=False)
+    runs_fast, runs_slow = _runs(out), _runs(tmp_path / "c")
+    runs = {m: {"fast": runs_fast[m, "simple"], "slow": runs_slow[m, "simple"]} for m in "ab"}
+    board = leaderboard(runs, {"a": 0.01, "b": 0.02}, {"a": "a.toml", "b": "b.toml"}, SEEDS, "test")
+    error = {(r.map, r.controller): r.per_step for r in board.maps}
+    for r in board.maps:
+        assert r.to_best == pytest.approx(r.per_step / min(error[r.map, "fast"], error[r.map, "slow"]))
+    for row in board.controllers:
+        mine = [r for r in board.maps if r.controller == row.controller]
+        assert row.lost_maps == sum(r.to_best > LOST for r in mine)
+        assert row.worst_to_best == max(r.to_best for r in mine)
+    assert min(r.to_best for r in board.maps) == 1.0
+    assert fast.maps[0].to_best == 1.0                     # alone, a controller is its own best

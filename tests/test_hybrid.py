@@ -433,7 +433,7 @@ def test_without_the_value_it_is_cec(sc):
     on the CEC's parameters, and the two plan alike."""
     opts = dict(weights=W, terminal_weight=5.0, horizon=5, max_iter=100)
     h = Hybrid(sc, value_weight=0.0, **opts, **FAST)
-    c = CEC(sc, **opts)
+    c = CEC(sc, route=False, **opts)               # the hybrid's CEC never routes
     T = 5
     rng = np.random.default_rng(2)
     for t in (0, 6):

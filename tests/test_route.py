@@ -11,12 +11,17 @@ import numpy as np
 import pytest
 
 from trajtrack import ConfigError, Scenario, simulate
+from trajtrack.bound import lower_bound
 from trajtrack.controllers import CEC
+from trajtrack.controllers.cec import REHEARSAL_SEED
+from trajtrack.controllers.cec_design import LOST_CELL, resolve, strays
+from trajtrack.controllers.cec_settings import CECSettings
 from trajtrack.controllers import route as route_module
 from trajtrack.controllers.route import closed_gaps, crosses_closed_gap
 from trajtrack.metrics import is_unsafe
 from trajtrack.problem import obstacle_arrays, segment_clearance
 from trajtrack.references import Circle
+from trajtrack.scenarios import random_scenario
 from trajtrack.scenario import Obstacle
 from trajtrack.shapes import Disc
 
@@ -39,10 +44,12 @@ def test_the_route_engages_only_where_a_closed_gap_is_crossed(course):
     assert len(gaps) == 4
     assert crosses_closed_gap(course, course.reference_table[:, :2], margin)
     assert not crosses_closed_gap(course, course.reference_table[:, :2], 0.02)   # at 2 cm they are open
-    # the example scenarios' references cross no closed gap: their CEC tracks the reference
+    # the example scenarios' references cross no closed gap, and their CEC (not lost in its
+    # rehearsal) tracks the reference
     for name in ("default", "circle", "waypoints", "cluttered", "figure8_discs"):
         sc = Scenario.from_toml(EXAMPLES / f"{name}.toml")
-        assert CEC(sc, horizon=2).route is None, name
+        assert not resolve(sc, CECSettings(horizon=2)).routed, name
+        assert CEC(sc, compiled=False).route is None, name
 
 
 def test_course2026_route_keeps_the_margin_and_goes_around(course):
@@ -172,7 +179,7 @@ def test_a_route_keeps_speed_in_hand_and_a_reaction_time_tube(course):
     plain = CEC(course, horizon=6, route=False)
     assert not plain.design.routed and plain.design.cap_steps == CAP_STEPS and plain.route is None
     assert CEC(course, horizon=6, route=False, cap_steps=None).design.cap_steps == 5
-    assert CEC(Scenario.default(), horizon=2).design.cap_steps == CAP_STEPS
+    assert resolve(Scenario.default(), CECSettings(horizon=2)).cap_steps == CAP_STEPS
     # an explicit top speed is used as given, and must lie within the speed limits
     fast = CEC(course, horizon=2, route_speed=1.0)
     assert np.linalg.norm(np.diff(fast.route[:, :2], axis=0), axis=1).max() > ctrl.design.route_speed * course.dt
@@ -228,3 +235,44 @@ def test_a_route_whose_nlp_fails_falls_back_to_the_grid_path(course, monkeypatch
     assert np.all(np.linalg.norm(p[:, None] - centers, axis=-1) - radii >= tube[:4] - 1e-9)
     assert not crosses_closed_gap(course, p, float(ctrl.design.margins[:, 0].max()))
     assert np.all(np.abs(ctrl.route[:, 2]) <= np.pi)
+
+
+def _off_reference(shift: float) -> np.ndarray:
+    """Positions p_0..p_N of the circle scenario below: x_0, then r_1..r_N moved ``shift`` m outwards."""
+    sc = _clear_circle()
+    ref = sc.ref(np.arange(1, sc.steps + 1))[:, :2]
+    return np.vstack([sc.x0[:2], ref * (1 + shift / 1.5)])
+
+
+def _clear_circle(obstacles=(Disc(center=(2.4, 2.4), radius=0.3),)) -> Scenario:
+    return Scenario(reference=Circle(radius=1.5, period=20.0), obstacles=obstacles, x0=(1.5, 0.0, np.pi / 2))
+
+
+def test_a_run_strays_past_the_bound_by_more_than_the_first_margin():
+    sc = _clear_circle()
+    d = resolve(sc, CECSettings(horizon=2))
+    first = float(d.margins[:, 0].max())
+    bound = lower_bound(sc, margin=first, cell=LOST_CELL).per_step
+    assert bound < 0.05                       # the disc is off the circle: the bound is the grid's snap
+    assert not strays(sc, d, _off_reference(0.0))
+    assert not strays(sc, d, _off_reference(first - bound - 0.01))
+    assert strays(sc, d, _off_reference(first + bound + 0.01))
+    # through the disc, even on the reference: a disc on the circle makes the same path unsafe
+    assert strays(_clear_circle((Disc(center=(0.0, 1.5), radius=0.2),)), d, _off_reference(0.0))
+
+
+def test_cec_routes_where_its_rehearsal_is_lost():
+    # family map 8 (a tuning map): a disc of 0.6 m on the circle; the 10-step plan cuts
+    # inside and falls behind (0.55 m a step with seed 0's noise; bound + first margin 0.22 m)
+    sc = random_scenario(8)
+    ctrl = CEC(sc, compiled=False)
+    assert ctrl.design.routed and ctrl.route is not None
+    assert not crosses_closed_gap(sc, ctrl.design.planned[:, :2], float(ctrl.design.margins[:, 0].max()))
+    plain = CEC(sc, compiled=False, route=False)
+    assert plain.route is None
+    # the rehearsal is the run of REHEARSAL_SEED on the planning model: lost, as strays says
+    rehearsal = simulate(sc, plain, seed=REHEARSAL_SEED)
+    assert strays(sc, plain.design, rehearsal.states[:, :2])
+    run = simulate(sc, ctrl, seed=REHEARSAL_SEED)
+    assert not run.metrics.unsafe
+    assert run.metrics.aligned.error_trans / sc.steps < 0.5 * rehearsal.metrics.aligned.error_trans / sc.steps

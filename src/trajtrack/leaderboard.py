@@ -16,6 +16,7 @@ from .report import environment, unsafe_cell
 from .statistics import mean_ci, rate_ci, rate_upper
 
 WORST = 5  # worst maps listed per controller
+LOST = 2.0  # a controller is lost on a map where its per-step error is over LOST × the best controller's there
 
 
 @dataclass(frozen=True)
@@ -25,7 +26,9 @@ class ControllerRow(Record):
     the mean per-step error with its 95 % interval; ``bound_ratio`` that mean over the mean
     of the runs' map bounds (maps without a path left out); ``mean_stage_cost``;
     ``step_median_ms`` the median of the runs' median step times, ``step_p99_ms`` the 99th
-    percentile of their p99s; ``build_time_s`` the longest build."""
+    percentile of their p99s; ``build_time_s`` the longest build; ``lost_maps`` the maps
+    where its per-step error is over LOST × the best controller's (``to_best`` of
+    :class:`MapRow`), ``worst_to_best`` its largest ``to_best``."""
 
     controller: str
     runs: int
@@ -33,6 +36,8 @@ class ControllerRow(Record):
     unsafe_rate: dict[str, float]
     per_step: dict[str, float]
     bound_ratio: float
+    lost_maps: int
+    worst_to_best: float
     mean_stage_cost: float
     step_median_ms: float
     step_p99_ms: float
@@ -42,7 +47,8 @@ class ControllerRow(Record):
 @dataclass(frozen=True)
 class MapRow(Record):
     """One controller on one map: runs, unsafe runs, mean per-step error (m), the map's
-    bound (m a step; inf: no path) and their ratio."""
+    bound (m a step; inf: no path) and their ratio, and ``to_best`` the error over the
+    least of the controllers' on this map."""
 
     map: str
     controller: str
@@ -51,6 +57,7 @@ class MapRow(Record):
     per_step: float
     bound: float
     bound_ratio: float
+    to_best: float
 
 
 @dataclass(frozen=True)
@@ -87,14 +94,15 @@ def _ratio(a: float, b: float) -> float:
     return a / b if b > 0 else (math.inf if a > 0 else 1.0)
 
 
-def _controller_row(c: str, runs: list[RunMetrics], bounds: list[float]) -> ControllerRow:
+def _controller_row(c: str, runs: list[RunMetrics], bounds: list[float], mine: list[MapRow]) -> ControllerRow:
     e, b = np.array([per_step(r) for r in runs]), np.array(bounds)
     finite = np.isfinite(b)
     ratio = _ratio(float(e[finite].mean()), float(b[finite].mean())) if finite.any() else math.nan
     k, n = unsafe_runs(runs), len(runs)
     return ControllerRow(
         controller=c, runs=n, unsafe_runs=k, unsafe_rate={**rate_ci(k, n).to_dict(), "upper": rate_upper(k, n)},
-        per_step=mean_ci(e).to_dict(), bound_ratio=ratio,
+        per_step=mean_ci(e).to_dict(), bound_ratio=ratio, lost_maps=sum(r.to_best > LOST for r in mine),
+        worst_to_best=max(r.to_best for r in mine),
         mean_stage_cost=float(np.mean([r.mean_stage_cost for r in runs])),
         step_median_ms=float(np.median([r.step_time_ms.median for r in runs])),
         step_p99_ms=float(np.percentile([r.step_time_ms.p99 for r in runs], 99)),
@@ -106,15 +114,14 @@ def leaderboard(runs: dict[str, dict[str, list[RunMetrics]]], bounds: dict[str, 
     """The leaderboard of ``runs[map][controller]`` (one RunMetrics per seed), each map's
     bound (m a step) and the config file that reproduces it."""
     controllers = list(next(iter(runs.values())))
+    error = {(name, c): float(np.mean([per_step(r) for r in runs[name][c]])) for name in runs for c in controllers}
+    best = {name: min(error[name, c] for c in controllers) for name in runs}
     rows, per_map, worst = [], [], []
     for c in controllers:
+        mine = [MapRow(name, c, len(runs[name][c]), unsafe_runs(runs[name][c]), error[name, c], bounds[name],
+                       _ratio(error[name, c], bounds[name]), _ratio(error[name, c], best[name])) for name in runs]
         pooled = [(r, bounds[name]) for name in runs for r in runs[name][c]]
-        rows.append(_controller_row(c, [r for r, _ in pooled], [b for _, b in pooled]))
-        mine = []
-        for name in runs:
-            e = float(np.mean([per_step(r) for r in runs[name][c]]))
-            mine.append(MapRow(name, c, len(runs[name][c]), unsafe_runs(runs[name][c]), e, bounds[name],
-                               _ratio(e, bounds[name])))
+        rows.append(_controller_row(c, [r for r, _ in pooled], [b for _, b in pooled], mine))
         per_map += mine
         for row in sorted(mine, key=lambda r: -r.bound_ratio)[:WORST]:
             seed = max(runs[row.map][c], key=per_step).seed
@@ -126,15 +133,16 @@ def leaderboard(runs: dict[str, dict[str, list[RunMetrics]]], bounds: dict[str, 
 def tables(board: Leaderboard) -> dict[str, str]:
     """The leaderboard's tables as Markdown, by caption: pooled, per map, the worst maps."""
     pooled = ["| controller | unsafe runs [95 % CI], 95 % upper | per-step error m [95 % CI] | ratio to bound "
-              "| mean stage cost | median step ms | p99 step ms | build s (max) |", "|" + " --- |" * 8]
+              f"| maps > {LOST:g}× the best (worst ×) | mean stage cost | median step ms | p99 step ms | build s (max) |",
+              "|" + " --- |" * 9]
     for r in board.controllers:
         p = r.per_step
         pooled.append(f"| {r.controller} | {unsafe_cell(r)} | {p['estimate']:.4f} [{p['low']:.4f}, {p['high']:.4f}] "
-                      f"| {r.bound_ratio:.3f} | {r.mean_stage_cost:.4f} | {r.step_median_ms:.3f} "
-                      f"| {r.step_p99_ms:.2f} | {r.build_time_s:.2f} |")
-    per_map = ["| map | controller | unsafe runs | per-step error m | bound m | ratio |", "|" + " --- |" * 6]
+                      f"| {r.bound_ratio:.3f} | {r.lost_maps} ({r.worst_to_best:.2f}) | {r.mean_stage_cost:.4f} "
+                      f"| {r.step_median_ms:.3f} | {r.step_p99_ms:.2f} | {r.build_time_s:.2f} |")
+    per_map = ["| map | controller | unsafe runs | per-step error m | bound m | ratio | × the best |", "|" + " --- |" * 7]
     per_map += [f"| {r.map} | {r.controller} | {r.unsafe_runs}/{r.runs} | {r.per_step:.4f} | {r.bound:.4f} "
-                f"| {r.bound_ratio:.3f} |" for r in board.maps]
+                f"| {r.bound_ratio:.3f} | {r.to_best:.2f} |" for r in board.maps]
     worst = ["| controller | map | ratio | reproduce (its worst seed) |", "|" + " --- |" * 4]
     worst += [f"| {w.controller} | {w.map} | {w.bound_ratio:.3f} | `{w.command}` |" for w in board.worst]
     return {"Pooled over the maps": "\n".join(pooled), "Per map": "\n".join(per_map),

@@ -16,6 +16,7 @@ from . import validation as check
 from .controllers.base import Controller, as_controller, check_scenario, control
 from .metrics import RunMetrics, compute_metrics
 from .plants import make_plant
+from .problem import motion_noise
 from .scenario import MAX_STEPS, Scenario
 
 
@@ -48,9 +49,7 @@ class SimResult:
 
 def noise_sequence(scenario: Scenario, seed: int, steps: int) -> np.ndarray:
     """The motion noise w_0..w_{steps-1}, shape (steps, 3), drawn from ``seed``."""
-    scenario, seed, steps = check_scenario(scenario), _seed(seed), _steps(steps)
-    rng = np.random.default_rng(seed)
-    return rng.standard_normal((steps, 3)) * np.asarray(scenario.sigma)
+    return motion_noise(check_scenario(scenario), _seed(seed), _steps(steps))
 
 
 def simulate(scenario: Scenario, controller: Controller | Callable[[int, np.ndarray], Any], seed: int = 0,

@@ -18,10 +18,11 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..dynamics import advance, branch_offset
+from ..dynamics import advance, branch_offset, step
+from ..problem import motion_noise
 from ..scenario import Scenario, Weights
 from .base import Controller, check_scenario
-from .cec_design import plan_design_route, resolve
+from .cec_design import CECDesign, plan_design_route, resolve, strays
 from .cec_guard import Guard
 from .cec_layout import Layout
 from .cec_nlp import Solver, safe_control
@@ -29,6 +30,10 @@ from .cec_problem import build, weight_values
 from .cec_settings import CECSettings, check_fits, default_weights
 from .compiled import compile_seconds
 from .terminal import QuadraticTerminal, TerminalCost
+
+
+REHEARSAL_SEED = 0     # the noise seed of the rehearsal that decides a route "auto" (a tuning seed)
+REHEARSAL_STEPS = 500  # its most steps (about half a second)
 
 
 class Plan(NamedTuple):
@@ -50,11 +55,12 @@ class CEC(Controller):
     variables as ``layout`` (:class:`~trajtrack.controllers.cec_layout.Layout`).
 
     ``design`` is the :class:`~trajtrack.controllers.cec_design.CECDesign` its options
-    resolve to; ``route`` the route it tracks ((P, 3) over one period, None: the
+    resolve to (with ``route`` "auto", routed too where a noisy rehearsal of the run is
+    lost: :func:`~trajtrack.controllers.cec_design.strays`); ``route`` the route it tracks ((P, 3) over one period, None: the
     reference); ``guard`` its :class:`~trajtrack.controllers.cec_guard.Guard`. After each
     call, ``status`` is one of ``statuses`` and ``plan`` the last solved :class:`Plan`
     (None before the first); ``n_builds`` counts NLP constructions; ``build_time_s`` is
-    the first construction's time (s, with the first compile); ``compiled`` whether the
+    the construction's time (s: the route, the rehearsal, the first NLP and its compile); ``compiled`` whether the
     primary solver runs compiled code; ``objective(w, p)`` the NLP's objective as a CasADi
     function of the variables and parameters.
     """
@@ -70,21 +76,43 @@ class CEC(Controller):
         s = self.settings = CECSettings.make(settings, scenario, **options)
         check_fits(scenario, s)
         super().__init__(scenario, self.weights_of(scenario, s))
-        T, P = s.horizon, scenario.period_steps
-        self.layout = Layout(T, s.soft)
+        self.layout = Layout(s.horizon, s.soft)
         self.terminal = terminal or QuadraticTerminal()
         self._weight_values = weight_values(self.weights, s.terminal_weight)
-        d = self.design = resolve(scenario, s)
-        self.route = plan_design_route(scenario, s, d, self.weights)
+        t0, c0 = time.perf_counter(), compile_seconds()
+        self._design(resolve(scenario, s))
+        self.guard = Guard(scenario, s.guard, self.design.risk)
+        self.n_builds = 0
+        self._build()
+        if s.route == "auto" and not (self.design.routed or s.rebuild_every_step) and scenario.obstacles \
+                and self._strays():
+            kept = self.design
+            self._design(resolve(scenario, s, routed=True))
+            if self.route is None:
+                self._design(kept)
+        self.build_time_s, self.compile_time_s = time.perf_counter() - t0, compile_seconds() - c0
+        self.reset()
+
+    def _design(self, d: CECDesign) -> None:
+        """Take design ``d``: its route (planned here; None without one) or the planned
+        reference, tiled into the table the reference windows are cut from."""
+        self.design, self.route = d, plan_design_route(self.scenario, self.settings, d, self.weights)
+        T, P = self.settings.horizon, self.scenario.period_steps
         table = np.tile(d.planned if self.route is None else self.route, (-(-(P + T + 1) // P), 1))[:P + T + 1].copy()
         table[:, 2] = np.unwrap(table[:, 2])       # continuous headings along any window
         self._table = table
-        self.guard = Guard(scenario, s.guard, d.risk)
-        self.n_builds = 0
-        t0, c0 = time.perf_counter(), compile_seconds()
-        self._build()
-        self.build_time_s, self.compile_time_s = time.perf_counter() - t0, compile_seconds() - c0
+
+    def _strays(self) -> bool:
+        """Whether a rehearsal, the first min(steps, REHEARSAL_STEPS) steps of a run on the
+        planning model with the noise of seed ``REHEARSAL_SEED``, is lost
+        (:func:`~trajtrack.controllers.cec_design.strays`); the controller is reset after."""
+        sc, x = self.scenario, np.asarray(self.scenario.x0, dtype=float)
         self.reset()
+        path = [x[:2]]
+        for t, w in enumerate(motion_noise(sc, REHEARSAL_SEED, min(sc.steps, REHEARSAL_STEPS))):
+            x = step(x, np.clip(self(t, x), sc.u_min, sc.u_max), sc.dt, w, sc.model)
+            path.append(x[:2])
+        return strays(sc, self.design, np.array(path))
 
     @staticmethod
     def weights_of(scenario: Scenario, settings: CECSettings) -> Weights:

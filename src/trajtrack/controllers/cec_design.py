@@ -8,6 +8,7 @@ plans. The design is what ``trajtrack options cec`` prints and what a run writes
 from __future__ import annotations
 
 import dataclasses
+import math
 import warnings
 from dataclasses import dataclass
 from typing import Any
@@ -15,8 +16,9 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from ..bound import lower_bound
 from ..errors import ConfigError
-from ..problem import control_cost, state_cost
+from ..problem import control_cost, segment_clearance, state_cost
 from ..scenario import Scenario, Weights
 from .cec_nlp import stage_rows
 from .cec_settings import CAP_STEPS, CECSettings
@@ -24,6 +26,9 @@ from .compiled import compile_wanted
 from .risk import margins, position_spread, reaction_nose, reaction_steps
 from .route import Stage, crosses_closed_gap, plan_route
 from .settings import risk_level
+
+LOST_CELL = 0.05          # m: the grid of the bound a rehearsal is held to (strays) ...
+LOST_CELL_STEPS = 1.6e7   # ... or a coarser one, to keep cells × steps within this (0.13 GB, under a second)
 
 
 @dataclass(frozen=True, eq=False)
@@ -72,12 +77,12 @@ def planned_reference(scenario: Scenario, lag: float) -> np.ndarray:
     return scenario.reference.states((np.arange(scenario.period_steps) - lag) * scenario.dt)
 
 
-def resolve(scenario: Scenario, s: CECSettings) -> CECDesign:
+def resolve(scenario: Scenario, s: CECSettings, routed: bool | None = None) -> CECDesign:
     """The design of a CEC with settings ``s`` on ``scenario``: ``cap_steps`` "auto" is
     ``CAP_STEPS`` off a route and the reaction steps on one (a route turns back where the
     closed gap was, at v_min within reach of a disc); the route "auto" where the reference
-    crosses a gap the first-stage margin closes; the reaction nose and its speed, and the
-    route speed v_max − z·σ_1/Δ, from the tube."""
+    crosses a gap the first-stage margin closes (``routed`` True or False: decided); the
+    reaction nose and its speed, and the route speed v_max − z·σ_1/Δ, from the tube."""
     planned = planned_reference(scenario, s.lag)
     risk = risk_level(scenario, s.risk)
     lookahead = 0.0 if s.nose == "auto" else s.nose
@@ -87,8 +92,9 @@ def resolve(scenario: Scenario, s: CECSettings) -> CECDesign:
 
     cap_steps = {None: reaction_steps(scenario), "auto": CAP_STEPS}.get(s.cap_steps, s.cap_steps)
     table = table_for(cap_steps)
-    routed = s.route is True or (s.route == "auto" and crosses_closed_gap(scenario, planned[:, :2],
-                                                                          float(table.stage[:, 0].max())))
+    if routed is None:
+        routed = s.route is True or (s.route == "auto" and crosses_closed_gap(scenario, planned[:, :2],
+                                                                              float(table.stage[:, 0].max())))
     if s.cap_steps == "auto" and routed:
         cap_steps = reaction_steps(scenario)
         table = table_for(cap_steps)
@@ -105,6 +111,23 @@ def resolve(scenario: Scenario, s: CECSettings) -> CECDesign:
         nose_length=reaction_nose(scenario, z) if s.nose == "auto" else s.nose, nose_speed=nose_speed,
         margins=table.stage, mid_margins=table.mid, spreads=table.spreads,
         risk_spreads=position_spread(scenario, np.arange(1, s.horizon + 1)), compiled=compiled)
+
+
+def strays(scenario: Scenario, d: CECDesign, positions: np.ndarray) -> bool:
+    """Whether a run from x_0, ``positions`` (N + 1, 2) p_0..p_N, is lost: it leaves the
+    workspace or meets an obstacle between samples, or its mean error over t = 1..N
+    exceeds, by more than the first-stage margin m_1 (the deviation the tube itself asks
+    for), the noise-free bound (:func:`~trajtrack.bound.lower_bound`, cells of ``LOST_CELL``
+    or as coarse as ``LOST_CELL_STEPS`` needs) of an N-step path that keeps m_1: the horizon
+    cannot see round what blocks the reference."""
+    N = len(positions) - 1
+    first = float(d.margins[:, 0].max())
+    if np.any(segment_clearance(scenario, positions[:-1], positions[1:]) < 0):
+        return True
+    error = float(np.mean(np.linalg.norm(positions[1:] - scenario.ref(np.arange(1, N + 1))[:, :2], axis=1)))
+    x0, x1, y0, y1 = scenario.workspace
+    cell = max(LOST_CELL, math.sqrt((x1 - x0) * (y1 - y0) * N / LOST_CELL_STEPS))
+    return error > lower_bound(scenario.replace(steps=N), margin=first, cell=cell).per_step + first
 
 
 def plan_design_route(scenario: Scenario, s: CECSettings, d: CECDesign, weights: Weights) -> np.ndarray | None:

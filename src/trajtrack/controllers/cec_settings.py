@@ -95,7 +95,8 @@ class CECSettings(Settings):
     to the speeds within it (status "guarded")."""
     route: bool | str = "auto"
     """Track a free route (:mod:`~trajtrack.controllers.route`) instead of the reference: True always (failing
-    without one); "auto" where the reference crosses a gap the first-stage margin closes and a route exists."""
+    without one); "auto" where a route exists and the reference crosses a gap the first-stage margin closes or a
+    noisy rehearsal of the run is lost (:func:`~trajtrack.controllers.cec_design.strays`)."""
     route_speed: float | str = "auto"
     """The route's top speed (m/s); "auto": v_max − z·σ_1/Δ, at least v_min."""
     compiled: bool | str = "auto"

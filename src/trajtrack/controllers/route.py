@@ -43,6 +43,7 @@ from ..shapes import Side
 
 GRID_MOVES = 20          # grid moves in one step at v_max: h = v_max·Δ/20 (0.025 m on the example scenarios)
 MAX_CELL_STEPS = 2e7     # grid cells × P held by the programme (160 MB): a coarser h beyond
+MAX_ITER = 500           # ipopt iterations of step 2 (a converging route takes tens to 150)
 
 Stage = Callable[[Any, Any, Any], tuple[Any, list, Any]]
 
@@ -197,7 +198,7 @@ def _trajectory(scenario: Scenario, table: np.ndarray, cells: np.ndarray, stage:
     lbx = np.concatenate([np.full(3 * P, -np.inf), np.tile(scenario.u_min, P)])
     ubx = np.concatenate([np.full(3 * P, np.inf), np.tile([top_speed, scenario.omega_max], P)])
     solver = ca.nlpsol("route", "ipopt", {"x": w, "f": J, "g": g},
-                       {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", "max_iter": 3000}})
+                       {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", "max_iter": MAX_ITER}})
     out = solver(x0=np.concatenate([x0.ravel(), u0.ravel()]), lbg=low, ubg=high, lbx=lbx, ubx=ubx)
     interrupts.check()                              # ipopt stops at a Ctrl-C, and may keep it
     if not solver.stats()["success"]:
