@@ -18,6 +18,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from .. import interrupts
 from ..dynamics import advance, branch_offset, step
 from ..problem import motion_noise
 from ..scenario import Scenario, Weights
@@ -56,11 +57,12 @@ class CEC(Controller):
 
     ``design`` is the :class:`~trajtrack.controllers.cec_design.CECDesign` its options
     resolve to (with ``route`` "auto", routed too where a noisy rehearsal of the run is
-    lost: :func:`~trajtrack.controllers.cec_design.strays`); ``route`` the route it tracks ((P, 3) over one period, None: the
-    reference); ``guard`` its :class:`~trajtrack.controllers.cec_guard.Guard`. After each
-    call, ``status`` is one of ``statuses`` and ``plan`` the last solved :class:`Plan`
-    (None before the first); ``n_builds`` counts NLP constructions; ``build_time_s`` is
-    the construction's time (s: the route, the rehearsal, the first NLP and its compile); ``compiled`` whether the
+    lost: :func:`~trajtrack.controllers.cec_design.strays`); ``route`` the route it tracks
+    ((P, 3) over one period, None: the reference); ``guard`` its
+    :class:`~trajtrack.controllers.cec_guard.Guard`. After each call, ``status`` is one of
+    ``statuses`` and ``plan`` the last solved :class:`Plan` (None before the first);
+    ``n_builds`` counts NLP constructions; ``build_time_s`` is the construction's time (s:
+    the route, the rehearsal, the first NLP and its compile); ``compiled`` whether the
     primary solver runs compiled code; ``objective(w, p)`` the NLP's objective as a CasADi
     function of the variables and parameters.
     """
@@ -105,12 +107,13 @@ class CEC(Controller):
     def _strays(self) -> bool:
         """Whether a rehearsal, the first min(steps, REHEARSAL_STEPS) steps of a run on the
         planning model with the noise of seed ``REHEARSAL_SEED``, is lost
-        (:func:`~trajtrack.controllers.cec_design.strays`); the controller is reset after."""
+        (:func:`~trajtrack.controllers.cec_design.strays`), from a reset controller."""
         sc, x = self.scenario, np.asarray(self.scenario.x0, dtype=float)
         self.reset()
         path = [x[:2]]
         for t, w in enumerate(motion_noise(sc, REHEARSAL_SEED, min(sc.steps, REHEARSAL_STEPS))):
             x = step(x, np.clip(self(t, x), sc.u_min, sc.u_max), sc.dt, w, sc.model)
+            interrupts.check()                     # a Ctrl-C the solver swallowed ends the build
             path.append(x[:2])
         return strays(sc, self.design, np.array(path))
 
