@@ -1,4 +1,4 @@
-"""Fixtures shared by the test modules."""
+"""Fixtures and helpers shared by the test modules."""
 
 import os
 
@@ -8,8 +8,16 @@ import pytest
 os.environ.setdefault("RAY_AUTH_MODE", "disabled")
 
 from trajtrack import Scenario
+from trajtrack.controllers import CEC
 from trajtrack.controllers.compiled import c_compiler
 from trajtrack.references import Lissajous
+
+
+def cec_on_reference(scenario, **options) -> CEC:
+    """A CEC that tracks the reference (``route`` False unless given): for tests of its NLP,
+    solver chain and margins, which short horizons would otherwise send on a route
+    (the route and the rehearsal that picks one: tests/test_route.py)."""
+    return CEC(scenario, **{"route": False, **options})
 
 
 def pytest_runtest_setup(item):

@@ -9,10 +9,12 @@ import numpy as np
 import pytest
 
 from trajtrack import ConfigError, Scenario, Weights, simulate
-from trajtrack.controllers import CEC, REGISTRY
+from trajtrack.controllers import REGISTRY
 from trajtrack.dynamics import step, to_error, wrap
 from trajtrack.problem import obstacle_arrays, stage_cost, state_cost
 from trajtrack.references import Circle
+
+from conftest import cec_on_reference as CEC
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +28,9 @@ def ctrl(sc: Scenario) -> CEC:
 
 
 def test_registered():
-    assert REGISTRY["cec"] is CEC
+    from trajtrack.controllers import CEC as registered
+
+    assert REGISTRY["cec"] is registered
 
 
 @pytest.mark.parametrize("solver", ["fatrop", "ipopt"])
@@ -231,13 +235,13 @@ def test_nlp_objective_is_the_discounted_stage_cost(sc, form):
 
 
 def test_settings_object_and_keyword_options_are_one_thing(sc):
-    from trajtrack.controllers.cec import CECSettings
+    from trajtrack.controllers.cec import CEC as plain, CECSettings
 
     s = CECSettings(horizon=5, margin=0.1)
-    c = CEC(sc, settings=s, nose=0.0)
+    c = plain(sc, settings=s, nose=0.0)
     assert c.settings == CECSettings(horizon=5, margin=0.1, nose=0.0) and c.settings == s.with_options(nose=0.0)
     with pytest.raises(ConfigError) as exc:
-        CEC(sc, settings=s, lookahead=0.03)
+        plain(sc, settings=s, lookahead=0.03)
     assert exc.value.field == "option lookahead" and "nose" in exc.value.problem
 
 

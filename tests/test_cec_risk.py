@@ -11,10 +11,11 @@ import pytest
 from scipy.stats import norm
 
 from trajtrack import ConfigError, Scenario, simulate
-from trajtrack.controllers import CEC
 from trajtrack.controllers.risk import position_spread, reaction_nose, reaction_steps
 from trajtrack.controllers.settings import default_risk
 from trajtrack.problem import gaps
+
+from conftest import cec_on_reference as CEC
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXED = dict(risk=None, nose=0.03, midpoint=False, guard=0.0)   # the CEC of before issue #9
