@@ -49,12 +49,12 @@ def stage_cost(e: Any, u: Any, weights: Weights) -> Any:
     return state_cost(e, weights) + control_cost(u, weights)
 
 
-# ---------------------------------------------------------------- geometry
 def motion_noise(scenario: Scenario, seed: int, steps: int) -> np.ndarray:
     """The additive motion noise w_0..w_{steps-1} ~ N(0, diag(σ²)), shape (steps, 3), drawn from ``seed``."""
     return np.random.default_rng(seed).standard_normal((steps, 3)) * np.asarray(scenario.sigma)
 
 
+# ---------------------------------------------------------------- geometry
 def obstacle_arrays(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
     """The discs among the obstacles, for the robot's *centre*: their centres (n, 2) and
     radii (n,) in m, each grown by the robot's radius."""

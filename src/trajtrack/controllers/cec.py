@@ -19,7 +19,8 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .. import interrupts
-from ..dynamics import advance, branch_offset, step
+from ..dynamics import advance, branch_offset
+from ..plants.kinematic import kinematic_plant
 from ..problem import motion_noise
 from ..scenario import Scenario, Weights
 from .base import Controller, check_scenario
@@ -34,7 +35,7 @@ from .terminal import QuadraticTerminal, TerminalCost
 
 
 REHEARSAL_SEED = 0     # the noise seed of the rehearsal that decides a route "auto" (a tuning seed)
-REHEARSAL_STEPS = 500  # its most steps (about half a second)
+REHEARSAL_STEPS = 500  # its most steps (a longer run is rehearsed in part)
 
 
 class Plan(NamedTuple):
@@ -108,14 +109,13 @@ class CEC(Controller):
         """Whether a rehearsal, the first min(steps, REHEARSAL_STEPS) steps of a run on the
         planning model with the noise of seed ``REHEARSAL_SEED``, is lost
         (:func:`~trajtrack.controllers.cec_design.strays`), from a reset controller."""
-        sc, x = self.scenario, np.asarray(self.scenario.x0, dtype=float)
+        sc, plant = self.scenario, kinematic_plant(self.scenario)
         self.reset()
-        path = [x[:2]]
+        path = [plant.pose]
         for t, w in enumerate(motion_noise(sc, REHEARSAL_SEED, min(sc.steps, REHEARSAL_STEPS))):
-            x = step(x, np.clip(self(t, x), sc.u_min, sc.u_max), sc.dt, w, sc.model)
+            path.append(plant.step(np.clip(self(t, path[-1].copy()), sc.u_min, sc.u_max), w))
             interrupts.check()                     # a Ctrl-C the solver swallowed ends the build
-            path.append(x[:2])
-        return strays(sc, self.design, np.array(path))
+        return strays(sc, self.design, np.array(path)[:, :2])
 
     @staticmethod
     def weights_of(scenario: Scenario, settings: CECSettings) -> Weights:

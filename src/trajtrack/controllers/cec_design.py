@@ -1,8 +1,9 @@
 """CEC's design: every "auto" of :class:`~trajtrack.controllers.cec_settings.CECSettings`
 resolved once for a scenario (the risk, the tube of margins, whether a route is tracked and
 at what speed, the nose, the compiled solver), before any NLP is built, and the route it
-plans. The design is what ``trajtrack options cec`` prints and what a run writes under
-``design`` in metrics.json.
+plans; :func:`strays`, the test of a rehearsal after which CEC may resolve it again on a
+route. The design is what ``trajtrack options cec`` prints (the route as the gaps decide
+it) and what a run writes under ``design`` in metrics.json.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from .route import Stage, crosses_closed_gap, plan_route
 from .settings import risk_level
 
 LOST_CELL = 0.05          # m: the grid of the bound a rehearsal is held to (strays) ...
-LOST_CELL_STEPS = 1.6e7   # ... or a coarser one, to keep cells × steps within this (0.13 GB, under a second)
+LOST_CELL_STEPS = 1.6e7   # ... or a coarser one, to keep cells × steps within this (0.13 GB of values)
 
 
 @dataclass(frozen=True, eq=False)

@@ -43,7 +43,7 @@ from ..shapes import Side
 
 GRID_MOVES = 20          # grid moves in one step at v_max: h = v_max·Δ/20 (0.025 m on the example scenarios)
 MAX_CELL_STEPS = 2e7     # grid cells × P held by the programme (160 MB): a coarser h beyond
-MAX_ITER = 500           # ipopt iterations of step 2 (a converging route takes tens to 150)
+MAX_ITER = 500           # ipopt iterations of step 2 (past them, the grid's path)
 
 Stage = Callable[[Any, Any, Any], tuple[Any, list, Any]]
 
