@@ -335,6 +335,9 @@ def test_simulate_stops_on_an_interrupt_the_solver_swallowed():
     timer.join()
     assert interrupted() and time.perf_counter() - t0 < 10.0
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler   # handler restored
+    # the interrupt ended that run only: a controller built and run afterwards goes on
+    later = Scenario(steps=3)
+    assert simulate(later, CEC(later), seed=0).metrics["steps"] == 3
 
 
 def test_output_folder_replaces_whole_or_not_at_all(tmp_path):

@@ -216,13 +216,12 @@ def test_an_interrupt_during_the_route_solve_ends_the_build(course):
     # the build, instead of CEC going on without its route
     from trajtrack import interrupts
 
-    interrupts._pending.set()
-    try:
+    with interrupts.catching_sigint():
+        interrupts._pending.set()
         with pytest.raises(KeyboardInterrupt):
             CEC(course, horizon=2)
-    finally:
-        interrupts._pending.clear()
-    assert CEC(course, horizon=2).route is not None
+    assert interrupts.interrupted()                  # kept for the caller, but past history:
+    assert CEC(course, horizon=2).route is not None  # a build after the block goes on
 
 
 def test_a_route_whose_nlp_fails_falls_back_to_the_grid_path(course, monkeypatch):

@@ -28,7 +28,8 @@ PHASES_ENV = "TRAJTRACK_PHASES"
 DEFAULTS = {signal.SIGINT: signal.default_int_handler, signal.SIGTERM: signal.SIG_DFL}  # Python's own
 
 _pending = threading.Event()
-_state: dict = {"signal": signal.SIGINT, "held": ()}   # the last signal caught; the signals the guard holds
+# the last signal caught; the signals the guard holds; whether a guard is in place
+_state: dict = {"signal": signal.SIGINT, "held": (), "active": False}
 
 
 def _on_signal(signum, frame) -> None:
@@ -57,12 +58,12 @@ def catching_sigint(program: bool = False) -> Iterator[None]:
         yield
         return
     _pending.clear()
-    _state["held"] = held
+    _state["held"], _state["active"] = held, True
     previous = {s: signal.signal(s, _on_signal) for s in held}
     try:
         yield
     finally:
-        _state["held"] = ()
+        _state["held"], _state["active"] = (), False
         if not (program and _pending.is_set()):
             for s, handler in previous.items():
                 signal.signal(s, handler)
@@ -79,8 +80,10 @@ def exit_status() -> int:
 
 
 def check() -> None:
-    """Raise KeyboardInterrupt if a signal arrived (even one a native solver swallowed)."""
-    if _pending.is_set():
+    """Within a :func:`catching_sigint` block, raise KeyboardInterrupt if a signal arrived
+    in it (even one a native solver swallowed); outside one, do nothing (a signal there is
+    Python's own KeyboardInterrupt, and an earlier block's flag is history)."""
+    if _state["active"] and _pending.is_set():
         raise KeyboardInterrupt
 
 
