@@ -16,8 +16,8 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(VENV)/bin/trajtrack compare --seed-start 1000 --out runs/compare
 
-test: $(STAMP)
-	$(PY) -m pytest
+test: $(STAMP)  # in parallel, a worker per core (pytest-xdist); a plain `pytest` runs serially
+	$(PY) -m pytest -n auto --dist worksteal
 
 DOCS_STAMP := $(VENV)/.docs-stamp
 $(DOCS_STAMP): pyproject.toml | $(STAMP)

@@ -41,9 +41,10 @@ def short():
     return Scenario(reference=Lissajous(period=5.0))
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def local_ray():
-    """A local Ray instance with 2 CPUs, started once per module that asks for it."""
+    """A local Ray instance with 2 CPUs, started once per test process (each xdist worker)
+    at the first test that asks for it."""
     ray = pytest.importorskip("ray")
     from trajtrack.distributed import connect
 

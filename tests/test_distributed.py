@@ -127,6 +127,9 @@ def test_sweep_on_ray_equals_serial(local_ray, tmp_path):
 def test_gpi_solve_command_on_ray(local_ray, tmp_path, capsys):
     grid = tmp_path / "g.toml"
     grid.write_text("nx = 7\nny = 7\nntheta = 6\nnv = 2\nnomega = 3\n")
-    assert main(["gpi", "solve", "--grid", str(grid), "--ray", "--workers", "2", "--no-cache"]) == 0
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[reference]\nperiod = 5.0\n")          # 10 slices a sweep: each a round of actor calls
+    assert main(["gpi", "solve", "--grid", str(grid), "--config", str(cfg), "--ray", "--workers", "2",
+                 "--no-cache"]) == 0
     out = capsys.readouterr().out
     assert "converged True" in out and "setup" in out

@@ -260,10 +260,15 @@ def _interrupt(argv, after: str, signals: int = 1, timeout: float = 120.0,
     return proc.returncode, seen.decode(errors="replace")
 
 
+# 80 seeds of 60 steps: the signal comes seconds before the work would end
+SHORT_RUNS = "steps = 60\n"
+
+
 @pytest.mark.parametrize("signals", [1, 2])
-def test_sigint_during_a_cec_compare_exits_130_and_writes_nothing(tmp_path, signals):
+def test_sigint_during_a_cec_compare_exits_130_and_writes_nothing(tmp_path, tmp_path_factory, signals):
     out = tmp_path / "cmp"
-    rc, err = _interrupt(["compare", "--controllers", "cec", "--seeds", "80", "--out", str(out)],
+    cfg = _write(tmp_path_factory.mktemp("cfg"), "short.toml", SHORT_RUNS)
+    rc, err = _interrupt(["compare", "--controllers", "cec", "--seeds", "80", "--config", cfg, "--out", str(out)],
                          after="cec seed 2", signals=signals)
     assert rc == 130, err
     assert "Traceback" not in err and "interrupted" in err
@@ -271,12 +276,13 @@ def test_sigint_during_a_cec_compare_exits_130_and_writes_nothing(tmp_path, sign
     assert not list(tmp_path.iterdir()), list(tmp_path.iterdir())  # no temporary folder left either
 
 
-def test_sigint_keeps_an_earlier_result_folder_whole(tmp_path):
+def test_sigint_keeps_an_earlier_result_folder_whole(tmp_path, tmp_path_factory):
     out = tmp_path / "cmp"
-    assert main(["compare", "--controllers", "simple", "--seeds", "2", "--out", str(out)]) == 0
+    cfg = _write(tmp_path_factory.mktemp("cfg"), "short.toml", SHORT_RUNS)
+    assert main(["compare", "--controllers", "simple", "--seeds", "2", "--config", cfg, "--out", str(out)]) == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
-    rc, err = _interrupt(["compare", "--controllers", "simple,cec", "--seeds", "80", "--out", str(out)],
-                         after="cec seed 2")
+    rc, err = _interrupt(["compare", "--controllers", "simple,cec", "--seeds", "80", "--config", cfg,
+                          "--out", str(out)], after="cec seed 2")
     assert rc == 130, err
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cmp"]

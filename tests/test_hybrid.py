@@ -424,7 +424,9 @@ def test_objective_is_stage_costs_plus_the_discounted_value_tail(sc, hyb, t, far
     assert got == pytest.approx(want, rel=1e-12)
     # the slice matters: another τ gives another objective (the solved slices differ)
     other = p.copy()
-    other[-1] = (tau + 3) % sc.period_steps
+    at = len(p) - len(hyb.terminal.parameters(t))     # the tail's parameters: τ, κ (and a table id)
+    assert other[at] == tau
+    other[at] = (tau + 3) % sc.period_steps
     assert float(hyb.objective(variables, other)) != pytest.approx(got, rel=1e-9)
 
 
