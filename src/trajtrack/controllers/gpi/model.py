@@ -27,6 +27,8 @@ mean ± 4σ (tail mass beyond the window lands on its end nodes).
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -73,14 +75,15 @@ def _interp_window(mu: np.ndarray, nodes: np.ndarray, sigma: float) -> Factor:
     hi = np.maximum(hi, lo)
     cnt = hi - lo + 1
     K = int(cnt.max())
-    # S_k = E[clip((X − x_{lo+k}) / h, 0, 1)] over the window's K − 1 cells (0 past its end)
+    # S_k = E[clip((X − x_{lo+k}) / h, 0, 1)] over the window's K − 1 cells (0 past its end),
+    # from the ramp means at the window's nodes (clamped to the last node)
+    at = [np.minimum(lo + k, n - 1) for k in range(K)]
+    ramp = [_ramp_mean(mu, nodes[a], sigma) for a in at]
     S = np.zeros(mu.shape + (K,))
     for k in range(K - 1):
         inside = k < cnt - 1
-        a = np.minimum(lo + k, n - 1)
-        b = np.minimum(lo + k + 1, n - 1)
-        h = np.where(inside, nodes[b] - nodes[a], 1.0)
-        S[..., k] = np.where(inside, (_ramp_mean(mu, nodes[a], sigma) - _ramp_mean(mu, nodes[b], sigma)) / h, 0.0)
+        h = np.where(inside, nodes[at[k + 1]] - nodes[at[k]], 1.0)
+        S[..., k] = np.where(inside, (ramp[k] - ramp[k + 1]) / h, 0.0)
     w = np.empty_like(S)
     w[..., 0] = 1.0 - S[..., 0]
     w[..., 1:] = S[..., :-1] - S[..., 1:]
@@ -264,13 +267,16 @@ def build_model(scenario: Scenario, grid: Grid, scheme: str = "interp", weights:
     sx, sy, st = scenario.sigma
     e0 = np.zeros((grid.ntheta, 3))
     e0[:, 2] = th_nodes
-    xs, ys, ths = [], [], []
-    for t in range(scenario.period_steps):
+
+    def factors(t: int) -> tuple[Factor, Factor, Factor]:
         # from p̃ = 0: the shifts do not depend on p̃
         shift, heading = separable_means(e0, v, om, ref[t], r_next[t], scenario.dt, scenario.model)  # (na, P, 2), (na, nω)
-        xs.append(axis_weights(shift[..., 0, None] + xn, xn, sx, scheme))
-        ys.append(axis_weights(shift[..., 1, None] + yn, yn, sy, scheme))
-        ths.append(axis_weights(heading, th_nodes, st, scheme, period=2 * np.pi))
+        return (axis_weights(shift[..., 0, None] + xn, xn, sx, scheme),
+                axis_weights(shift[..., 1, None] + yn, yn, sy, scheme),
+                axis_weights(heading, th_nodes, st, scheme, period=2 * np.pi))
+
+    with ThreadPoolExecutor(os.cpu_count()) as pool:        # NumPy's loops release the GIL
+        xs, ys, ths = zip(*pool.map(factors, range(scenario.period_steps)))
     E = np.stack(np.broadcast_arrays(xn[None, :, None], yn[None, None, :], th_nodes[:, None, None]), axis=-1)
     U = np.stack(np.meshgrid(v, om, indexing="ij"), axis=-1)
     P = np.stack(np.broadcast_arrays(xn[None, :, None], yn[None, None, :]), axis=-1) + ref[:, None, None, :2]
