@@ -16,7 +16,9 @@ ray = pytest.importorskip("ray")
 from trajtrack import Scenario  # noqa: E402
 from trajtrack.cli import main  # noqa: E402
 from trajtrack.controllers import REGISTRY, SimpleController  # noqa: E402
+from trajtrack.controllers.gpi import Grid  # noqa: E402
 from trajtrack.experiments import compare, flatten  # noqa: E402
+from trajtrack.references import Lissajous  # noqa: E402
 
 TIMING = ("official.avg_iter_ms", "step_time_ms.median", "step_time_ms.p99", "step_time_ms.max", "build_time_s")
 
@@ -50,6 +52,17 @@ def test_compare_on_ray_equals_serial(local_ray):
                 for name, s in study.summary().items()}
 
     assert untimed(serial) == untimed(remote)
+
+
+def test_gpi_and_the_hybrid_on_ray_equal_serial_with_their_tables_in_the_object_store(local_ray):
+    """Ray hands a task the arrays of an object over 100 kB read-only, from its object store:
+    a controller that writes into buffers it holds makes its own where it is loaded."""
+    sc = Scenario(reference=Lissajous(period=5.0), steps=20)
+    grid = Grid(nx=15, ny=15, ntheta=12, nv=3, nomega=5)     # V alone: 10 × 12 × 15 × 15 × 8 B = 216 kB
+    options = {name: {"grid": grid, "progress": False} for name in ("gpi", "hybrid")}
+    serial = compare(sc, ["gpi", "hybrid"], seeds=2, options=options, progress=False)
+    remote = compare(sc, ["gpi", "hybrid"], seeds=2, options=options, progress=False, use_ray=True)
+    same_runs(serial, remote)
 
 
 class Sleepy(SimpleController):

@@ -248,7 +248,8 @@ class Lookahead:
     """The fused lookahead of a GPI controller on ``scenario``: value tables V (nt, nθ, nx,
     ny), grid nodes (m, rad), lookahead controls v (nv',), ω (nω',), position factors pos
     (nv', nω'), control costs (nv', nω'), discount γ, per-step risk ε (None: no filter).
-    Holds its buffers, reused every call (not thread-safe)."""
+    Holds its buffers, reused every call (not thread-safe); a pickled copy makes its own
+    where it is loaded (Ray hands large arrays over read-only)."""
 
     def __init__(self, scenario, V, nodes, v, om, pos, control_costs, gamma, risk) -> None:
         xn, yn, thn = (np.ascontiguousarray(n, dtype=float) for n in nodes)
@@ -266,13 +267,27 @@ class Lookahead:
                        np.ascontiguousarray(pos, dtype=np.int64), np.ascontiguousarray(control_costs, dtype=float),
                        float(gamma), np.array(sides, dtype=float).reshape(-1, 3),
                        np.array([(*o.center, o.radius + rr) for o in discs], dtype=float).reshape(-1, 3))
+        self.sizes = (npos, nw, na, nx, ny, len(v), len(discs))
+        self.no_risks = np.zeros(0)
+        self._allocate()
+
+    def _allocate(self) -> None:
+        npos, nw, na, nx, ny, nv, nd = self.sizes
         self.windows = (np.zeros(npos, np.int64), np.zeros(npos, np.int64), np.zeros((npos, nx)),
                         np.zeros(npos, np.int64), np.zeros(npos, np.int64), np.zeros((npos, ny)),
                         np.zeros(nw, np.int64), np.zeros(nw, np.int64), np.zeros((nw, 3 * na)),
                         np.zeros((npos, 2)))
-        self.tables = (np.zeros((npos, na)), np.zeros((npos + 1, na), np.int64), np.zeros(len(v) * nw),
-                       np.zeros((len(discs), 5)), np.zeros(npos, np.int8))
-        self.no_risks = np.zeros(0)
+        self.tables = (np.zeros((npos, na)), np.zeros((npos + 1, na), np.int64), np.zeros(nv * nw),
+                       np.zeros((nd, 5)), np.zeros(npos, np.int8))
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        del state["windows"], state["tables"]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._allocate()
 
     def _ref(self, t: int) -> tuple[np.ndarray, np.ndarray, int]:
         table, n = self.scenario.reference_table, self.scenario.period_steps
