@@ -36,6 +36,7 @@ bench: $(STAMP)  # writes the results files the README cites
 	$(PY) benchmarks/bench_gpi.py --out benchmarks/results/gpi.md
 	$(PY) benchmarks/bench_ray.py --out benchmarks/results/ray.md
 	$(PY) benchmarks/bench_startup.py --out results/startup.md
+	$(PY) benchmarks/bench_tests.py --out results/tests.md
 	$(PY) benchmarks/bench_lookahead.py --out benchmarks/results/lookahead.md
 	$(PY) benchmarks/bench_hybrid.py --scenarios default circle waypoints cluttered figure8_discs  # resumable
 	$(PY) benchmarks/bench_hybrid.py --scenarios course2026 --seeds 50 --safety-seeds 0 --out benchmarks/results/hybrid_course2026.md

@@ -477,6 +477,22 @@ def test_pickle_round_trip_gives_the_same_run(sc):
     assert a.status == b.status
 
 
+@pytest.mark.parametrize("compiled", [False, pytest.param(True, marks=pytest.mark.needs_cc)])
+def test_a_pickled_hybrid_holds_its_tables_once(sc, compiled):
+    """CasADi serialises each of the B-spline's ten Functions (and each NLP that holds them)
+    with its own coefficients: the virtual machine's hybrid pickles without them and makes
+    them again where it is loaded, to the same run."""
+    c = Hybrid(sc, horizon=4, compiled=compiled, **FAST)
+    assert (c.terminal.value is None) == compiled and c.compiled == compiled
+    data = pickle.dumps(c)
+    tables = c.solution.V.nbytes + c.solution.policy.nbytes + c.terminal._coeffs.nbytes
+    assert len(data) < 4 * tables + 1_000_000, (len(data), tables)
+    clone = pickle.loads(data)
+    assert (clone.terminal.value is None) == compiled and clone.n_builds == c.n_builds
+    a, b = simulate(sc, c, seed=2), simulate(sc, clone, seed=2)
+    np.testing.assert_array_equal(a.states, b.states)
+
+
 # ---------------------------------------------------------------- the GPI solve
 def test_gpi_is_solved_with_the_hybrids_weights(sc, hyb):
     assert hyb.solution.key == problem_key(sc, GPI0.with_options(grid=GRID, weights=W))

@@ -36,6 +36,7 @@ from .terminal import QuadraticTerminal, TerminalCost
 
 REHEARSAL_SEED = 0     # the noise seed of the rehearsal that decides a route "auto" (a tuning seed)
 REHEARSAL_STEPS = 500  # its most steps (a longer run is rehearsed in part)
+NLP_FIELDS = ("_solvers", "_bounds", "_first_rows", "objective", "_n_p")   # what _build makes
 
 
 class Plan(NamedTuple):
@@ -149,6 +150,19 @@ class CEC(Controller):
         self._solvers, self._bounds, self.compiled = problem.solvers, problem.bounds, problem.compiled
         self._first_rows, self.objective, self._n_p = problem.first_rows, problem.objective, problem.n_p
         self.n_builds += 1
+
+    def __getstate__(self) -> dict[str, Any]:
+        """On CasADi's virtual machine pickled without its NLP (a B-spline tail serialises to
+        hundreds of MB), which is built again where it is loaded; compiled code as it is."""
+        if self.compiled:
+            return self.__dict__
+        return {k: v for k, v in self.__dict__.items() if k not in NLP_FIELDS}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        if "_solvers" not in state:
+            self._build()
+            self.n_builds = state["n_builds"]
 
     def report(self) -> dict[str, Any]:
         """Whether the primary solver runs compiled code, the build's compile time, the design."""

@@ -154,6 +154,17 @@ class ValueTerminal(TerminalCost):
         if self.kernel is None and self.value is None:
             self.value = smooth_spline("value", self._knots, self._coeffs)
 
+    def __getstate__(self) -> dict:
+        """Pickled without CasADi's B-spline Functions (serialised, hundreds of MB on the
+        default grid); they are made again where it is loaded."""
+        return {**self.__dict__, "value": None, "spline": self.value is not None}
+
+    def __setstate__(self, state: dict) -> None:
+        spline = state.pop("spline")
+        self.__dict__.update(state)
+        if spline:
+            self.value = smooth_spline("value", self._knots, self._coeffs)
+
     def problem(self, w: ca.SX, p: ca.SX, J: ca.SX, g: ca.SX, e_T: ca.SX, quadratic: ca.SX,
                 discount: float) -> dict[str, Any]:
         """With the kernel, all SX, the kernel a call node and its table id a parameter

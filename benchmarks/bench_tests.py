@@ -1,0 +1,63 @@
+"""How long the test suite takes: `make test`'s command (a worker per core, pytest-xdist)
+against the same suite run serially in the same script; wall and CPU seconds (the
+children's user + system time), each run once per --repeats, median.
+
+    python benchmarks/bench_tests.py [--repeats 1] [--out results/tests.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from provenance import provenance
+
+ROOT = Path(__file__).resolve().parents[1]
+PYTEST = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider"]
+CASES = {"serial (baseline)": [*PYTEST, "-n", "0"],
+         "make test: -n auto --dist worksteal": [*PYTEST, "-n", "auto", "--dist", "worksteal"]}
+TARGET_S = 180.0
+
+
+def run(argv: list[str]) -> tuple[float, float, str]:
+    """Wall seconds, CPU seconds and pytest's summary line of one run (it must pass)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    proc = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if proc.returncode != 0:
+        sys.exit(f"bench_tests: {' '.join(argv[3:])} failed:\n{proc.stdout[-3000:]}")
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu, proc.stdout.strip().splitlines()[-1]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--out", type=Path, help="results file (relative to benchmarks/)")
+    args = ap.parse_args()
+    runs = {name: [run(argv) for _ in range(args.repeats)] for name, argv in CASES.items()}
+    base = statistics.median(r[0] for r in runs["serial (baseline)"])
+    lines = ["# Test suite time", "", *provenance(), "",
+             f"The whole suite, wall and CPU seconds, median of {args.repeats} run(s) each "
+             f"(target ≤ {TARGET_S:.0f} s wall); {os.cpu_count()} cores.", "",
+             "| command | wall s | CPU s | ratio to serial | pytest says |", "| --- | --- | --- | --- | --- |"]
+    for name, rs in runs.items():
+        wall = statistics.median(r[0] for r in rs)
+        lines.append(f"| {name} | {wall:.0f} | {statistics.median(r[1] for r in rs):.0f} | "
+                     f"{wall / base:.2f}× | {rs[-1][2]} |")
+    text = "\n".join(lines) + "\n"
+    print(text)
+    if args.out:
+        (Path(__file__).parent / args.out).write_text(text, encoding="utf-8")
+
+
+if __name__ == "__main__":
+    main()
