@@ -1,6 +1,7 @@
 """Ray: a local instance started once for this module."""
 
 import os
+import pickle
 import signal
 import socket
 import sys
@@ -13,9 +14,9 @@ import pytest
 
 ray = pytest.importorskip("ray")
 
-from trajtrack import Scenario  # noqa: E402
+from trajtrack import Scenario, simulate  # noqa: E402
 from trajtrack.cli import main  # noqa: E402
-from trajtrack.controllers import REGISTRY, SimpleController  # noqa: E402
+from trajtrack.controllers import REGISTRY, SimpleController, make_controller  # noqa: E402
 from trajtrack.controllers.gpi import Grid  # noqa: E402
 from trajtrack.experiments import compare, flatten  # noqa: E402
 from trajtrack.references import Lissajous  # noqa: E402
@@ -63,6 +64,33 @@ def test_gpi_and_the_hybrid_on_ray_equal_serial_with_their_tables_in_the_object_
     serial = compare(sc, ["gpi", "hybrid"], seeds=2, options=options, progress=False)
     remote = compare(sc, ["gpi", "hybrid"], seeds=2, options=options, progress=False, use_ray=True)
     same_runs(serial, remote)
+
+
+def _loaded_as_ray_loads(obj):
+    """A copy of ``obj`` unpickled as Ray's object store hands it to a task: every array's
+    buffer out of band and read-only (pickle protocol 5)."""
+    buffers = []
+    data = pickle.dumps(obj, protocol=5, buffer_callback=buffers.append)
+    return pickle.loads(data, buffers=[memoryview(b.raw()).toreadonly() for b in buffers])
+
+
+@pytest.mark.parametrize("name, options", [
+    ("gpi", {"grid": Grid(nx=7, ny=7, ntheta=8, nv=3, nomega=5), "progress": False}),
+    ("hybrid", {"grid": Grid(nx=7, ny=7, ntheta=8, nv=3, nomega=5), "progress": False, "horizon": 4}),
+    ("cec", {"horizon": 4}),
+    pytest.param("cec", {"horizon": 4, "compiled": True}, marks=pytest.mark.needs_cc)])
+def test_a_controller_loaded_read_only_runs_as_the_original(name, options):
+    """What a controller writes into in place (GPI's lookahead buffers, CEC's bounds, which
+    its guard narrows) is its own, writable and shared by its solvers, where it is loaded."""
+    sc = Scenario(reference=Lissajous(period=5.0), steps=20)
+    ctrl = make_controller(name, sc, **options)
+    clone = _loaded_as_ray_loads(ctrl)
+    cec = getattr(clone, "cec", clone)
+    if name != "gpi":
+        assert all(b.flags.writeable for b in cec._bounds)
+        assert all(s._inputs[2] is cec._bounds[0] for s in cec._solvers)     # lbx: shared by the solvers
+    a, b = simulate(sc, ctrl, seed=4), simulate(sc, clone, seed=4)
+    np.testing.assert_array_equal(a.states, b.states)
 
 
 class Sleepy(SimpleController):

@@ -153,7 +153,9 @@ class CEC(Controller):
 
     def __getstate__(self) -> dict[str, Any]:
         """On CasADi's virtual machine pickled without its NLP (a B-spline tail serialises to
-        hundreds of MB), which is built again where it is loaded; compiled code as it is."""
+        hundreds of MB), which is built again where it is loaded; compiled code as it is,
+        its solvers bound where loaded to bounds of their own (which the guard changes in
+        place: Ray hands large arrays over read-only)."""
         if self.compiled:
             return self.__dict__
         return {k: v for k, v in self.__dict__.items() if k not in NLP_FIELDS}
@@ -163,6 +165,9 @@ class CEC(Controller):
         if "_solvers" not in state:
             self._build()
             self.n_builds = state["n_builds"]
+        else:
+            self._bounds = [b.copy() for b in self._bounds]
+            self._solvers = [Solver(s.function, self._bounds) for s in self._solvers]
 
     def report(self) -> dict[str, Any]:
         """Whether the primary solver runs compiled code, the build's compile time, the design."""
