@@ -29,20 +29,21 @@ def child(grid: str, transitions: str, seeds: range) -> dict:
     """Solve one configuration (cache off), then run it closed loop with both lookups."""
     from trajtrack import Scenario, simulate
     from trajtrack.controllers import GPI
-    from trajtrack.controllers.gpi.cache import cache_path
-    from trajtrack.controllers.gpi.solve import solve_policy, warm_up
+    from trajtrack import artefacts
+    from trajtrack.controllers.gpi.cache import file_name
+    from trajtrack.controllers.gpi.solve import _store, solve_policy, warm_up
 
     sc = Scenario.default()
     jit = warm_up("numba")
     sol = solve_policy(sc, grid=grid, transitions=transitions, cache=False, progress=False)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     os.environ["TRAJTRACK_CACHE_DIR"] = tempfile.mkdtemp()
-    sol.save(cache_path(sol.key))
+    _store(sol, artefacts.store(private=False), file_name(sol.key))     # the closed loops load it
     loops = {}
     for lookup in ("lookahead", "nearest"):
         ctrl = GPI(sc, grid=grid, transitions=transitions, lookup=lookup, progress=False)
         assert ctrl.solution.stats["cache"] == "hit"
-        loops[lookup] = [simulate(sc, ctrl, seed=s).metrics for s in seeds]
+        loops[lookup] = [simulate(sc, ctrl, seed=s).metrics.to_dict() for s in seeds]
     return {"stats": sol.stats.to_dict(), "jit_s": jit, "peak_rss": peak, "states": int(sol.V.size),
             "controls": len(sol.v) * len(sol.omega), "loops": loops}
 

@@ -26,14 +26,13 @@ TARGET_S = 180.0
 
 
 def run(argv: list[str]) -> tuple[float, float, str]:
-    """Wall seconds, CPU seconds and pytest's summary line of one run (it must pass)."""
+    """Wall seconds, CPU seconds and pytest's summary line of one run (its failures, if
+    any, are in that line and in the table)."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     proc = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    if proc.returncode != 0:
-        sys.exit(f"bench_tests: {' '.join(argv[3:])} failed:\n{proc.stdout[-3000:]}")
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     return wall, cpu, proc.stdout.strip().splitlines()[-1]
 
