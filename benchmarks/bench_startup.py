@@ -14,7 +14,7 @@ import sys
 import time
 from pathlib import Path
 
-from provenance import provenance
+from provenance import emit, provenance
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = {"python -c pass (baseline)": [sys.executable, "-c", "pass"],
@@ -45,10 +45,7 @@ def main() -> None:
     for name, ts in times.items():
         lines.append(f"| {name} | {statistics.median(ts):.3f} | {min(ts):.3f} | {max(ts):.3f} "
                      f"| {statistics.median(ts) / base:.1f}× |")
-    text = "\n".join(lines) + "\n"
-    print(text)
-    if args.out:
-        (Path(__file__).parent / args.out).write_text(text, encoding="utf-8")
+    emit(lines, args.out)
 
 
 if __name__ == "__main__":

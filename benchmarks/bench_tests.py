@@ -16,7 +16,7 @@ import sys
 import time
 from pathlib import Path
 
-from provenance import provenance
+from provenance import emit, provenance
 
 ROOT = Path(__file__).resolve().parents[1]
 PYTEST = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider"]
@@ -52,10 +52,7 @@ def main() -> None:
         wall = statistics.median(r[0] for r in rs)
         lines.append(f"| {name} | {wall:.0f} | {statistics.median(r[1] for r in rs):.0f} | "
                      f"{wall / base:.2f}× | {rs[-1][2]} |")
-    text = "\n".join(lines) + "\n"
-    print(text)
-    if args.out:
-        (Path(__file__).parent / args.out).write_text(text, encoding="utf-8")
+    emit(lines, args.out)
 
 
 if __name__ == "__main__":

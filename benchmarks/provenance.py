@@ -17,3 +17,11 @@ def provenance() -> list[str]:
     return [f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}, "
             f"{time.strftime('%Y-%m-%d %H:%M')}  ",
             f"command: `{command}`  "]
+
+
+def emit(lines: list[str], out: Path | None) -> None:
+    """Print the report ``lines`` and, with ``out`` (relative to benchmarks/), write them there."""
+    text = "\n".join(lines) + "\n"
+    print(text)
+    if out:
+        (Path(__file__).parent / out).write_text(text, encoding="utf-8")
