@@ -267,6 +267,18 @@ def test_a_signal_in_the_import_window_is_one_line(tmp_path, sig, status):
     assert not out.exists()
 
 
+@pytest.mark.parametrize("exit_call, status", [("sys.exit(130)", -signal.SIGINT), ("cli._exit_now(130)", 130)])
+def test_an_interrupted_command_keeps_its_status_after_a_native_librarys_ctrl_c(tmp_path, exit_call, status):
+    """A KeyboardInterrupt out of Python code that native code ran marks the interpreter,
+    whose own exit (run as ``python -m``, as the tests run the command) then ends the process
+    by SIGINT whatever the status; the command exits past it, with its status."""
+    (tmp_path / "marked.py").write_text("import ctypes, sys\nfrom trajtrack import cli\n"
+                                        "ctypes.pythonapi.PyRun_SimpleString(b'raise KeyboardInterrupt')\n"
+                                        + exit_call + "\n")
+    proc = subprocess.run([sys.executable, "-m", "marked"], cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == status, proc.stderr
+
+
 def test_sigterm_during_a_run_ends_as_sigint_does(tmp_path):
     out = tmp_path / "o"
     cfg = _write(tmp_path, "long.toml", "steps = 10000\n")

@@ -10,9 +10,10 @@ status 130 or 143, having written nothing.
 
 from __future__ import annotations
 
+import os
 import sys
 import warnings
-from typing import Any, Sequence
+from typing import Any, NoReturn, Sequence
 
 from . import interrupts
 from .errors import MOST_PROBLEM, ConfigError, one_line
@@ -25,7 +26,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     The interrupt guard is in place before the parser is built (its imports included). An
     interrupted command prints one line, having written nothing: results are written only
     at the end, each output folder as a whole. Run as the program (no ``argv``), a warning
-    is one line on stderr (``trajtrack: warning: ...``).
+    is one line on stderr (``trajtrack: warning: ...``), and an interrupted command exits
+    at once (:func:`_exit_now`).
     """
     if argv is None:
         warnings.showwarning = _show_warning
@@ -34,7 +36,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             interrupts.phase("start")
             return _main(argv)
     except KeyboardInterrupt:
-        return _interrupted()
+        status = _interrupted()
+        if argv is None:
+            _exit_now(status)
+        return status
 
 
 def _main(argv: Sequence[str] | None) -> int:
@@ -62,6 +67,19 @@ def _show_warning(message: Warning | str, category: type[Warning], filename: str
                   file: Any = None, line: str | None = None) -> None:
     """A warning as one line, without the source location and line Python adds."""
     print(f"trajtrack: warning: {one_line(message, MOST_PROBLEM)}", file=file or sys.stderr)
+
+
+def _exit_now(status: int) -> NoReturn:
+    """End the process with ``status``, Ray shut down and the streams flushed first, without
+    Python's own exit: a KeyboardInterrupt that ended Python code run from native code (a
+    solver polling for signals) marks the interpreter, and its exit under ``python -m``
+    then ends the process by SIGINT whatever the status."""
+    ray = sys.modules.get("ray")
+    if ray is not None and ray.is_initialized():
+        ray.shutdown()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(status)
 
 
 def _interrupted() -> int:
