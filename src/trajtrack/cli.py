@@ -75,8 +75,11 @@ def _exit_now(status: int) -> NoReturn:
     solver polling for signals) marks the interpreter, and its exit under ``python -m``
     then ends the process by SIGINT whatever the status."""
     ray = sys.modules.get("ray")
-    if ray is not None and ray.is_initialized():
-        ray.shutdown()
+    try:
+        if ray is not None and ray.is_initialized():
+            ray.shutdown()
+    except Exception:  # a Ray that fails to stop does not keep the command from ending
+        pass
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(status)
