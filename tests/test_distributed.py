@@ -1,4 +1,4 @@
-"""Ray: a local instance started once for this module."""
+"""Ray: the local instance of tests/conftest.py (started once per test process)."""
 
 import os
 import pickle

@@ -1,5 +1,5 @@
 """GPI on Ray actors: equal to the in-process kernel, shares its cache entry, survives a
-killed actor. A local Ray instance is started once for this module."""
+killed actor, on the local Ray instance of tests/conftest.py."""
 
 import os
 import signal

@@ -1,4 +1,4 @@
-"""Ray Tune: a local Ray instance started once for this module."""
+"""Ray Tune, on the local Ray instance of tests/conftest.py."""
 
 import math
 import signal

@@ -27,7 +27,7 @@ from .base import Controller, check_scenario
 from .cec_design import CECDesign, plan_design_route, resolve, strays
 from .cec_guard import Guard
 from .cec_layout import Layout
-from .cec_nlp import Solver, safe_control
+from .cec_nlp import Solver, rebound, safe_control
 from .cec_problem import build, weight_values
 from .cec_settings import CECSettings, check_fits, default_weights
 from .compiled import compile_seconds
@@ -166,8 +166,7 @@ class CEC(Controller):
             self._build()
             self.n_builds = state["n_builds"]
         else:
-            self._bounds = [b.copy() for b in self._bounds]
-            self._solvers = [Solver(s.function, self._bounds) for s in self._solvers]
+            self._solvers, self._bounds = rebound(self._solvers, self._bounds)
 
     def report(self) -> dict[str, Any]:
         """Whether the primary solver runs compiled code, the build's compile time, the design."""

@@ -161,6 +161,13 @@ class Solver:
         return self._outputs[0].copy(), float(self._outputs[1][0]), converged
 
 
+def rebound(solvers: list[Solver], bounds: list[np.ndarray]) -> tuple[list[Solver], list[np.ndarray]]:
+    """Copies of ``bounds`` and solvers of the same functions bound to them, shared by those
+    solvers only (a bound changed in place reaches them all, and nothing else)."""
+    own = [b.copy() for b in bounds]
+    return [Solver(s.function, own) for s in solvers], own
+
+
 def safe_control(sc: Scenario, state: np.ndarray, ref: np.ndarray) -> np.ndarray:
     """Stop (v = 0) and turn toward the reference point (its heading when within 5 cm)."""
     dx, dy = ref[0] - state[0], ref[1] - state[1]

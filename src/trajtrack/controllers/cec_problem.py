@@ -18,7 +18,7 @@ from ..problem import control_cost, state_cost
 from ..scenario import Scenario, Weights
 from .cec_design import CECDesign
 from .cec_layout import Layout
-from .cec_nlp import Solver, solver_options, stage_rows
+from .cec_nlp import Solver, rebound, solver_options, stage_rows
 from .cec_settings import SOLVERS, CECSettings
 from .compiled import build_context, compiled_solvers
 from .terminal import QuadraticTerminal, TerminalCost
@@ -77,8 +77,8 @@ def build(s: CECSettings, sc: Scenario, d: CECDesign, weights: Weights, layout: 
             _BUILT.pop(next(iter(_BUILT)))
         _BUILT[key] = build_problem(s, sc, d, weights, layout, terminal)
     built = _BUILT[key]
-    bounds = [b.copy() for b in built.bounds]
-    return dataclasses.replace(built, solvers=[Solver(f.function, bounds) for f in built.solvers], bounds=bounds)
+    solvers, bounds = rebound(built.solvers, built.bounds)
+    return dataclasses.replace(built, solvers=solvers, bounds=bounds)
 
 
 def build_problem(s: CECSettings, sc: Scenario, d: CECDesign, weights: Weights, layout: Layout,
