@@ -32,6 +32,7 @@ def test_same_seed_same_map_other_seeds_other_maps(draws):
 def test_every_map_is_well_posed(draws):
     for d in draws:
         sc, m = d.scenario, FAMILY.check_margin
+        assert m >= 3 * max(sc.sigma[:2])          # the start and the path keep 3 σ of one step's noise
         assert not unsafe_positions(sc, np.asarray(sc.x0[:2]), m)
         assert lower_bound(sc, m, 0.05).feasible
         w = d.witness

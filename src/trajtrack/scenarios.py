@@ -37,6 +37,7 @@ MOST_TRIES = 10_000
 MARGIN_TRIES = 3          # margins the check tries, check_margin to half a step
 _REASONS = {"x0": "start", "reference.period": "speed"}   # a refused draw's reason, by the field refused
 PLACE_TRIES = 20          # placements of an obstacle before one that covers the start is kept
+NOISE_SIGMAS = 3.0        # the check's clearance in standard deviations of one step's position noise
 
 
 def _span(low: float, high: float, integer: bool = False) -> Callable[[str, Any], tuple]:
@@ -120,8 +121,9 @@ class Family:
     """m: the workspace is [−half_width, half_width]², the references about its middle."""
     speed_share: float = 0.9
     """The reference's peak speed (sampled at SPEED_SAMPLES points a lap) over v_max, at most."""
-    check_margin: float = 0.05
-    """m: the clearance the start and the check's path keep."""
+    check_margin: float = NOISE_SIGMAS * max(Scenario.sigma[:2])
+    """m: the clearance the start and the check's path keep; default 3 σ of one step's position
+    noise (0.12 m): one step's noise carries a point that far toward an obstacle about once in 740 steps."""
     check_cell: float = 0.05
     """m: the cell of the check's grid."""
     most_error: float = 0.5
