@@ -7,6 +7,7 @@ import pytest
 
 from trajtrack import bench
 from trajtrack.bench import BenchMap, run_bench
+from trajtrack.leaderboard import bound_figure
 from trajtrack.fileio import json_nulls
 from trajtrack.cli import main
 from trajtrack.config import load_config
@@ -62,6 +63,19 @@ def test_leaderboard_numbers_equal_the_runs(tmp_path):
     assert "| simple |" in (out / "leaderboard.md").read_text()
     page = (out / "report.html").read_text()
     assert "Pooled over the maps" in page and "Worst maps" in page and "<img" in page and "<script src=" not in page
+
+
+def test_the_report_figure_has_a_point_per_map_and_controller_at_one_size(tmp_path):
+    board = run_bench(_maps(), ["simple", "cec"], SEEDS, tmp_path / "b", progress=False)
+    fig = bound_figure(board)
+    ax = fig.axes[0]
+    points = {(round(x, 12), round(y, 12), line.get_marker(), line.get_color()) for line in ax.lines
+              if line.get_marker() in ("o", "x") for x, y in zip(line.get_xdata(), line.get_ydata())}
+    colour = {line.get_label(): line.get_color() for line in ax.lines}
+    assert points == {(round(r.bound, 12), round(r.per_step, 12), "x" if r.unsafe_runs else "o", colour[r.controller])
+                      for r in board.maps}
+    assert {"simple", "cec", "1 × the bound", "1.5 × the bound"} <= set(colour)
+    assert ax.get_xscale() == ax.get_yscale() == "log" and tuple(fig.get_size_inches()) == (6.4, 4.8)
 
 
 def test_resume_runs_nothing_new_and_a_change_runs_again(tmp_path, monkeypatch):

@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -163,22 +164,34 @@ def markdown(board: Leaderboard) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_report(board: Leaderboard, path: Path) -> Path:
-    """``report.html``: the leaderboard's tables (sortable) and the per-step error of each
-    controller on each map against the map's bound."""
+def bound_figure(board: Leaderboard) -> Any:
+    """Each controller's per-step error on each map (m) against the map's noise-free bound
+    (log–log; a cross where one of its runs there was unsafe), with the lines 1× and 1.5×
+    the bound; maps without a path are left out. One size for any number of maps."""
     from .plots import colors, plt
-    from .report_html import write_html
 
-    fig, ax = plt.subplots(figsize=(max(6.0, 0.5 * len({r.map for r in board.maps})), 3.6))
-    names = list(dict.fromkeys(r.map for r in board.maps))
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    rows = [r for r in board.maps if math.isfinite(r.bound) and r.bound > 0 and math.isfinite(r.per_step)]
     for name, color in colors([r.controller for r in board.controllers]).items():
-        rows = {r.map: r for r in board.maps if r.controller == name}
-        ax.plot(range(len(names)), [rows[m].per_step if m in rows else math.nan for m in names], "o",
-                color=color, label=name)
-    bounds = {r.map: r.bound for r in board.maps}
-    ax.plot(range(len(names)), [bounds[m] for m in names], "_", ms=14, color="k", label="noise-free bound")
-    ax.set_xticks(range(len(names)), names, rotation=60, ha="right", fontsize=7)
-    ax.set_ylabel("per-step error (m)")
+        mine = [r for r in rows if r.controller == name]
+        for unsafe, marker in ((False, "o"), (True, "x")):
+            some = [r for r in mine if (r.unsafe_runs > 0) == unsafe]
+            ax.plot([r.bound for r in some], [r.per_step for r in some], marker, ls="none", color=color, ms=4,
+                    alpha=0.8, label=name if not unsafe else None)
+    if rows:
+        span = np.array([min(r.bound for r in rows), max(r.bound for r in rows)])
+        for k, style in ((1.0, "-"), (1.5, "--")):
+            ax.plot(span, k * span, style, color="k", lw=0.8, label=f"{k:g} × the bound")
+    ax.plot([], [], "x", color="0.4", label="an unsafe run on the map")
+    ax.set(xscale="log", yscale="log", xlabel="noise-free bound per step (m)", ylabel="per-step error (m)")
     ax.legend(fontsize=7)
     fig.tight_layout()
-    return write_html(path, "trajtrack bench", tables(board), {"per-step error by map": fig}, notes=_header(board))
+    return fig
+
+
+def write_report(board: Leaderboard, path: Path) -> Path:
+    """``report.html``: the leaderboard's tables (sortable) and :func:`bound_figure`."""
+    from .report_html import write_html
+
+    return write_html(path, "trajtrack bench", tables(board), {"per-step error against the bound": bound_figure(board)},
+                      notes=_header(board))
