@@ -14,7 +14,7 @@ from trajtrack import ConfigError, Scenario, simulate
 from trajtrack.bound import lower_bound
 from trajtrack.controllers import CEC
 from trajtrack.controllers.cec import REHEARSAL_SEED
-from trajtrack.controllers.cec_design import LOST_CELL, resolve, strays
+from trajtrack.controllers.cec_design import LOST_CELL, plan_design_route, resolve, strays
 from trajtrack.controllers.cec_settings import CECSettings
 from trajtrack.controllers import route as route_module
 from trajtrack.controllers.route import closed_gaps, crosses_closed_gap
@@ -234,6 +234,46 @@ def test_a_route_whose_nlp_fails_falls_back_to_the_grid_path(course, monkeypatch
     assert np.all(np.linalg.norm(p[:, None] - centers, axis=-1) - radii >= tube[:4] - 1e-9)
     assert not crosses_closed_gap(course, p, float(ctrl.design.margins[:, 0].max()))
     assert np.all(np.abs(ctrl.route[:, 2]) <= np.pi)
+
+
+def test_a_route_nlp_that_stops_feasible_short_of_convergence_is_the_route(monkeypatch):
+    # tuning map 31: a figure-eight whose crossing runs between grown discs; ipopt's step 2
+    # gives up (a restoration phase) on an iterate that keeps every row: that iterate is
+    # the route, drivable, not the grid's path, which runs into a pocket and turns on the spot
+    import warnings
+
+    sc = random_scenario(31)
+    s = CECSettings.make(None, sc)
+    d = resolve(sc, s, routed=True)
+    statuses = []
+    real = route_module.ca.nlpsol
+
+    class Recorded:
+        """ipopt, recording whether each solve succeeded."""
+
+        def __init__(self, *args, **kwargs):
+            self.solver = real(*args, **kwargs)
+
+        def __call__(self, **kw):
+            out = self.solver(**kw)
+            statuses.append(self.stats()["success"])
+            return out
+
+        def stats(self):
+            return self.solver.stats()
+
+    monkeypatch.setattr(route_module.ca, "nlpsol", Recorded)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")               # no fallback to the grid's path
+        route = plan_design_route(sc, s, d, CEC.weights_of(sc, s))
+    assert statuses == [False]
+    tol = route_module.ROW_TOL
+    turn = np.abs(np.angle(np.exp(1j * np.diff(np.r_[route[:, 2], route[0, 2]]))))
+    step = np.linalg.norm(np.diff(np.vstack([route[:, :2], route[:1, :2]]), axis=0), axis=1)
+    assert turn.max() <= sc.omega_max * sc.dt + tol and step.max() <= d.route_speed * sc.dt + tol
+    tube = d.margins.max(axis=1)
+    clear = np.array([o.distance(route[:, :2], sc.robot_radius) for o in sc.obstacles])
+    assert np.all(clear >= tube[:len(sc.obstacles), None] - tol)
 
 
 def _off_reference(shift: float) -> np.ndarray:

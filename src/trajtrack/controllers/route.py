@@ -16,7 +16,11 @@ period of P steps is
    against every obstacle, the sides) at each one's largest margin in the plan (the tube
    a plan keeps along its horizon), without slack, cyclic (x_P = x_0 up to whole turns of
    θ), its speed at most v_top. Its states, with their headings, are the route: a path
-   the robot can drive (turn rate, v ≥ v_min) that keeps every row of the plan.
+   the robot can drive (turn rate, v ≥ v_min) that keeps every row of the plan. Where
+   ipopt stops short of convergence (its iteration cap; a restoration phase that gives up
+   on a point that is feasible after all), its last iterate is the route when it misses no
+   row by more than ``ROW_TOL`` (CEC tracks the route under its own margins, so a row
+   missed by a centimetre costs no safety).
 
 The route's top speed v_top is below v_max (CEC's ``route_speed``, "auto": v_max − z·σ_1/Δ)
 so that the tracker keeps the speed to take back a first-stage deviation z·σ_1 in one
@@ -43,7 +47,8 @@ from ..shapes import Side
 
 GRID_MOVES = 20          # grid moves in one step at v_max: h = v_max·Δ/20 (0.025 m on the example scenarios)
 MAX_CELL_STEPS = 2e7     # grid cells × P held by the programme (160 MB): a coarser h beyond
-MAX_ITER = 500           # ipopt iterations of step 2 (past them, the grid's path)
+MAX_ITER = 500           # ipopt iterations of step 2
+ROW_TOL = 0.01           # m (rad): the most step 2's last iterate may miss a row by and still be the route
 
 Stage = Callable[[Any, Any, Any], tuple[Any, list, Any]]
 
@@ -98,7 +103,7 @@ def plan_route(scenario: Scenario, table: np.ndarray, margins: np.ndarray, stage
     (m; obstacles then the 4 sides, as CEC's tables), with
     ``stage(x, u, r)`` -> (x', rows ≥ 0, cost) the plan's stage (CasADi SX; x, r (3,),
     u (2,)): states (P, 3), headings in (−π, π]; None where no free cyclic path exists.
-    Should the NLP not converge, the route is the grid's path itself, headed along its
+    Should the NLP neither converge nor stop close to feasible, the route is the grid's path itself, headed along its
     central differences (free at the cells, not smoothed; a warning says so): still a
     way round, where the reference would lead through the closed gap."""
     cells = _grid_path(scenario, scenario.v_max * scenario.dt,
@@ -179,7 +184,8 @@ def _initial_states(scenario: Scenario, table: np.ndarray, cells: np.ndarray,
 def _trajectory(scenario: Scenario, table: np.ndarray, cells: np.ndarray, stage: Stage,
                 top_speed: float) -> np.ndarray | None:
     """Step 2: the plan's NLP over the whole period, cyclic, v ≤ ``top_speed``, from the
-    cell path (P, 2): states (P, 3), or None if ipopt does not converge."""
+    cell path (P, 2): states (P, 3), or None if ipopt's last iterate misses a row by more
+    than ``ROW_TOL``."""
     P = len(table)
     x0, u0, turns = _initial_states(scenario, table, cells, top_speed)
     X, U = ca.SX.sym("x", 3, P), ca.SX.sym("u", 2, P)
@@ -202,7 +208,9 @@ def _trajectory(scenario: Scenario, table: np.ndarray, cells: np.ndarray, stage:
     out = solver(x0=np.concatenate([x0.ravel(), u0.ravel()]), lbg=low, ubg=high, lbx=lbx, ubx=ubx)
     interrupts.check()                              # ipopt stops at a Ctrl-C, and may keep it
     if not solver.stats()["success"]:
-        return None
+        rows_at = np.asarray(ca.Function("rows", [w], [g])(out["x"]), dtype=float).ravel()
+        if not np.max(np.maximum(low - rows_at, rows_at - high), initial=0.0) <= ROW_TOL:
+            return None
     states = np.asarray(out["x"], dtype=float)[:3 * P].reshape(P, 3)
     states[:, 2] = np.angle(np.exp(1j * states[:, 2]))
     return states
