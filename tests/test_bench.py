@@ -13,7 +13,6 @@ from trajtrack.cli import main
 from trajtrack.config import load_config
 from trajtrack.metrics import RunMetrics, is_unsafe
 from trajtrack.scenario import Scenario
-from trajtrack.study import Study
 
 SEEDS = [1000, 1001, 1002]
 
@@ -32,13 +31,14 @@ def _runs(out):
 
 
 def _counting(monkeypatch):
+    """The names of the cells bench runs, one list per call of run_cells."""
     calls = []
-    real = Study.run
+    real = bench.run_cells
 
-    def counted(self, *a, **k):
-        calls.append([v.name for v in self.variants])
-        return real(self, *a, **k)
-    monkeypatch.setattr(Study, "run", counted)
+    def counted(cells, *a, **k):
+        calls.extend(c.name for c in cells)
+        return real(cells, *a, **k)
+    monkeypatch.setattr(bench, "run_cells", counted)
     return calls
 
 

@@ -7,6 +7,7 @@ import socket
 import sys
 import threading
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +19,8 @@ from trajtrack import Scenario, simulate  # noqa: E402
 from trajtrack.cli import main  # noqa: E402
 from trajtrack.controllers import REGISTRY, SimpleController, make_controller  # noqa: E402
 from trajtrack.controllers.gpi import Grid  # noqa: E402
+from trajtrack.distributed import Cell, run_cells  # noqa: E402
+from trajtrack.errors import ConfigError  # noqa: E402
 from trajtrack.experiments import compare, flatten  # noqa: E402
 from trajtrack.references import Lissajous  # noqa: E402
 
@@ -174,3 +177,64 @@ def test_gpi_solve_command_on_ray(local_ray, tmp_path, capsys):
                  "--no-cache"]) == 0
     out = capsys.readouterr().out
     assert "converged True" in out and "setup" in out
+
+
+class SlowBuild(SimpleController):
+    """A build that takes 1 s, leaves (its PID, start, end) in ``log_dir`` and warns; with
+    ``fail`` it raises a ConfigError instead."""
+
+    name = "slow_build"
+
+    def __init__(self, scenario, log_dir="", fail=False):
+        start = time.time()
+        time.sleep(1.0)
+        if fail:
+            raise ConfigError("controller.slow_build.fail", "asked to fail")
+        warnings.warn(f"built in process {os.getpid()}")
+        super().__init__(scenario)
+        Path(log_dir, f"{os.getpid()}-{start}-{time.time()}").write_text("")
+
+
+def test_cells_on_ray_build_side_by_side_warn_here_and_equal_serial(local_ray, tmp_path):
+    sc = Scenario.default().replace(steps=30)
+    cells = [Cell(f"c{i}", sc, SlowBuild, {"log_dir": str(tmp_path)}, [i, i + 1]) for i in range(2)]
+    finished = []
+    with pytest.warns(UserWarning, match="built in process") as caught:
+        remote = run_cells(cells, use_ray=True, progress=False, on_cell=lambda i, runs: finished.append(i))
+    builds = [tuple(float(x) for x in p.name.split("-")) for p in tmp_path.iterdir()]
+    assert len(builds) == 2 and builds[0][0] != builds[1][0] and os.getpid() not in {b[0] for b in builds}
+    (_, s0, e0), (_, s1, e1) = sorted(builds, key=lambda b: b[1])
+    assert s1 < e0, "the second build waited for the first"
+    assert {int(str(w.message).split()[-1]) for w in caught} == {int(b[0]) for b in builds}
+    assert sorted(finished) == [0, 1]
+    with pytest.warns(UserWarning, match=f"built in process {os.getpid()}"):
+        serial = run_cells(cells, progress=False)
+    for a, b in zip(remote, serial, strict=True):
+        assert [r.seed for r in a] == [r.seed for r in b]
+        for ra, rb in zip(a, b, strict=True):
+            np.testing.assert_array_equal(ra.states, rb.states)
+
+
+def test_a_build_that_fails_on_ray_raises_its_config_error(local_ray, tmp_path):
+    sc = Scenario.default().replace(steps=10)
+    cells = [Cell("ok", sc, SlowBuild, {"log_dir": str(tmp_path)}, [0]),
+             Cell("bad", sc, SlowBuild, {"log_dir": str(tmp_path), "fail": True}, [0, 1])]
+    finished = []
+    with pytest.raises(ConfigError) as err, warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        run_cells(cells, use_ray=True, progress=False, on_cell=lambda i, runs: finished.append(i))
+    assert type(err.value) is ConfigError and str(err.value) == "controller.slow_build.fail: asked to fail"
+    assert 1 not in finished
+
+
+def test_bench_on_ray_equals_serial(local_ray, tmp_path):
+    from trajtrack.bench import run_bench
+
+    maps = [("a", Scenario.default().replace(steps=20)), ("b", Scenario.default().replace(steps=20, robot_radius=0.3))]
+    serial = run_bench(maps, ["simple"], [1000, 1001], tmp_path / "serial", progress=False)
+    remote = run_bench(maps, ["simple"], [1000, 1001], tmp_path / "ray", ray=True, progress=False)
+    untimed = [{k: v for k, v in m.to_dict().items() if "time" not in k and "ms" not in k} for m in serial.maps]
+    assert untimed == [{k: v for k, v in m.to_dict().items() if "time" not in k and "ms" not in k}
+                       for m in remote.maps]
+    assert sorted(p.name for p in (tmp_path / "serial" / "runs").iterdir()) == \
+        sorted(p.name for p in (tmp_path / "ray" / "runs").iterdir())

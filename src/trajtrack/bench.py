@@ -1,7 +1,8 @@
 """A benchmark suite: maps × controllers × noise seeds, resumable, and its leaderboard.
 
 :func:`run_bench` runs each (map, controller) over the noise seeds as one
-:class:`~trajtrack.study.Study` (in this process or on Ray), writes its runs to
+:class:`~trajtrack.distributed.Cell` (in this process or on Ray, where the builds of
+several cells and the runs of those built run side by side), writes its runs to
 ``out/runs/`` (skipped when a file for the same scenario, controller, options and seeds is
 there), each map's noise-free bound (:func:`trajtrack.bound.lower_bound`) to
 ``out/bounds/`` and each map as TOML to ``out/maps/``, and returns the
@@ -22,6 +23,8 @@ from typing import Any, Sequence
 
 from .bound import Bound, lower_bound
 from .config import load_config
+from .controllers import controller_class
+from .distributed import Cell, run_cells
 from .errors import ConfigError
 from .fileio import atomic_write, json_nulls, jsonable, write_json
 from .leaderboard import Leaderboard, leaderboard, markdown, write_report
@@ -29,7 +32,8 @@ from .metrics import RunMetrics
 from .plants import PLANTS
 from .scenario import Scenario
 from .scenarios import random_scenario
-from .study import Study, compare_variants
+from .simulate import SimResult
+from .study import compare_variants
 
 SHIPPED = Path(__file__).resolve().parents[2] / "examples" / "scenarios"
 
@@ -93,18 +97,23 @@ def _bound(out: Path, m: BenchMap) -> float:
     return math.inf if value is None else float(value)
 
 
-def _run_cells(m: BenchMap, controllers: Sequence[str], seeds: list[int], out: Path, ray: bool,
-               progress: bool) -> dict[str, list[RunMetrics]]:
-    """Each controller's runs on map ``m``: read where written, else run (one Study of the
-    missing controllers) and written."""
-    paths = {c: _cell_path(out, m, c, seeds) for c in controllers}
-    todo = [c for c in controllers if not paths[c].is_file()]
-    if todo:
-        study = Study(m.scenario, compare_variants(todo, m.options), seeds).run(progress=progress, use_ray=ray)
-        for c in todo:
-            write_json(paths[c], {"map": m.name, "controller": c, "options": jsonable(m.options.get(c, {})),
-                                  "seeds": seeds, "runs": [r.metrics.to_dict() for r in study.results[c]]})
-    return {c: [RunMetrics.from_dict(d) for d in json.loads(paths[c].read_text())["runs"]] for c in controllers}
+def _run_cells(maps: Sequence[BenchMap], controllers: Sequence[str], seeds: list[int], out: Path, ray: bool,
+               progress: bool) -> dict[str, dict[str, list[RunMetrics]]]:
+    """Each map's runs of each controller (map name → controller → runs): read where
+    written, else run (all missing cells in one :func:`~trajtrack.distributed.run_cells`)
+    and written as each cell finishes."""
+    paths = {(m.name, c): _cell_path(out, m, c, seeds) for m in maps for c in controllers}
+    todo = [(m, v) for m in maps for v in compare_variants(controllers, m.options) if not paths[m.name, v.name].is_file()]
+
+    def write(i: int, runs: list[SimResult]) -> None:
+        m, v = todo[i]
+        write_json(paths[m.name, v.name], {"map": m.name, "controller": v.name, "options": jsonable(v.options),
+                                           "seeds": seeds, "runs": [r.metrics.to_dict() for r in runs]})
+
+    cells = [Cell(f"{m.name} {v.name}", m.scenario, controller_class(v.controller), v.options, seeds) for m, v in todo]
+    run_cells(cells, use_ray=ray, progress=progress, on_cell=write)
+    return {m.name: {c: [RunMetrics.from_dict(d) for d in json.loads(paths[m.name, c].read_text())["runs"]]
+                     for c in controllers} for m in maps}
 
 
 def run_bench(maps: Sequence[BenchMap | tuple[str, Scenario]], controllers: Sequence[str], seeds: Sequence[int],
@@ -123,9 +132,8 @@ def run_bench(maps: Sequence[BenchMap | tuple[str, Scenario]], controllers: Sequ
         from .cluster import connect
 
         connect(address)
-    runs, bounds, configs = {}, {}, {}
+    runs, bounds, configs = _run_cells(maps, controllers, seeds, out, ray, progress), {}, {}
     for m in maps:
-        runs[m.name] = _run_cells(m, controllers, seeds, out, ray, progress)
         bounds[m.name] = _bound(out, m)
         configs[m.name] = m.config or str(atomic_write(out / "maps" / f"{_safe(m.name)}.toml", m.scenario.to_toml()))
     board = leaderboard(runs, bounds, configs, seeds, command)

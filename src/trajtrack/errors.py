@@ -26,3 +26,6 @@ class ConfigError(ValueError):
         self.field = one_line(field, MOST_FIELD)
         self.problem = one_line(problem, MOST_PROBLEM)
         super().__init__(f"{self.field}: {self.problem}")
+
+    def __reduce__(self) -> tuple:
+        return ConfigError, (self.field, self.problem)

@@ -14,15 +14,14 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from . import interrupts, validation as check
+from . import validation as check
 from .controllers import check_name, check_options, controller_class
-from .distributed import simulate_many
+from .distributed import Cell, run_cells
 from .errors import ConfigError
 from .metrics import unsafe_runs
-from .progress import bar as progress_bar
 from .records import lookup
 from .scenario import Scenario
-from .simulate import SimResult, simulate
+from .simulate import SimResult
 from .statistics import mean_ci, paired, rate_ci, rate_upper
 
 # Metrics summarised per variant, by their dotted names in metrics.json (records.lookup).
@@ -47,10 +46,6 @@ class Variant:
     def __post_init__(self) -> None:
         check.name("variant.name", self.name)
         check_options(self.controller, self.options, f"variant {check.shown(self.name)}.controller")
-
-    def build(self, scenario: Scenario):
-        """The controller, built once (solver set-up or GPI solve happen here)."""
-        return controller_class(self.controller)(scenario, **self.options)
 
 
 def flatten(metrics: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -134,30 +129,12 @@ class Study:
 
     def run(self, progress: bool = True, use_ray: bool = False) -> "Study":
         """Build each variant's controller once, then simulate it for every seed: in this
-        process, or with ``use_ray`` as one Ray task per (variant, seed), the built
-        controllers shared through the object store (see trajtrack.distributed)."""
-        with progress_bar(len(self.variants) * len(self.seeds), "runs", "run", progress) as bar:
-            built = {}
-            for v in self.variants:
-                bar.set_postfix_str(f"{v.name}: building")
-                built[v.name] = v.build(self.scenario)
-            jobs = [(self.scenario, built[v.name], seed, self.noise) for v in self.variants for seed in self.seeds]
-
-            def done(i: int, result: SimResult) -> None:
-                where = f"{self.variants[i // len(self.seeds)].name} seed {result.seed}"
-                bar.set_postfix_str(where)
-                bar.update(1)
-                interrupts.phase(where)       # a marker for tests, where no bar is drawn
-
-            if use_ray:
-                results = simulate_many(jobs, on_done=done)
-            else:
-                results = []
-                for i, (scenario, ctrl, seed, noise) in enumerate(jobs):
-                    results.append(simulate(scenario, ctrl, seed=seed, noise=noise))
-                    done(i, results[-1])
-        n = len(self.seeds)
-        self.results = {v.name: results[k * n:(k + 1) * n] for k, v in enumerate(self.variants)}
+        process, or with ``use_ray`` as Ray tasks, the builds included
+        (:func:`~trajtrack.distributed.run_cells`)."""
+        cells = [Cell(v.name, self.scenario, controller_class(v.controller), v.options, self.seeds, self.noise)
+                 for v in self.variants]
+        runs = run_cells(cells, use_ray=use_ray, progress=progress)
+        self.results = {v.name: r for v, r in zip(self.variants, runs)}
         return self
 
     def summary(self) -> dict[str, dict[str, Any]]:
