@@ -35,6 +35,7 @@ bench: $(STAMP)  # writes the results files the README cites
 	$(PY) benchmarks/bench_cec.py --out benchmarks/results/cec.md
 	$(PY) benchmarks/bench_gpi.py --out benchmarks/results/gpi.md
 	$(PY) benchmarks/bench_ray.py --out benchmarks/results/ray.md
+	$(PY) benchmarks/bench_suite.py --out results/suite.md
 	$(PY) benchmarks/bench_startup.py --out results/startup.md
 	$(PY) benchmarks/bench_tests.py --out results/tests.md
 	$(PY) benchmarks/bench_lookahead.py --out benchmarks/results/lookahead.md

@@ -19,6 +19,7 @@ from trajtrack import Scenario, simulate  # noqa: E402
 from trajtrack.cli import main  # noqa: E402
 from trajtrack.controllers import REGISTRY, SimpleController, make_controller  # noqa: E402
 from trajtrack.controllers.gpi import Grid  # noqa: E402
+from trajtrack import distributed  # noqa: E402
 from trajtrack.distributed import Cell, run_cells  # noqa: E402
 from trajtrack.errors import ConfigError  # noqa: E402
 from trajtrack.experiments import compare, flatten  # noqa: E402
@@ -181,7 +182,7 @@ def test_gpi_solve_command_on_ray(local_ray, tmp_path, capsys):
 
 class SlowBuild(SimpleController):
     """A build that takes 1 s, leaves (its PID, start, end) in ``log_dir`` and warns; with
-    ``fail`` it raises a ConfigError instead."""
+    ``fail`` it raises a ConfigError instead. Each run leaves its start in ``log_dir/runs``."""
 
     name = "slow_build"
 
@@ -192,16 +193,42 @@ class SlowBuild(SimpleController):
             raise ConfigError("controller.slow_build.fail", "asked to fail")
         warnings.warn(f"built in process {os.getpid()}")
         super().__init__(scenario)
+        self.log_dir = log_dir
         Path(log_dir, f"{os.getpid()}-{start}-{time.time()}").write_text("")
 
+    def __call__(self, t, state):
+        if t == 0:
+            Path(self.log_dir, "runs", f"{time.time()}").write_text("")
+        return super().__call__(t, state)
 
-def test_cells_on_ray_build_side_by_side_warn_here_and_equal_serial(local_ray, tmp_path):
+
+def _slow_cells(tmp_path, sc):
+    (tmp_path / "runs").mkdir()
+    return [Cell(f"c{i}", sc, SlowBuild, {"log_dir": str(tmp_path)}, [i, i + 1]) for i in range(2)]
+
+
+def _builds(tmp_path):
+    """(PID, start, end) of each build logged in tmp_path."""
+    return [tuple(float(x) for x in p.name.split("-")) for p in tmp_path.iterdir() if p.name != "runs"]
+
+
+def test_no_run_on_ray_is_timed_beside_a_build(local_ray, tmp_path):
+    with pytest.warns(UserWarning, match="built in process"):
+        run_cells(_slow_cells(tmp_path, Scenario.default().replace(steps=30)), use_ray=True, progress=False)
+    starts = [float(p.name) for p in (tmp_path / "runs").iterdir()]
+    assert len(starts) == 4
+    assert not any(start < t < end for _, start, end in _builds(tmp_path) for t in starts)
+
+
+def test_cells_on_ray_build_side_by_side_warn_here_and_equal_serial(local_ray, tmp_path, monkeypatch):
+    # builds of one CPU each, as a cluster's nodes would run builds of BUILD_CPUS side by side
+    monkeypatch.setattr(distributed, "BUILD_CPUS", 1)
     sc = Scenario.default().replace(steps=30)
-    cells = [Cell(f"c{i}", sc, SlowBuild, {"log_dir": str(tmp_path)}, [i, i + 1]) for i in range(2)]
+    cells = _slow_cells(tmp_path, sc)
     finished = []
     with pytest.warns(UserWarning, match="built in process") as caught:
         remote = run_cells(cells, use_ray=True, progress=False, on_cell=lambda i, runs: finished.append(i))
-    builds = [tuple(float(x) for x in p.name.split("-")) for p in tmp_path.iterdir()]
+    builds = _builds(tmp_path)
     assert len(builds) == 2 and builds[0][0] != builds[1][0] and os.getpid() not in {b[0] for b in builds}
     (_, s0, e0), (_, s1, e1) = sorted(builds, key=lambda b: b[1])
     assert s1 < e0, "the second build waited for the first"
@@ -217,6 +244,7 @@ def test_cells_on_ray_build_side_by_side_warn_here_and_equal_serial(local_ray, t
 
 def test_a_build_that_fails_on_ray_raises_its_config_error(local_ray, tmp_path):
     sc = Scenario.default().replace(steps=10)
+    (tmp_path / "runs").mkdir()
     cells = [Cell("ok", sc, SlowBuild, {"log_dir": str(tmp_path)}, [0]),
              Cell("bad", sc, SlowBuild, {"log_dir": str(tmp_path), "fail": True}, [0, 1])]
     finished = []

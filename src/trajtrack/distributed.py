@@ -1,10 +1,11 @@
 """Cells, one controller built on one scenario and simulated over noise seeds, run in this
 process or as Ray tasks (the cluster itself: :mod:`trajtrack.cluster`).
 
-On Ray every build is a task and every simulation a task that takes the build's result, so
-the builds of several cells run side by side and beside the runs of the cells built
-before them. At most ``window`` cells are in flight (their controllers held in the object
-store); warnings a build raises come back with it and are raised again here, and a
+On Ray every build is a task that holds ``BUILD_CPUS`` CPUs (the most a build keeps busy,
+so that no run is timed beside one) and every simulation a task of one CPU that takes the
+build's result: on a cluster the builds of several cells run side by side on its nodes,
+and beside the runs of the cells built before them. At most ``window`` cells are in flight
+(their controllers held in the object store); warnings a build raises come back with it and are raised again here, and a
 :class:`~trajtrack.errors.ConfigError` it raises ends :func:`run_cells` as it would
 in this process.
 """
@@ -24,6 +25,8 @@ from .scenario import Scenario
 from .simulate import SimResult, simulate
 
 __all__ = ["TASK_RETRIES", "Cell", "connect", "import_ray", "run_cells"]
+
+BUILD_CPUS = 2   # CPUs a build holds on Ray: CEC compiles its two solvers at once, GPI's sweeps use every thread
 
 
 class Cell(NamedTuple):
@@ -59,7 +62,7 @@ def run_cells(cells: Sequence[Cell], use_ray: bool = False, progress: bool = Tru
             bar.update(1)
             interrupts.phase(where)       # a marker for tests, where no bar is drawn
 
-        if use_ray:
+        if use_ray and cells:
             return _run_on_ray(cells, on_run, on_cell or (lambda i, runs: None), window)
         out = []
         for i, c in enumerate(cells):
@@ -96,7 +99,9 @@ def _run_on_ray(cells: Sequence[Cell], on_run: OnRun, on_cell: OnCell, window: i
     for name in FILE_MODULES:     # a controller from a file is sent by value: no worker can import it
         cloudpickle.register_pickle_by_value(sys.modules[name])
     window = window or max(2, 2 * int(ray.cluster_resources().get("CPU", 1)))
-    build = ray.remote(max_retries=TASK_RETRIES, retry_exceptions=False, num_returns=2)(_build_task)
+    node_cpus = max(int(n["Resources"].get("CPU", 1)) for n in ray.nodes() if n["Alive"])
+    build = ray.remote(max_retries=TASK_RETRIES, retry_exceptions=False, num_returns=2,
+                       num_cpus=min(BUILD_CPUS, node_cpus))(_build_task)
     task = ray.remote(max_retries=TASK_RETRIES, retry_exceptions=False)(_simulate_task)
     results: list[list[Any]] = [[None] * len(c.seeds) for c in cells]
     pending: dict[Any, tuple[int, int]] = {}       # ref -> (cell, seed index; −1: the build's report)
