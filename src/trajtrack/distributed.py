@@ -5,9 +5,9 @@ On Ray every build is a task that holds ``BUILD_CPUS`` CPUs (the most a build ke
 so that no run is timed beside one) and every simulation a task of one CPU that takes the
 build's result: on a cluster the builds of several cells run side by side on its nodes,
 and beside the runs of the cells built before them. At most ``window`` cells are in flight
-(their controllers held in the object store); warnings a build raises come back with it and are raised again here, and a
-:class:`~trajtrack.errors.ConfigError` it raises ends :func:`run_cells` as it would
-in this process.
+(their controllers held in the object store). Warnings a build raises come back with it
+and are raised again here; a :class:`~trajtrack.errors.ConfigError` it raises ends
+:func:`run_cells` as it would in this process.
 """
 
 from __future__ import annotations

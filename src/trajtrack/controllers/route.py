@@ -103,9 +103,10 @@ def plan_route(scenario: Scenario, table: np.ndarray, margins: np.ndarray, stage
     (m; obstacles then the 4 sides, as CEC's tables), with
     ``stage(x, u, r)`` -> (x', rows ≥ 0, cost) the plan's stage (CasADi SX; x, r (3,),
     u (2,)): states (P, 3), headings in (−π, π]; None where no free cyclic path exists.
-    Should the NLP neither converge nor stop close to feasible, the route is the grid's path itself, headed along its
-    central differences (free at the cells, not smoothed; a warning says so): still a
-    way round, where the reference would lead through the closed gap."""
+    Should the NLP neither converge nor stop close to feasible, the route is the grid's
+    path itself, headed along its central differences (free at the cells, not smoothed; a
+    warning says so): still a way round, where the reference would lead through the
+    closed gap."""
     cells = _grid_path(scenario, scenario.v_max * scenario.dt,
                        top_speed * scenario.dt, table[:, :2], np.asarray(margins, dtype=float))
     if cells is None:
