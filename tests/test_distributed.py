@@ -182,19 +182,27 @@ def test_gpi_solve_command_on_ray(local_ray, tmp_path, capsys):
 
 class SlowBuild(SimpleController):
     """A build that takes 1 s, leaves (its PID, start, end) in ``log_dir`` and warns; with
-    ``fail`` it raises a ConfigError instead. Each run leaves its start in ``log_dir/runs``."""
+    ``fail`` it raises a ConfigError instead. Each run leaves its start in ``log_dir/runs``.
+    With ``meet`` (a folder) it first waits, up to 60 s, until another build has started
+    there too, and writes whether one did into its log."""
 
     name = "slow_build"
 
-    def __init__(self, scenario, log_dir="", fail=False):
+    def __init__(self, scenario, log_dir="", fail=False, meet=""):
         start = time.time()
+        met = ""
+        if meet:
+            Path(meet, str(os.getpid())).write_text("")
+            while len(list(Path(meet).iterdir())) < 2 and time.time() < start + 60:
+                time.sleep(0.01)
+            met = "met" if len(list(Path(meet).iterdir())) >= 2 else "alone"
         time.sleep(1.0)
         if fail:
             raise ConfigError("controller.slow_build.fail", "asked to fail")
         warnings.warn(f"built in process {os.getpid()}")
         super().__init__(scenario)
         self.log_dir = log_dir
-        Path(log_dir, f"{os.getpid()}-{start}-{time.time()}").write_text("")
+        Path(log_dir, f"{os.getpid()}-{start}-{time.time()}").write_text(met)
 
     def __call__(self, t, state):
         if t == 0:
@@ -202,14 +210,14 @@ class SlowBuild(SimpleController):
         return super().__call__(t, state)
 
 
-def _slow_cells(tmp_path, sc):
+def _slow_cells(tmp_path, sc, **options):
     (tmp_path / "runs").mkdir()
-    return [Cell(f"c{i}", sc, SlowBuild, {"log_dir": str(tmp_path)}, [i, i + 1]) for i in range(2)]
+    return [Cell(f"c{i}", sc, SlowBuild, {"log_dir": str(tmp_path), **options}, [i, i + 1]) for i in range(2)]
 
 
 def _builds(tmp_path):
     """(PID, start, end) of each build logged in tmp_path."""
-    return [tuple(float(x) for x in p.name.split("-")) for p in tmp_path.iterdir() if p.name != "runs"]
+    return [tuple(float(x) for x in p.name.split("-")) for p in tmp_path.iterdir() if p.is_file()]
 
 
 def test_no_run_on_ray_is_timed_beside_a_build(local_ray, tmp_path):
@@ -224,14 +232,16 @@ def test_cells_on_ray_build_side_by_side_warn_here_and_equal_serial(local_ray, t
     # builds of one CPU each, as a cluster's nodes would run builds of BUILD_CPUS side by side
     monkeypatch.setattr(distributed, "BUILD_CPUS", 1)
     sc = Scenario.default().replace(steps=30)
-    cells = _slow_cells(tmp_path, sc)
+    (tmp_path / "meet").mkdir()
+    cells = _slow_cells(tmp_path, sc, meet=str(tmp_path / "meet"))
     finished = []
     with pytest.warns(UserWarning, match="built in process") as caught:
         remote = run_cells(cells, use_ray=True, progress=False, on_cell=lambda i, runs: finished.append(i))
     builds = _builds(tmp_path)
     assert len(builds) == 2 and builds[0][0] != builds[1][0] and os.getpid() not in {b[0] for b in builds}
-    (_, s0, e0), (_, s1, e1) = sorted(builds, key=lambda b: b[1])
-    assert s1 < e0, "the second build waited for the first"
+    assert [p.read_text() for p in tmp_path.iterdir() if p.is_file()] == ["met", "met"], \
+        "a build ran alone: the builds did not run side by side"
+    cells = [c._replace(options={"log_dir": c.options["log_dir"]}) for c in cells]     # no one to meet in-process
     assert {int(str(w.message).split()[-1]) for w in caught} == {int(b[0]) for b in builds}
     assert sorted(finished) == [0, 1]
     with pytest.warns(UserWarning, match=f"built in process {os.getpid()}"):
