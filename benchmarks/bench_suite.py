@@ -2,7 +2,7 @@
 cell's runs then on a local Ray (the reference), against ``trajtrack.distributed.run_cells``
 on Ray (the builds are tasks too) and in this process.
 
-    .venv/bin/python benchmarks/bench_suite.py [--maps 2] [--map-seed 0] [--seeds 5] [--repeats 2]
+    .venv/bin/python benchmarks/bench_suite.py [--maps 2] [--map-seed 1000] [--seeds 5] [--repeats 2]
         [--out results/suite.md]
 
 Each (mode, repeat) runs in a child process of its own, from an empty cache (GPI policies,
@@ -67,7 +67,7 @@ def child(mode: str, maps: int, map_seed: int, seeds: int) -> dict:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--maps", type=int, default=2, help="family maps M..M+K-1")
-    p.add_argument("--map-seed", type=int, default=0, help="first map seed M")
+    p.add_argument("--map-seed", type=int, default=1000, help="first map seed M (default: held out from tuning)")
     p.add_argument("--seeds", type=int, default=5, help="noise seeds 1000..1000+N-1 per cell")
     p.add_argument("--repeats", type=int, default=2)
     p.add_argument("--out", type=Path, default=None, help="also write the table here (relative to benchmarks/)")

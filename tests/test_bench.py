@@ -31,7 +31,7 @@ def _runs(out):
 
 
 def _counting(monkeypatch):
-    """The names of the cells bench runs, one list per call of run_cells."""
+    """The names of the cells bench runs, over every call of run_cells."""
     calls = []
     real = bench.run_cells
 
