@@ -346,6 +346,38 @@ def test_simulate_stops_on_an_interrupt_the_solver_swallowed():
     assert simulate(later, CEC(later), seed=0).metrics["steps"] == 3
 
 
+def test_a_signal_where_python_cannot_raise_is_not_printed_and_still_ends_the_block(capsys):
+    """A signal caught while a finaliser runs (as an import lock's weakref callback does
+    in the CLI's import window) raises nothing there and prints nothing: the flag ends the
+    block at the next check. Other unraisable exceptions still reach the hook before."""
+    from trajtrack import interrupts
+
+    class Signals:
+        def __del__(self):
+            os.kill(os.getpid(), signal.SIGINT)
+
+    class Fails:
+        def __del__(self):
+            raise ValueError("a finaliser's own error")
+
+    seen = []
+    hook, sys.unraisablehook = sys.unraisablehook, (mine := lambda u: seen.append(u.exc_type))
+    try:
+        with interrupts.catching_sigint():
+            Fails()
+            Signals()
+            time.sleep(0.01)
+            with pytest.raises(KeyboardInterrupt):
+                interrupts.check()
+        assert sys.unraisablehook is mine            # the hook before the block is back
+        Signals()                                    # outside a block: Python's own handling
+    finally:
+        sys.unraisablehook = hook
+    assert seen == [ValueError, KeyboardInterrupt], seen
+    assert capsys.readouterr().err == ""
+    assert interrupts.interrupted()
+
+
 def test_output_folder_replaces_whole_or_not_at_all(tmp_path):
     from trajtrack.fileio import output_folder
 

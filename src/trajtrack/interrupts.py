@@ -40,11 +40,23 @@ def _on_signal(signum, frame) -> None:
     raise KeyboardInterrupt
 
 
+def _unraisable(hook):
+    """``sys.unraisablehook`` that drops the KeyboardInterrupt of a caught signal which
+    fired where Python cannot raise (a weakref callback, ``__del__``): the flag already
+    carries it to :func:`check`. Anything else goes to ``hook``."""
+    def quiet(unraisable) -> None:
+        if not (issubclass(unraisable.exc_type, KeyboardInterrupt) and _pending.is_set()):
+            hook(unraisable)
+    return quiet
+
+
 @contextmanager
 def catching_sigint(program: bool = False) -> Iterator[None]:
     """Within the block, SIGINT (and for a ``program``, the command's own process, also
     SIGTERM) sets the interrupt flag and raises KeyboardInterrupt; any further signal is
-    ignored until the block ends, so clean-up is not cut short.
+    ignored until the block ends, so clean-up is not cut short. A KeyboardInterrupt that
+    fires where Python cannot raise it (an import lock's weakref callback) is not printed:
+    the flag carries it.
 
     Installed only from the main thread and only over Python's default handler of each
     signal (a handler of the caller's own is left alone); nested use is a no-op. The flag
@@ -60,11 +72,13 @@ def catching_sigint(program: bool = False) -> Iterator[None]:
     _pending.clear()
     _state["held"], _state["active"] = held, True
     previous = {s: signal.signal(s, _on_signal) for s in held}
+    hook, sys.unraisablehook = sys.unraisablehook, _unraisable(sys.unraisablehook)
     try:
         yield
     finally:
         _state["held"], _state["active"] = (), False
         if not (program and _pending.is_set()):
+            sys.unraisablehook = hook
             for s, handler in previous.items():
                 signal.signal(s, handler)
 
