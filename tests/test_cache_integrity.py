@@ -24,7 +24,7 @@ from trajtrack.controllers.compiled import _source, libraries
 from trajtrack.controllers.gpi import GPI, Grid, build_model, gpi, solve_policy
 from trajtrack.controllers.gpi import memory as gpi_memory
 from trajtrack.controllers.gpi import solve as gpi_solve
-from trajtrack.controllers.gpi.model import axis_weights, window_bound
+from trajtrack.controllers.gpi.windows import axis_weights, window_bound
 from trajtrack.controllers.gpi.settings import SolverSettings
 from trajtrack.fileio import cache_dir
 from trajtrack.references import Lissajous

@@ -15,7 +15,8 @@ from trajtrack import ConfigError, Obstacle, Scenario, Weights, simulate
 from trajtrack.controllers import GPI, REGISTRY
 from trajtrack.controllers.gpi import Grid, PRESETS, Solution, build_model, cost_vector, solve_policy, transition_matrix
 from trajtrack.controllers.gpi.kernels import NumbaKernel, NumpyKernel
-from trajtrack.controllers.gpi.model import auto_margin, auto_penalty, axis_weights
+from trajtrack.controllers.gpi.model import auto_margin, auto_penalty
+from trajtrack.controllers.gpi.windows import axis_weights
 from trajtrack.controllers.gpi.settings import SolverSettings
 from trajtrack.dynamics import error_step, to_error, wrap
 from trajtrack.references import Circle, Lissajous
@@ -77,6 +78,32 @@ def test_interp_is_linear_interpolation_without_noise():
     np.testing.assert_allclose(ax.w[0, :2], [0.75, 0.25])
 
 
+@pytest.mark.parametrize("sigma", [0.01, 0.04, 0.3])
+def test_interp_weights_are_the_expected_hat_weights_of_the_clamped_noisy_mean(sigma):
+    """w_k = E[hat_k(clip(X, x_lo, x_hi))], X ~ N(mu, σ²), over each mean's window: against
+    quadrature of the piecewise-linear weights on a fine grid of X."""
+    rng = np.random.default_rng(7)
+    nodes = np.cumsum(rng.uniform(0.02, 0.4, 12)) - 2.0
+    mu = rng.uniform(nodes[0] - 0.2, nodes[-1] + 0.2, 40)
+    ax = axis_weights(mu, nodes, sigma, "interp")
+    for m, lo, cnt, w in zip(mu, ax.lo, ax.cnt, ax.w):
+        window = nodes[lo:lo + cnt]
+        x = m + sigma * np.linspace(-9.0, 9.0, 40001)
+        p = np.exp(-0.5 * ((x - m) / sigma) ** 2)
+        p /= p.sum()
+        xc = np.clip(x, window[0], window[-1])
+        cell = np.clip(np.searchsorted(window, xc, side="right") - 1, 0, max(cnt - 2, 0))
+        expected = np.zeros(cnt)
+        if cnt == 1:
+            expected[0] = 1.0
+        else:
+            frac = (xc - window[cell]) / (window[cell + 1] - window[cell])
+            np.add.at(expected, cell, p * (1 - frac))
+            np.add.at(expected, cell + 1, p * frac)
+        np.testing.assert_allclose(w[:cnt], expected, atol=1e-6)
+        assert np.all(w[cnt:] == 0)
+
+
 def test_collision_penalty_marks_discs_and_outside():
     sc = Scenario.default()
     model = build_model(sc, PRESETS["default"], "gaussian", collision_penalty=7.0, margin=0.0)
@@ -127,9 +154,14 @@ def test_auto_margin_is_the_chord_dip_plus_one_and_a_half_sigma():
 
 
 # ---------------------------------------------------------------- kernels
-@pytest.mark.parametrize("scheme, plant", [("gaussian", "euler"), ("interp", "euler"), ("interp", "exact")])
-def test_kernels_match_the_sparse_matrix(short, scheme, plant):
-    model = build_model(short.replace(plant=plant), SMALL, scheme)
+@pytest.mark.parametrize("scheme, plant, sigma_theta", [("gaussian", "euler", None), ("interp", "euler", None),
+                                                        ("interp", "exact", None), ("interp", "euler", 0.3)])
+def test_kernels_match_the_sparse_matrix(short, scheme, plant, sigma_theta):
+    sc = short.replace(plant=plant)
+    if sigma_theta is not None:                         # θ̃ windows longer than 3 nodes
+        sc = sc.replace(sigma=(*sc.sigma[:2], sigma_theta))
+    model = build_model(sc, SMALL, scheme)
+    assert (model.th.cnt.max() > 3) == (sigma_theta is not None)
     rng = np.random.default_rng(1)
     V = 50 * rng.random(model.shape)
     nt, na = model.shape[:2]

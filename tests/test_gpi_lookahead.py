@@ -12,7 +12,8 @@ import pytest
 from trajtrack import Scenario, simulate
 from trajtrack.controllers import GPI
 from trajtrack.controllers.gpi import Grid
-from trajtrack.controllers.gpi.model import axis_weights, position_factors, separable_means
+from trajtrack.controllers.gpi.model import position_factors, separable_means
+from trajtrack.controllers.gpi.windows import axis_weights
 from trajtrack.dynamics import to_error
 from trajtrack.problem import segment_risk
 from trajtrack.shapes import Box, Disc

@@ -33,7 +33,7 @@ ROWS: list[tuple[int, list[str | None]]] = [
     (2, ["controllers.value_kernel", "controllers.compiled", "controllers.base", "controllers.settings",
          "controllers.risk", "controllers.route"]),
     (2, ["controllers.gpi.settings", "controllers.gpi.distributed", "controllers.gpi.kernels", "controllers.gpi.lookahead",
-         "controllers.gpi.model", "controllers.gpi.grid"]),
+         "controllers.gpi.model", "controllers.gpi.windows", "controllers.gpi.grid"]),
     (2, ["controllers.gpi", "controllers.gpi.dense", "controllers.gpi.policy", "controllers.gpi.solve",
          "controllers.gpi.memory", "controllers.gpi.cache", "controllers.gpi.stats"]),
     (2, ["controllers.terminal", "controllers.cec_nlp", "controllers.cec_layout", "controllers.cec_settings"]),

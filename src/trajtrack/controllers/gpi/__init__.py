@@ -7,7 +7,8 @@ returning a :class:`Solution` with ``stats`` (:class:`SolveStats`), ``save`` and
 
 from .grid import PRESETS, Grid, resolve_grid
 from .dense import cost_vector, transition_matrix
-from .model import Factor, Model, build_model, separable_means
+from .model import Model, build_model, separable_means
+from .windows import Factor
 from .policy import GPI
 from .settings import GPISettings, SolverSettings
 from .solve import Solution, gpi, problem_key, solve_policy

@@ -13,8 +13,10 @@ broadcast V_{t+1} per slice.
 The improvement exploits the separable factors (see model.py): for each ω the θ̃
 contraction W_l = Σ Θ·V_next is shared by all v; then X (rows) and Y (columns) are
 applied per (v, ω), costing nx·ny·(Kx + Ky) per control instead of nx·ny·Kx·Ky·Kθ. The
-Numba kernel contracts each position factor c once (X_c V Y_cᵀ for every reachable θ̃
-node) and shares it among the controls with pos[k, l] = c (all ω under the Euler model).
+Numba kernel contracts each position factor c once (X_c V Y_cᵀ for every θ̃ node its
+controls reach) and shares it among the controls with pos[k, l] = c (all ω under the Euler
+model); it lays the reached nodes side by side, so each contraction's inner loop runs
+over all of them at once.
 """
 
 from __future__ import annotations
@@ -118,85 +120,129 @@ def _improve_nb(t, V_next, thetas, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw,
     na, nx, ny = V_next.shape
     nv, nw = ccost.shape
     npos = xlo.shape[2]
+    n = nx * ny
     for s in nb.prange(thetas.shape[0]):
         a = thetas[s]
-        # the θ̃ nodes any ω reaches from a, and their slots in M
-        slot = np.full(na, -1, dtype=np.int64)
-        reach = np.empty(na, dtype=np.int64)
-        nr = 0
+        most = 0                              # the most θ̃ nodes one position factor reads
         for l in range(nw):
-            for ka in range(tcnt[t, a, l]):
-                a2 = (tlo[t, a, l] + ka) % na
-                if slot[a2] < 0:
-                    slot[a2] = nr
-                    reach[nr] = a2
-                    nr += 1
-        M = np.empty((nr, ny, nx))            # M[r] = (X_c V_next[reach[r]] Y_cᵀ)ᵀ
-        T = np.empty((nx, ny))
-        Tt = np.empty((ny, nx))
-        Q = np.empty((ny, nx))
-        base = np.empty((ny, nx))
-        best = np.full((ny, nx), np.inf)
-        arg = np.zeros((ny, nx), dtype=np.int32)
-        q_old = np.full((ny, nx), np.inf)
-        old = np.empty((ny, nx), dtype=np.int32)
+            most += tcnt[t, a, l]
+        most = min(most, na)
+        nodes = np.empty(most, dtype=np.int64)   # the θ̃ nodes of the factor in G, in order
+        held = np.empty(most, dtype=np.int64)    # those G holds now
+        nheld = 0
+        slot = np.empty(na, dtype=np.int64)      # θ̃ node -> its row block in G and M
+        G = np.empty((nx, most * ny))            # G[i, r·ny + j] = V_next[nodes[r], i, j]
+        T = np.empty((nx, most * ny))            # X_c G
+        Tt = np.empty((ny, most * nx))           # Tt[j, r·nx + i] = T[i, r·ny + j]
+        MY = np.empty((ny, most * nx))           # Y_c Tt
+        M = np.empty((most, n))                  # M[r, j·nx + i] = (X_c V_next[nodes[r]] Y_cᵀ)[i, j]
+        Q = np.empty(n)
+        base = np.empty(n)
+        best = np.full(n, np.inf)
+        arg = np.zeros(n, dtype=np.int32)
+        q_old = np.full(n, np.inf)
+        old = np.empty(n, dtype=np.int32)
         for i in range(nx):
             for j in range(ny):
-                base[j, i] = scost[a, i, j] + pen[t, i, j]
-                old[j, i] = pol_old[a, i, j]
+                base[j * nx + i] = scost[a, i, j] + pen[t, i, j]
+                old[j * nx + i] = pol_old[a, i, j]
         for c in range(npos):
+            # the θ̃ nodes that the controls of factor c reach (every ω under Euler)
+            slot[:] = -1
+            nr = 0
+            for u in range(nv * nw):
+                l = u % nw
+                if pos[u // nw, l] != c:
+                    continue
+                for ka in range(tcnt[t, a, l]):
+                    a2 = (tlo[t, a, l] + ka) % na
+                    if slot[a2] < 0:
+                        slot[a2] = nr
+                        nodes[nr] = a2
+                        nr += 1
+            if nr == 0:
+                continue
+            same = nr == nheld
             for r in range(nr):
-                a2 = reach[r]
+                same = same and nodes[r] == held[r]
+            L = nr * ny
+            if not same:
                 for i in range(nx):
-                    lo = xlo[t, a, c, i]
-                    for j in range(ny):
-                        T[i, j] = 0.0
-                    for kx in range(xcnt[t, a, c, i]):
-                        w = xw[t, a, c, i, kx]
+                    for r in range(nr):
                         for j in range(ny):
-                            T[i, j] += w * V_next[a2, lo + kx, j]
-                for i in range(nx):
+                            G[i, r * ny + j] = V_next[nodes[r], i, j]
+                held[:nr] = nodes[:nr]
+                nheld = nr
+            for i in range(nx):
+                lo = xlo[t, a, c, i]
+                Ti = T[i]
+                for q in range(L):
+                    Ti[q] = 0.0
+                for kx in range(xcnt[t, a, c, i]):
+                    w = xw[t, a, c, i, kx]
+                    Gi = G[lo + kx]
+                    for q in range(L):
+                        Ti[q] += w * Gi[q]
+            for i in range(nx):
+                for r in range(nr):
                     for j in range(ny):
-                        Tt[j, i] = T[i, j]
-                for j in range(ny):
-                    lo = ylo[t, a, c, j]
+                        Tt[j, r * nx + i] = T[i, r * ny + j]
+            for j in range(ny):
+                lo = ylo[t, a, c, j]
+                Mj = MY[j]
+                for q in range(L):
+                    Mj[q] = 0.0
+                for ky in range(ycnt[t, a, c, j]):
+                    w = yw[t, a, c, j, ky]
+                    Tj = Tt[lo + ky]
+                    for q in range(L):
+                        Mj[q] += w * Tj[q]
+            for j in range(ny):
+                for r in range(nr):
                     for i in range(nx):
-                        M[r, j, i] = 0.0
-                    for ky in range(ycnt[t, a, c, j]):
-                        w = yw[t, a, c, j, ky]
-                        for i in range(nx):
-                            M[r, j, i] += w * Tt[lo + ky, i]
+                        M[r, j * nx + i] = MY[j, r * nx + i]
             for u in range(nv * nw):
                 k = u // nw
                 l = u % nw
                 if pos[k, l] != c:
                     continue
                 cu = ccost[k, l]
-                for j in range(ny):
-                    for i in range(nx):
-                        Q[j, i] = 0.0
-                for ka in range(tcnt[t, a, l]):
-                    w = gamma * tw[t, a, l, ka]
-                    r = slot[(tlo[t, a, l] + ka) % na]
-                    for j in range(ny):
-                        for i in range(nx):
-                            Q[j, i] += w * M[r, j, i]
-                for j in range(ny):
-                    for i in range(nx):
-                        q = base[j, i] + cu + Q[j, i]
-                        if q < best[j, i]:
-                            best[j, i] = q
-                            arg[j, i] = u
-                        if u == old[j, i]:
-                            q_old[j, i] = q
+                u32 = np.int32(u)
+                nk = tcnt[t, a, l]
+                if nk <= 3:          # Q = γ Σ Θ M in the comparison; a missing term has weight 0
+                    M0 = M[slot[tlo[t, a, l] % na]]
+                    M1 = M[slot[(tlo[t, a, l] + min(1, nk - 1)) % na]]
+                    M2 = M[slot[(tlo[t, a, l] + nk - 1) % na]]
+                    w0 = gamma * tw[t, a, l, 0]
+                    w1 = gamma * tw[t, a, l, 1] if nk > 1 else 0.0
+                    w2 = gamma * tw[t, a, l, 2] if nk > 2 else 0.0
+                else:                # (every window has a node)
+                    for ka in range(nk):
+                        w = gamma * tw[t, a, l, ka]
+                        Mr = M[slot[(tlo[t, a, l] + ka) % na]]
+                        if ka == 0:
+                            for p in range(n):
+                                Q[p] = w * Mr[p]
+                        else:
+                            for p in range(n):
+                                Q[p] += w * Mr[p]
+                    M0, M1, M2 = Q, Q, Q
+                    w0, w1, w2 = 1.0, 0.0, 0.0
+                for p in range(n):   # 0·M and 1·Q change nothing in a finite sum
+                    q = base[p] + cu + ((w0 * M0[p] + w1 * M1[p]) + w2 * M2[p])
+                    b = best[p]
+                    arg[p] = u32 if q < b else arg[p]
+                    best[p] = min(q, b)
+                    q_old[p] = q if old[p] == u32 else q_old[p]
         for i in range(nx):
             for j in range(ny):
-                if q_old[j, i] <= best[j, i] + eps * max(1.0, abs(best[j, i])):
-                    V_out[s, i, j] = q_old[j, i]
-                    P_out[s, i, j] = old[j, i]
+                p = j * nx + i
+                if q_old[p] <= best[p] + eps * max(1.0, abs(best[p])):
+                    V_out[s, i, j] = q_old[p]
+                    P_out[s, i, j] = old[p]
                 else:
-                    V_out[s, i, j] = best[j, i]
-                    P_out[s, i, j] = arg[j, i]
+                    V_out[s, i, j] = best[p]
+                    P_out[s, i, j] = arg[p]
 
 
 @nb.njit(parallel=True, cache=True)
@@ -204,24 +250,34 @@ def _evaluate_nb(t, V_next, thetas, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw,
                  scost, pen, ccost, pos, gamma, pol, V_out):
     na, nx, ny = V_next.shape
     nw = ccost.shape[1]
+    Vf = V_next.reshape(-1)
     for s in nb.prange(thetas.shape[0]):
         a = thetas[s]
+        xlo_, xcnt_, xwf = xlo[t, a], xcnt[t, a], xw[t, a].reshape(-1)
+        ylo_, ycnt_, ywf = ylo[t, a], ycnt[t, a], yw[t, a].reshape(-1)
+        tlo_, tcnt_, tw_ = tlo[t, a], tcnt[t, a], tw[t, a]
+        Kx, Ky = xw.shape[-1], yw.shape[-1]
         for i in range(nx):
             for j in range(ny):
                 u = pol[a, i, j]
                 k = u // nw
                 l = u % nw
                 c = pos[k, l]
+                # flat unsigned offsets: no negative-index handling in the inner loops
+                xw0 = np.uint64((c * nx + i) * Kx)
+                yw0 = np.uint64((c * ny + j) * Ky)
+                row0 = np.uint64(xlo_[c, i])
+                col0 = np.uint64(ylo_[c, j])
+                xc, yc = np.uint64(xcnt_[c, i]), np.uint64(ycnt_[c, j])
                 acc = 0.0
-                for ka in range(tcnt[t, a, l]):
-                    a2 = (tlo[t, a, l] + ka) % na
-                    wa = tw[t, a, l, ka]
-                    for kx in range(xcnt[t, a, c, i]):
-                        i2 = xlo[t, a, c, i] + kx
-                        wax = wa * xw[t, a, c, i, kx]
-                        lo = ylo[t, a, c, j]
-                        for ky in range(ycnt[t, a, c, j]):
-                            acc += wax * yw[t, a, c, j, ky] * V_next[a2, i2, lo + ky]
+                for ka in range(tcnt_[l]):
+                    a2 = (tlo_[l] + ka) % na
+                    wa = tw_[l, ka]
+                    for kx in range(xc):
+                        wax = wa * xwf[xw0 + kx]
+                        v0 = np.uint64(a2 * nx * ny) + (row0 + kx) * np.uint64(ny) + col0
+                        for ky in range(yc):
+                            acc += wax * ywf[yw0 + ky] * Vf[v0 + ky]
                 V_out[s, i, j] = scost[a, i, j] + pen[t, i, j] + ccost[k, l] + gamma * acc
 
 

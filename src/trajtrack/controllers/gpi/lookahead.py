@@ -24,7 +24,7 @@ import numpy as np
 
 from ... import dynamics
 from ...shapes import Disc
-from .model import TAIL_SIGMAS
+from .windows import TAIL_SIGMAS
 
 RISK_TOL = 1e-6
 Q_TOL = 1e-10

@@ -9,24 +9,25 @@ import numpy as np
 
 from ...scenario import Scenario
 from .grid import Grid
-from .model import window_bound
+from .windows import window_bound
 from .settings import SolverSettings
 
 
 def memory_estimate(scenario: Scenario, settings: SolverSettings, controller: str | None = None) -> float:
     """Bytes at the peak of a solve with ``settings`` and of what ``controller`` ("gpi",
     "hybrid"; None: the solve alone) builds on its solution, estimated before anything is
-    allocated from every array the grid and the scenario size: the model's tables (built
-    twice over: per-slice parts, then padded; a third copy in Ray's object store), V and the
-    policy, the kernels' work arrays (a slice per Numba thread); GPI's policy table (its
-    controls) and one lookahead step (:func:`lookahead_bytes`); the hybrid's spline of V (the
-    value, its 3 first and 6 second derivatives, in NumPy and in CasADi). A quarter on top for
-    what is not counted (temporaries, Python objects)."""
+    allocated from every array the grid and the scenario size: the model's tables (twice
+    over: the tables and the means and windows they are built from; a third copy in Ray's
+    object store), V and the policy, the kernels' work arrays (five slices per Numba
+    thread); GPI's policy table (its controls) and one lookahead step
+    (:func:`lookahead_bytes`); the hybrid's spline of V (the value, its 3 first and 6 second
+    derivatives, in NumPy and in CasADi). A quarter on top for what is not counted
+    (temporaries, Python objects)."""
     g, nt = settings.grid, scenario.period_steps
     states = nt * g.ntheta * g.nx * g.ny
     model = model_bytes(scenario, g, settings.transitions)
     solve = (3 if settings.backend == "ray" else 2) * model + 12 * states
-    solve += 8 * g.nx * g.ny * (numba.config.NUMBA_NUM_THREADS * (g.ntheta + 8) + 12 * g.ntheta)
+    solve += 8 * g.nx * g.ny * (numba.config.NUMBA_NUM_THREADS * (5 * g.ntheta + 8) + 12 * g.ntheta)
     use = 0.0
     if controller == "gpi":
         use = 32 * states + lookahead_bytes(scenario, g)

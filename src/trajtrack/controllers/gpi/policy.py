@@ -14,7 +14,8 @@ from ..base import Controller
 from ..settings import risk_level
 from .grid import nearest_index
 from .lookahead import Lookahead
-from .model import auto_margin, axis_weights, position_factors, separable_means
+from .model import auto_margin, position_factors, separable_means
+from .windows import axis_weights
 from .settings import GPISettings
 from .solve import solve_policy
 

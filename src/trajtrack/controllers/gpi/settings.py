@@ -17,7 +17,7 @@ from ...errors import ConfigError
 from ...scenario import Weights
 from .grid import Grid, resolve_grid
 from .kernels import BACKENDS
-from .model import SCHEMES
+from .windows import SCHEMES
 
 SOLVER_BACKENDS = (*BACKENDS, "ray")  # "ray": the numba kernel on θ̃-sharded Ray actors
 LOOKUPS = ("lookahead", "nearest")
