@@ -34,6 +34,7 @@ docs: $(DOCS_STAMP)  # the options and results pages from the code and benchmark
 bench: $(STAMP)  # writes the results files the README cites
 	$(PY) benchmarks/bench_cec.py --out benchmarks/results/cec.md
 	$(PY) benchmarks/bench_gpi.py --out benchmarks/results/gpi.md
+	cd benchmarks && ../$(PY) bench_gpi_speed.py --out results/gpi_speed.md
 	$(PY) benchmarks/bench_ray.py --out benchmarks/results/ray.md
 	$(PY) benchmarks/bench_suite.py --out results/suite.md
 	$(PY) benchmarks/bench_startup.py --out results/startup.md

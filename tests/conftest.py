@@ -42,14 +42,16 @@ def short():
 
 
 @pytest.fixture(scope="session")
-def local_ray():
+def local_ray(tmp_path_factory):
     """A local Ray instance with 2 CPUs, started once per test process (each xdist worker)
-    at the first test that asks for it."""
+    at the first test that asks for it. Its workers keep the environment of their start,
+    before any test's own cache folder: they get a cache folder of their own."""
     ray = pytest.importorskip("ray")
     from trajtrack.distributed import connect
 
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("TRAJTRACK_COMPILE", "0")      # the workers inherit it: no compiles there either
+        mp.setenv("TRAJTRACK_CACHE_DIR", str(tmp_path_factory.mktemp("ray_workers_cache")))
         connect(num_cpus=2)
         yield ray
         ray.shutdown()

@@ -104,6 +104,23 @@ def test_interp_weights_are_the_expected_hat_weights_of_the_clamped_noisy_mean(s
         assert np.all(w[cnt:] == 0)
 
 
+def test_gaussian_weights_are_the_three_nearest_likelihoods_with_the_border_mass_merged():
+    rng = np.random.default_rng(8)
+    nodes = np.cumsum(rng.uniform(0.05, 0.4, 9)) - 1.0
+    mu = np.concatenate([rng.uniform(nodes[0] - 0.5, nodes[-1] + 0.5, 60), nodes[[0, 4, 8]]])
+    ax = axis_weights(mu, nodes, 0.1, "gaussian")
+    ext = np.concatenate([[2 * nodes[0] - nodes[1]], nodes, [2 * nodes[-1] - nodes[-2]]])
+    for m, lo, cnt, w in zip(mu, ax.lo, ax.cnt, ax.w):
+        near = int(np.argmin(np.abs(nodes - m)))                   # ties: the lower node
+        like = {c: math.exp(-0.5 * ((ext[c + 1] - m) / 0.1) ** 2) for c in (near - 1, near, near + 1)}
+        mass = {}
+        for c, p in like.items():
+            mass[min(max(c, 0), 8)] = mass.get(min(max(c, 0), 8), 0.0) + p / sum(like.values())
+        assert (lo, cnt) == (min(mass), len(mass))
+        np.testing.assert_allclose(w[:cnt], [mass[lo + k] for k in range(cnt)], rtol=1e-12)
+        assert np.all(w[cnt:] == 0)
+
+
 def test_collision_penalty_marks_discs_and_outside():
     sc = Scenario.default()
     model = build_model(sc, PRESETS["default"], "gaussian", collision_penalty=7.0, margin=0.0)

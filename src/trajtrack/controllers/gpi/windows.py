@@ -22,7 +22,6 @@ import numba as nb
 import numpy as np
 
 from ...errors import ConfigError
-from .grid import nearest_index
 
 SCHEMES = ("gaussian", "interp")
 TAIL_SIGMAS = 4.0
@@ -76,36 +75,63 @@ def _interp_weights(mu, nodes, sigma, lo, cnt, w):
             w[q, k] /= total
 
 
+@nb.njit(parallel=True, cache=True)
+def _interp_spans(mu, nodes, reach, lo, cnt):
+    """Fill lo, cnt (N,) with the window of each mean of mu (N,): from the node at or below
+    mu − reach to the node at or above mu + reach, clamped to the grid."""
+    last = nodes.shape[0] - 1
+    for q in nb.prange(mu.shape[0]):
+        first = min(max(np.searchsorted(nodes, mu[q] - reach, side="right") - 1, 0), last)
+        end = min(max(np.searchsorted(nodes, mu[q] + reach, side="left"), 0), last)
+        lo[q] = first
+        cnt[q] = max(end, first) - first + 1
+
+
 def _interp_window(mu: np.ndarray, nodes: np.ndarray, sigma: float) -> Factor:
-    n = len(nodes)
-    lo = np.clip(np.searchsorted(nodes, mu - TAIL_SIGMAS * sigma, side="right") - 1, 0, n - 1)
-    hi = np.clip(np.searchsorted(nodes, mu + TAIL_SIGMAS * sigma, side="left"), 0, n - 1)
-    lo, cnt = lo.astype(np.int32), (np.maximum(hi, lo) - lo + 1).astype(np.int32)
-    w = np.zeros(mu.shape + (int(cnt.max()),))
-    _interp_weights(mu.reshape(-1), nodes, float(sigma), lo.reshape(-1), cnt.reshape(-1), w.reshape(-1, w.shape[-1]))
-    return Factor(lo, cnt, w)
+    flat = mu.reshape(-1)
+    lo, cnt = np.empty(flat.shape, dtype=np.int32), np.empty(flat.shape, dtype=np.int32)
+    _interp_spans(flat, nodes, TAIL_SIGMAS * float(sigma), lo, cnt)
+    w = np.zeros(flat.shape + (int(cnt.max()),))
+    _interp_weights(flat, nodes, float(sigma), lo, cnt, w)
+    return Factor(lo.reshape(mu.shape), cnt.reshape(mu.shape), w.reshape(mu.shape + w.shape[-1:]))
+
+
+@nb.njit(parallel=True, cache=True)
+def _gaussian_weights(mu, nodes, sigma, lo, cnt, w):
+    """Fill lo, cnt (N,) and w (N, 3), zero on entry, with the "gaussian" windows of means
+    mu (N,): the likelihoods of the nearest node and its two neighbours (beyond the border
+    the virtual nodes one border spacing out, whose mass lands on the border node), normalised."""
+    n = nodes.shape[0]
+    below, above = 2 * nodes[0] - nodes[1], 2 * nodes[n - 1] - nodes[n - 2]
+    for q in nb.prange(mu.shape[0]):
+        x = mu[q]
+        right = min(max(np.searchsorted(nodes, x), 1), n - 1)
+        near = right - 1 if abs(nodes[right - 1] - x) <= abs(nodes[right] - x) else right
+        r = np.zeros(3)
+        if sigma == 0:
+            r[1] = 1.0
+        else:
+            for k in range(3):
+                c = near - 1 + k
+                d = (below if c < 0 else above if c > n - 1 else nodes[c]) - x
+                r[k] = -0.5 * (d / sigma) ** 2
+            top = max(r[0], max(r[1], r[2]))
+            for k in range(3):
+                r[k] = math.exp(r[k] - top)
+        total = r[0] + r[1] + r[2]
+        first = min(max(near - 1, 0), n - 1)
+        for k in range(3):
+            w[q, min(max(near - 1 + k, 0), n - 1) - first] += r[k] / total
+        lo[q] = first
+        cnt[q] = min(max(near + 1, 0), n - 1) - first + 1
 
 
 def _gaussian_window(mu: np.ndarray, nodes: np.ndarray, sigma: float) -> Factor:
-    n = len(nodes)
-    ext = np.concatenate([[2 * nodes[0] - nodes[1]], nodes, [2 * nodes[-1] - nodes[-2]]])
-    cand = nearest_index(nodes, mu)[..., None] + np.arange(-1, 2)   # node indices j−1, j, j+1
-    d = ext[cand + 1] - mu[..., None]
-    if sigma == 0:
-        raw = (np.arange(-1, 2) == 0) * np.ones_like(d)
-    else:
-        logw = -0.5 * (d / sigma) ** 2
-        raw = np.exp(logw - logw.max(axis=-1, keepdims=True))
-    raw /= raw.sum(axis=-1, keepdims=True)
-    idx = np.clip(cand, 0, n - 1)
-    lo = idx[..., 0]
-    off = idx - lo[..., None]
-    w = np.zeros(mu.shape + (3,))
-    for k in range(3):
-        for o in range(3):
-            w[..., o] += np.where(off[..., k] == o, raw[..., k], 0.0)
-    cnt = off[..., 2] + 1
-    return Factor(lo.astype(np.int32), cnt.astype(np.int32), w)
+    flat = mu.reshape(-1)
+    lo, cnt = np.empty(flat.shape, dtype=np.int32), np.empty(flat.shape, dtype=np.int32)
+    w = np.zeros(flat.shape + (3,))
+    _gaussian_weights(flat, nodes, float(sigma), lo, cnt, w)
+    return Factor(lo.reshape(mu.shape), cnt.reshape(mu.shape), w.reshape(mu.shape + (3,)))
 
 
 def axis_weights(mu: np.ndarray, nodes: np.ndarray, sigma: float, scheme: str, period: float | None = None) -> Factor:
