@@ -24,73 +24,10 @@ import numpy as np
 
 from ... import dynamics
 from ...shapes import Disc
-from .windows import TAIL_SIGMAS
+from .windows import EDGE_TOL, interp_window, ndtr
 
 RISK_TOL = 1e-6
 Q_TOL = 1e-10
-EDGE_TOL = 1e-9
-_SQRT_2PI = math.sqrt(2 * math.pi)
-
-
-@nb.njit(cache=True)
-def _ndtr(x):
-    """Φ(x), the standard normal CDF (Cephes' ndtr on libm's erf/erfc)."""
-    y = x * 0.7071067811865476
-    z = abs(y)
-    if z < 0.7071067811865476:
-        return 0.5 + 0.5 * math.erf(y)
-    r = 0.5 * math.erfc(z)
-    return 1.0 - r if y > 0 else r
-
-
-@nb.njit(cache=True)
-def _ramp(mu, z, sigma):
-    """E[(X − z)⁺] for X ~ N(mu, sigma²)."""
-    d = mu - z
-    if sigma == 0:
-        return max(d, 0.0)
-    s = d / sigma
-    return d * _ndtr(s) + sigma * math.exp(-0.5 * s * s) / _SQRT_2PI
-
-
-@nb.njit(cache=True)
-def _search(nodes, x, right):
-    """(i, near): i = np.searchsorted(nodes, x, side="right" if right else "left"), near
-    whether x lies within EDGE_TOL of nodes[i − 1] or nodes[i]."""
-    lo, hi = 0, nodes.shape[0]
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if nodes[mid] < x or (right and nodes[mid] == x):
-            lo = mid + 1
-        else:
-            hi = mid
-    return lo, (lo > 0 and x - nodes[lo - 1] <= EDGE_TOL) or (lo < nodes.shape[0] and nodes[lo] - x <= EDGE_TOL)
-
-
-@nb.njit(cache=True)
-def _window(mu, nodes, sigma, w, row):
-    """The "interp" window of mean mu (m or rad) over increasing nodes (n,), its weights
-    into w[row, :cnt]; returns (lo, cnt, uncertain): uncertain where an end of mu ± 4σ
-    lies within EDGE_TOL of a node."""
-    n = nodes.shape[0]
-    ia, near_a = _search(nodes, mu - TAIL_SIGMAS * sigma, True)
-    ib, near_b = _search(nodes, mu + TAIL_SIGMAS * sigma, False)
-    lo = min(max(ia - 1, 0), n - 1)
-    cnt = max(min(max(ib, 0), n - 1), lo) - lo + 1
-    ramp = _ramp(mu, nodes[lo], sigma)
-    prev, total = 1.0, 0.0                         # prev: S_{k−1} (w_0 = 1 − S_0)
-    for k in range(cnt):
-        s = 0.0
-        if k < cnt - 1:                            # S_k over the cell [lo + k, lo + k + 1]
-            after = _ramp(mu, nodes[lo + k + 1], sigma)
-            s = (ramp - after) / (nodes[lo + k + 1] - nodes[lo + k])
-            ramp = after
-        w[row, k] = max(prev - s, 0.0)
-        total += w[row, k]
-        prev = s
-    for k in range(cnt):
-        w[row, k] /= total
-    return lo, cnt, near_a or near_b
 
 
 _sinc_series = nb.njit(cache=True)(dynamics._sinc_series)
@@ -117,14 +54,14 @@ def _risk(px, py, qx, qy, sig, sides, discs, dfac):
     total = 0.0
     for s in range(sides.shape[0]):
         x = qx if sides[s, 0] == 0 else qy
-        total += _ndtr(-(sides[s, 1] * (x - sides[s, 2])) / sig)
+        total += ndtr(-(sides[s, 1] * (x - sides[s, 2])) / sig)
     for d in range(discs.shape[0]):
         d0, ux, uy, sa, ca = dfac[d, 0], dfac[d, 1], dfac[d, 2], dfac[d, 3], dfac[d, 4]
         mx, my = qx - px, qy - py
         mu, mn = mx * ux + my * uy, my * ux - mx * uy
         shadow = min(mu * sa - mn * ca, mu * sa + mn * ca, mu - d0 * ca * ca)
         inside = discs[d, 2] - math.hypot(qx - discs[d, 0], qy - discs[d, 1])
-        total += _ndtr(shadow / sig) + _ndtr(inside / sig)
+        total += ndtr(shadow / sig) + ndtr(inside / sig)
     return min(total, 1.0)
 
 
@@ -162,12 +99,12 @@ def _weights(e, r, rn, xn, yn, th_ext, v, om, dt, exact, sigma, na, xlo, xcnt, x
             dx, dy = dt * v[k] * math.cos(th), dt * v[k] * math.sin(th)
         mx, my = e[0] + dx + r[0] - rn[0], e[1] + dy + r[1] - rn[1]
         mxy[c, 0], mxy[c, 1] = mx, my
-        xlo[c], xcnt[c], u1 = _window(mx, xn, sigma[0], xw, c)
-        ylo[c], ycnt[c], u2 = _window(my, yn, sigma[1], yw, c)
+        xlo[c], xcnt[c], u1 = interp_window(mx, xn, sigma[0], xw, c)
+        ylo[c], ycnt[c], u2 = interp_window(my, yn, sigma[1], yw, c)
         uncertain = uncertain or u1 or u2
     for l in range(nw):
         mth = _wrap(e[2] + dt * om[l] + r[2] - rn[2])
-        lo, tcnt[l], u3 = _window(mth, th_ext, sigma[2], tw, l)
+        lo, tcnt[l], u3 = interp_window(mth, th_ext, sigma[2], tw, l)
         tlo[l] = lo % na
         uncertain = uncertain or u3 or tcnt[l] > na
     return uncertain

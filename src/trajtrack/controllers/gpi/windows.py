@@ -25,6 +25,7 @@ from ...errors import ConfigError
 
 SCHEMES = ("gaussian", "interp")
 TAIL_SIGMAS = 4.0
+EDGE_TOL = 1e-9        # a window's end this close to a node (m or rad) is "uncertain"
 _SQRT_2PI = math.sqrt(2 * math.pi)
 
 
@@ -43,54 +44,98 @@ class Factor:
 
 
 @nb.njit(cache=True)
-def _ramp_mean(d: float, sigma: float) -> float:
-    """E[(X − z)⁺] for X ~ N(mu, sigma²), d = mu − z."""
+def ndtr(x: float) -> float:
+    """Φ(x), the standard normal CDF (Cephes' ndtr on libm's erf/erfc)."""
+    y = x * 0.7071067811865476
+    z = abs(y)
+    if z < 0.7071067811865476:
+        return 0.5 + 0.5 * math.erf(y)
+    r = 0.5 * math.erfc(z)
+    return 1.0 - r if y > 0 else r
+
+
+@nb.njit(cache=True)
+def _ramp_mean(mu: float, z: float, sigma: float) -> float:
+    """E[(X − z)⁺] for X ~ N(mu, sigma²)."""
+    d = mu - z
     if sigma == 0:
         return max(d, 0.0)
     s = d / sigma
-    return d * 0.5 * math.erfc(-s / math.sqrt(2.0)) + sigma * math.exp(-0.5 * s * s) / _SQRT_2PI
+    return d * ndtr(s) + sigma * math.exp(-0.5 * s * s) / _SQRT_2PI
+
+
+@nb.njit(cache=True)
+def _search(nodes, x, right):
+    """(i, near): i = np.searchsorted(nodes, x, side="right" if right else "left"), near
+    whether x lies within EDGE_TOL of nodes[i − 1] or nodes[i]."""
+    lo, hi = 0, nodes.shape[0]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if nodes[mid] < x or (right and nodes[mid] == x):
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo, (lo > 0 and x - nodes[lo - 1] <= EDGE_TOL) or (lo < nodes.shape[0] and nodes[lo] - x <= EDGE_TOL)
+
+
+@nb.njit(cache=True)
+def interp_span(mu, nodes, sigma):
+    """The "interp" window of mean mu over increasing nodes (n,): (lo, cnt, uncertain), from
+    the node at or below mu − 4σ to the node at or above mu + 4σ, clamped to the grid;
+    uncertain where an end lies within EDGE_TOL of a node."""
+    n = nodes.shape[0]
+    ia, near_a = _search(nodes, mu - TAIL_SIGMAS * sigma, True)
+    ib, near_b = _search(nodes, mu + TAIL_SIGMAS * sigma, False)
+    lo = min(max(ia - 1, 0), n - 1)
+    return lo, max(min(max(ib, 0), n - 1), lo) - lo + 1, near_a or near_b
+
+
+@nb.njit(cache=True)
+def interp_fill(mu, nodes, sigma, lo, cnt, w, row):
+    """The "interp" weights of mean mu over its window (lo, cnt) into w[row, :cnt]:
+    S_k = E[clip((X − x_{lo+k}) / h_k, 0, 1)] over the window's cells from the ramp means
+    at its nodes, w_0 = 1 − S_0, w_k = S_{k−1} − S_k (S = 0 past the last cell), clipped at
+    0 (rounding in the tails) and normalised."""
+    ramp = _ramp_mean(mu, nodes[lo], sigma)
+    prev, total = 1.0, 0.0                         # prev: S_{k−1} (w_0 = 1 − S_0)
+    for k in range(cnt):
+        s = 0.0
+        if k < cnt - 1:                            # S_k over the cell [lo + k, lo + k + 1]
+            after = _ramp_mean(mu, nodes[lo + k + 1], sigma)
+            s = (ramp - after) / (nodes[lo + k + 1] - nodes[lo + k])
+            ramp = after
+        w[row, k] = max(prev - s, 0.0)
+        total += w[row, k]
+        prev = s
+    for k in range(cnt):
+        w[row, k] /= total
+
+
+@nb.njit(cache=True)
+def interp_window(mu, nodes, sigma, w, row):
+    """:func:`interp_span` and :func:`interp_fill` of one mean (m or rad): its weights into
+    w[row, :cnt]; returns (lo, cnt, uncertain)."""
+    lo, cnt, uncertain = interp_span(mu, nodes, sigma)
+    interp_fill(mu, nodes, sigma, lo, cnt, w, row)
+    return lo, cnt, uncertain
+
+
+@nb.njit(parallel=True, cache=True)
+def _interp_spans(mu, nodes, sigma, lo, cnt):
+    for q in nb.prange(mu.shape[0]):
+        lo[q], cnt[q], _ = interp_span(mu[q], nodes, sigma)
 
 
 @nb.njit(parallel=True, cache=True)
 def _interp_weights(mu, nodes, sigma, lo, cnt, w):
-    """Fill w (N, K), zero on entry, with the "interp" weights of means mu (N,) over their
-    windows (lo, cnt): S_k = E[clip((X − x_{lo+k}) / h_k, 0, 1)] over the window's cells
-    from the ramp means at its nodes, w_0 = 1 − S_0, w_k = S_{k−1} − S_k (S = 0 past the
-    last cell), clipped at 0 (rounding in the tails) and normalised."""
     for q in nb.prange(mu.shape[0]):
-        m, first, n = mu[q], lo[q], cnt[q]
-        ramp = _ramp_mean(m - nodes[first], sigma)
-        before, total = 0.0, 0.0
-        for k in range(n):
-            S = 0.0
-            if k < n - 1:
-                after = _ramp_mean(m - nodes[first + k + 1], sigma)
-                S = (ramp - after) / (nodes[first + k + 1] - nodes[first + k])
-                ramp = after
-            wk = max((1.0 if k == 0 else before) - S, 0.0)
-            w[q, k] = wk
-            total += wk
-            before = S
-        for k in range(n):
-            w[q, k] /= total
-
-
-@nb.njit(parallel=True, cache=True)
-def _interp_spans(mu, nodes, reach, lo, cnt):
-    """Fill lo, cnt (N,) with the window of each mean of mu (N,): from the node at or below
-    mu − reach to the node at or above mu + reach, clamped to the grid."""
-    last = nodes.shape[0] - 1
-    for q in nb.prange(mu.shape[0]):
-        first = min(max(np.searchsorted(nodes, mu[q] - reach, side="right") - 1, 0), last)
-        end = min(max(np.searchsorted(nodes, mu[q] + reach, side="left"), 0), last)
-        lo[q] = first
-        cnt[q] = max(end, first) - first + 1
+        interp_fill(mu[q], nodes, sigma, lo[q], cnt[q], w, q)
 
 
 def _interp_window(mu: np.ndarray, nodes: np.ndarray, sigma: float) -> Factor:
     flat = mu.reshape(-1)
     lo, cnt = np.empty(flat.shape, dtype=np.int32), np.empty(flat.shape, dtype=np.int32)
-    _interp_spans(flat, nodes, TAIL_SIGMAS * float(sigma), lo, cnt)
+    _interp_spans(flat, nodes, float(sigma), lo, cnt)
     w = np.zeros(flat.shape + (int(cnt.max()),))
     _interp_weights(flat, nodes, float(sigma), lo, cnt, w)
     return Factor(lo.reshape(mu.shape), cnt.reshape(mu.shape), w.reshape(mu.shape + w.shape[-1:]))
