@@ -114,6 +114,17 @@ class NumpyKernel:
 
 
 # ---------------------------------------------------------------- Numba fast path
+@nb.njit(cache=True, inline="always")
+def _combine(dst, src, first, count, w, L):
+    """dst[:L] = Σ_k w[k]·src[first + k, :L] over k < count, summed in k's order from 0."""
+    for q in range(L):
+        dst[q] = 0.0
+    for k in range(count):
+        wk, row = w[k], src[first + k]
+        for q in range(L):
+            dst[q] += wk * row[q]
+
+
 @nb.njit(parallel=True, cache=True)
 def _improve_nb(t, V_next, thetas, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw,
                 scost, pen, ccost, pos, gamma, pol_old, eps, V_out, P_out):
@@ -174,29 +185,13 @@ def _improve_nb(t, V_next, thetas, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw,
                 held[:nr] = nodes[:nr]
                 nheld = nr
             for i in range(nx):
-                lo = xlo[t, a, c, i]
-                Ti = T[i]
-                for q in range(L):
-                    Ti[q] = 0.0
-                for kx in range(xcnt[t, a, c, i]):
-                    w = xw[t, a, c, i, kx]
-                    Gi = G[lo + kx]
-                    for q in range(L):
-                        Ti[q] += w * Gi[q]
+                _combine(T[i], G, xlo[t, a, c, i], xcnt[t, a, c, i], xw[t, a, c, i], L)
             for i in range(nx):
                 for r in range(nr):
                     for j in range(ny):
                         Tt[j, r * nx + i] = T[i, r * ny + j]
             for j in range(ny):
-                lo = ylo[t, a, c, j]
-                Mj = MY[j]
-                for q in range(L):
-                    Mj[q] = 0.0
-                for ky in range(ycnt[t, a, c, j]):
-                    w = yw[t, a, c, j, ky]
-                    Tj = Tt[lo + ky]
-                    for q in range(L):
-                        Mj[q] += w * Tj[q]
+                _combine(MY[j], Tt, ylo[t, a, c, j], ycnt[t, a, c, j], yw[t, a, c, j], L)
             for j in range(ny):
                 for r in range(nr):
                     for i in range(nx):
