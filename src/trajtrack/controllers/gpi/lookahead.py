@@ -2,7 +2,7 @@
 
 For error state e at t it forms the mean successors under the lookahead controls
 (:func:`~.model.separable_means`), their "interp" factors X (P', ≤ nx), Y (P', ≤ ny),
-Θ (nω', ≤ 3·nθ) (:func:`~.model.axis_weights`), Q(u) = uᵀRu + γ Σ Θ·(X V_{t+1} Yᵀ) over
+Θ (nω', ≤ 3·nθ) (:func:`~.windows.axis_weights`), Q(u) = uᵀRu + γ Σ Θ·(X V_{t+1} Yᵀ) over
 the (position factor, θ̃ node) pairs some control reaches, and walks the controls by
 increasing Q, bounding each position factor's step risk when first reached
 (:func:`~trajtrack.problem.segment_risk`: discs and sides here, other shapes passed in).
