@@ -171,13 +171,14 @@ def test_auto_margin_is_the_chord_dip_plus_one_and_a_half_sigma():
 
 
 # ---------------------------------------------------------------- kernels
-@pytest.mark.parametrize("scheme, plant, sigma_theta", [("gaussian", "euler", None), ("interp", "euler", None),
-                                                        ("interp", "exact", None), ("interp", "euler", 0.3)])
-def test_kernels_match_the_sparse_matrix(short, scheme, plant, sigma_theta):
+@pytest.mark.parametrize("scheme, plant, sigma_theta, grid", [
+    ("gaussian", "euler", None, SMALL), ("interp", "euler", None, SMALL), ("interp", "exact", None, SMALL),
+    ("interp", "euler", 0.3, SMALL), ("interp", "exact", None, Grid(nx=7, ny=4, ntheta=6, nv=2, nomega=3))])  # nx > ny
+def test_kernels_match_the_sparse_matrix(short, scheme, plant, sigma_theta, grid):
     sc = short.replace(plant=plant)
     if sigma_theta is not None:                         # θ̃ windows longer than 3 nodes
         sc = sc.replace(sigma=(*sc.sigma[:2], sigma_theta))
-    model = build_model(sc, SMALL, scheme)
+    model = build_model(sc, grid, scheme)
     assert (model.th.cnt.max() > 3) == (sigma_theta is not None)
     rng = np.random.default_rng(1)
     V = 50 * rng.random(model.shape)

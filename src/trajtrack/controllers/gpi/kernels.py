@@ -176,7 +176,6 @@ def _improve_nb(t, V_next, thetas, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw,
             same = nr == nheld
             for r in range(nr):
                 same = same and nodes[r] == held[r]
-            L = nr * ny
             if not same:
                 for i in range(nx):
                     for r in range(nr):
@@ -185,13 +184,13 @@ def _improve_nb(t, V_next, thetas, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw,
                 held[:nr] = nodes[:nr]
                 nheld = nr
             for i in range(nx):
-                _combine(T[i], G, xlo[t, a, c, i], xcnt[t, a, c, i], xw[t, a, c, i], L)
+                _combine(T[i], G, xlo[t, a, c, i], xcnt[t, a, c, i], xw[t, a, c, i], nr * ny)
             for i in range(nx):
                 for r in range(nr):
                     for j in range(ny):
                         Tt[j, r * nx + i] = T[i, r * ny + j]
             for j in range(ny):
-                _combine(MY[j], Tt, ylo[t, a, c, j], ycnt[t, a, c, j], yw[t, a, c, j], L)
+                _combine(MY[j], Tt, ylo[t, a, c, j], ycnt[t, a, c, j], yw[t, a, c, j], nr * nx)
             for j in range(ny):
                 for r in range(nr):
                     for i in range(nx):
