@@ -210,7 +210,7 @@ def _improve_nb(t, V_next, thetas, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw,
                     w0 = gamma * tw[t, a, l, 0]
                     w1 = gamma * tw[t, a, l, 1] if nk > 1 else 0.0
                     w2 = gamma * tw[t, a, l, 2] if nk > 2 else 0.0
-                else:                # (every window has a node)
+                else:                # Q = γ Σ Θ M first (every window has a node: ka = 0 sets Q)
                     for ka in range(nk):
                         w = gamma * tw[t, a, l, ka]
                         Mr = M[slot[(tlo[t, a, l] + ka) % na]]
@@ -244,13 +244,13 @@ def _evaluate_nb(t, V_next, thetas, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw,
                  scost, pen, ccost, pos, gamma, pol, V_out):
     na, nx, ny = V_next.shape
     nw = ccost.shape[1]
+    Kx, Ky = xw.shape[-1], yw.shape[-1]
     Vf = V_next.reshape(-1)
     for s in nb.prange(thetas.shape[0]):
         a = thetas[s]
         xlo_, xcnt_, xwf = xlo[t, a], xcnt[t, a], xw[t, a].reshape(-1)
         ylo_, ycnt_, ywf = ylo[t, a], ycnt[t, a], yw[t, a].reshape(-1)
         tlo_, tcnt_, tw_ = tlo[t, a], tcnt[t, a], tw[t, a]
-        Kx, Ky = xw.shape[-1], yw.shape[-1]
         for i in range(nx):
             for j in range(ny):
                 u = pol[a, i, j]

@@ -22,6 +22,7 @@ import numba as nb
 import numpy as np
 
 from ...errors import ConfigError
+from .grid import nearest_index
 
 SCHEMES = ("gaussian", "interp")
 TAIL_SIGMAS = 4.0
@@ -142,16 +143,15 @@ def _interp_window(mu: np.ndarray, nodes: np.ndarray, sigma: float) -> Factor:
 
 
 @nb.njit(parallel=True, cache=True)
-def _gaussian_weights(mu, nodes, sigma, lo, cnt, w):
+def _gaussian_weights(mu, nearest, nodes, sigma, lo, cnt, w):
     """Fill lo, cnt (N,) and w (N, 3), zero on entry, with the "gaussian" windows of means
-    mu (N,): the likelihoods of the nearest node and its two neighbours (beyond the border
-    the virtual nodes one border spacing out, whose mass lands on the border node), normalised."""
+    mu (N,) whose nearest nodes are ``nearest`` (N,): the likelihoods of that node and its two
+    neighbours (beyond the border the virtual nodes one border spacing out, whose mass lands
+    on the border node), normalised."""
     n = nodes.shape[0]
     below, above = 2 * nodes[0] - nodes[1], 2 * nodes[n - 1] - nodes[n - 2]
     for q in nb.prange(mu.shape[0]):
-        x = mu[q]
-        right = min(max(np.searchsorted(nodes, x), 1), n - 1)
-        near = right - 1 if abs(nodes[right - 1] - x) <= abs(nodes[right] - x) else right
+        x, near = mu[q], nearest[q]
         r = np.zeros(3)
         if sigma == 0:
             r[1] = 1.0
@@ -175,7 +175,7 @@ def _gaussian_window(mu: np.ndarray, nodes: np.ndarray, sigma: float) -> Factor:
     flat = mu.reshape(-1)
     lo, cnt = np.empty(flat.shape, dtype=np.int32), np.empty(flat.shape, dtype=np.int32)
     w = np.zeros(flat.shape + (3,))
-    _gaussian_weights(flat, nodes, float(sigma), lo, cnt, w)
+    _gaussian_weights(flat, nearest_index(nodes, flat), nodes, float(sigma), lo, cnt, w)
     return Factor(lo.reshape(mu.shape), cnt.reshape(mu.shape), w.reshape(mu.shape + (3,)))
 
 
