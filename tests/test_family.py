@@ -5,13 +5,15 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from PIL import Image
 
 from trajtrack import ConfigError, Scenario
 from trajtrack.bound import lower_bound
 from trajtrack.cli import main
-from trajtrack.problem import unsafe_positions
-from trajtrack.scenarios import SPEED_SAMPLES, Draw, Family, draw, random_scenario
+from trajtrack.problem import start_is_clear, start_margin, unsafe_positions
+from trajtrack.scenarios import SPEED_SAMPLES, Draw, Family, draw, random_scenario, rejection
 from trajtrack.shapes import Box, Disc
 
 FAMILY = Family()
@@ -33,7 +35,7 @@ def test_every_map_is_well_posed(draws):
     for d in draws:
         sc, m = d.scenario, FAMILY.check_margin
         assert m >= 3 * max(sc.sigma[:2])          # the start and the path keep 3 σ of one step's noise
-        assert not unsafe_positions(sc, np.asarray(sc.x0[:2]), m)
+        assert not unsafe_positions(sc, np.asarray(sc.x0[:2]), m) and start_is_clear(sc, m)
         assert lower_bound(sc, m, 0.05).feasible
         w = d.witness
         assert w.feasible and not w.relaxed and w.margin >= m and w.clearance >= 0
@@ -66,6 +68,44 @@ def test_every_parameter_within_the_family(draws):
         near = sum(float(np.min(ob.distance(sc.reference_table[:, :2]))) <= f.near + 1e-9 for ob in sc.obstacles)
         assert near >= math.ceil(f.near_share * len(sc.obstacles))
     assert kinds == set(f.kinds)
+
+
+def _turn_steps(heading: float, toward: float, rates: tuple[float, float], dt: float) -> float:
+    """Steps of a full-rate turn, one way or the other, until the heading is a right angle
+    or more from the direction ``toward`` (rad): by stepping the turn."""
+    best = math.inf
+    for rate in (rates[1], rates[0]):                   # left at ω_max, right at ω_min
+        if rate == 0:
+            continue
+        h, k = heading, 0
+        while abs(math.remainder(toward - h, 2 * math.pi)) < math.pi / 2 - 1e-12 and k < 100:
+            h, k = h + rate * dt, k + 1
+        best = min(best, k)
+    return best
+
+
+@settings(max_examples=200, deadline=None)
+@given(heading=st.floats(-math.pi, math.pi), bearing=st.floats(-math.pi, math.pi),
+       rates=st.sampled_from([(-1.0, 1.0), (-0.3, 1.0), (0.0, 1.0), (-1.0, 0.0)]), dt=st.sampled_from([0.1, 0.5]))
+def test_start_margin_grows_with_the_steps_turned_in_place(heading, bearing, rates, dt):
+    """margin·√(k + 1) with k the steps a turn in place takes (stepped here) before the heading
+    is a right angle from the disc's direction; the margin alone where the robot can reverse."""
+    disc = Disc((math.cos(bearing), math.sin(bearing)), 0.3)
+    got = start_margin(disc, (0.0, 0.0, heading), 0.1, 0.12, dt, 0.0, rates)
+    assert got == pytest.approx(0.12 * math.sqrt(_turn_steps(heading, bearing, rates, dt) + 1), rel=1e-6)
+    assert start_margin(disc, (0.0, 0.0, heading), 0.1, 0.12, dt, -0.5, rates) == 0.12
+
+
+def test_a_start_facing_a_disc_is_rejected_where_one_behind_is_kept():
+    """A disc 0.2 m ahead of the start (more than the 0.12 m margin, less than the √5·0.12 m
+    that four steps of turning in place need) makes the map's start unclear; behind, it does not."""
+    base = random_scenario(0, obstacles=(0, 0))
+    x, y, th = base.x0
+    for ahead, clear in ((1.0, False), (-1.0, True)):
+        c = (x + ahead * (0.5 + base.robot_radius) * math.cos(th), y + ahead * (0.5 + base.robot_radius) * math.sin(th))
+        sc = base.replace(obstacles=(Disc(c, 0.3),))
+        assert start_is_clear(sc, 0.12) is clear
+        assert (rejection(sc, FAMILY)[0] == "start") is not clear
 
 
 def test_boxes_are_drawn():

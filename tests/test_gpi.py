@@ -18,7 +18,8 @@ from trajtrack.controllers.gpi.kernels import NumbaKernel, NumpyKernel
 from trajtrack.controllers.gpi.model import auto_margin, auto_penalty
 from trajtrack.controllers.gpi.windows import axis_weights
 from trajtrack.controllers.gpi.settings import SolverSettings
-from trajtrack.dynamics import error_step, to_error, wrap
+from trajtrack.dynamics import advance, error_step, to_error, wrap
+from trajtrack.problem import segment_clearance
 from trajtrack.references import Circle, Lissajous
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -335,6 +336,30 @@ def test_risk_filter_waits_rather_than_clip_a_disc():
     bound = ctrl.step_risks(0, to_error(stuck, sc.ref(0)))
     assert ctrl.status == "over_risk" and bound.min() > ctrl.risk and u[0] == 0.0
     assert bound[0, int(np.flatnonzero(om == u[1])[0])] == bound.min()
+
+
+def test_inside_a_disc_the_lookahead_steps_out_where_every_risk_is_one():
+    """With the robot inside a disc every control's risk bound is 1; the lookahead takes the
+    control whose mean successor is clearest (a plain search over the controls), not the
+    first (a stop, which left it there)."""
+    sc = Scenario.from_toml(ROOT / "examples/scenarios/figure8_discs.toml").replace(steps=40)
+    ctrl = GPI(sc, grid=SMALL, cache=False, progress=False)
+    v, om = SMALL.lookahead_controls(sc)
+    inside = np.array([0.0, 0.25, -math.pi / 2])         # inside the upper disc, facing out
+    e = to_error(inside, sc.ref(0))
+    assert np.all(ctrl.step_risks(0, e) == 1.0)
+    u = ctrl(0, inside)
+    best, best_clear = None, -np.inf
+    for vk in v:
+        for wl in om:
+            q = advance(inside, np.array([vk, wl]), sc.dt, sc.model)
+            clear = float(segment_clearance(sc, q[None, :2], q[None, :2])[0])
+            if clear > best_clear + 1e-12:
+                best, best_clear = (vk, wl), clear
+    assert ctrl.status == "over_risk" and tuple(u) == best and u[0] > 0
+    q = advance(inside, u, sc.dt, sc.model)
+    assert segment_clearance(sc, q[None, :2], q[None, :2])[0] > segment_clearance(sc, inside[None, :2],
+                                                                                    inside[None, :2])[0]
 
 
 @pytest.mark.parametrize("option, value", [

@@ -9,12 +9,13 @@ solver builds exactly the same cost.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 
 from .scenario import Scenario, Weights
-from .shapes import Disc, gap
+from .shapes import Disc, Shape, gap
 
 
 def _parts(x: Any, n: int) -> tuple:
@@ -175,3 +176,34 @@ def gaps(scenario: Scenario, wider_than: float = -1.0) -> np.ndarray:
     to_shapes, to_walls = map(passable, gap_widths(scenario))
     return np.concatenate([np.minimum(to_shapes.min(axis=1, initial=np.inf), to_walls.min(axis=1, initial=np.inf)),
                            to_walls.min(axis=0, initial=np.inf)])
+
+
+def start_margin(shape: Shape, pose: Any, grow: float, margin: float, dt: float, v_min: float = Scenario.v_min,
+                 omega: tuple[float, float] = (Scenario.omega_min, Scenario.omega_max)) -> float:
+    """m: the clearance that the start ``pose`` (x, y, θ) keeps from ``shape`` (grown by ``grow``):
+    ``margin``·√(k + 1), k the steps of Δ = ``dt`` s at the turn rates ``omega`` (rad/s) the robot
+    turns in place, while the noise moves it, until its heading is a right angle or more from
+    the direction of the shape's nearest point; k = 0 where it faces away or can reverse
+    (``v_min`` < 0)."""
+    if v_min < 0 or margin == 0:
+        return margin
+    u = shape.nearest_direction(np.asarray(pose[:2], dtype=float), grow)
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    alpha = math.atan2(abs(c * u[1] - s * u[0]), c * u[0] + s * u[1])   # angle from the heading to u, [0, π]
+    if alpha >= math.pi / 2:
+        return margin
+    away, back = (omega[1], -omega[0]) if c * u[1] - s * u[0] < 0 else (-omega[0], omega[1])  # u right: turn left
+    steps = min(math.ceil(turn / (rate * dt) - 1e-9) if rate > 0 else math.inf
+                for turn, rate in ((math.pi / 2 - alpha, away), (math.pi / 2 + alpha, back)))
+    return margin * math.sqrt(steps + 1)
+
+
+def start_is_clear(scenario: Scenario, margin: float) -> bool:
+    """Whether the start keeps :func:`start_margin` (``margin`` a step) from every obstacle
+    (grown by the robot's radius) and workspace side (the centre's)."""
+    p, rr = np.asarray(scenario.x0[:2], dtype=float), scenario.robot_radius
+    turn = (scenario.omega_min, scenario.omega_max)
+    return not unsafe_positions(scenario, p, margin) and all(
+        float(shape.distance(p, grow)) >= start_margin(shape, scenario.x0, grow, margin, scenario.dt,
+                                                       scenario.v_min, turn)
+        for shape, grow in [(o, rr) for o in scenario.obstacles] + [(side, 0.0) for side in scenario.sides])

@@ -4,9 +4,11 @@
 one of the family's kinds, obstacles (discs, and boxes with ``box_share``) of which at
 least ``near_share`` sit on or within ``near`` m of the reference, a robot radius and a
 plant. A draw is kept only where it is well-posed (:func:`rejection`): the start keeps
-``check_margin`` m clear, and a point path over a grid of ``check_cell`` m that moves at
-most v_max·Δ a step keeps that clearance at every sample and stays clear between them
-(:func:`~trajtrack.bound.grid_path`, a geometric check: no controller runs). Otherwise
+``check_margin``·√(k + 1) m clear, k the steps the robot turns in place before it faces away
+from an obstacle (:func:`~trajtrack.problem.start_margin`), and a point path over a grid of
+``check_cell`` m that moves at most v_max·Δ a step keeps ``check_margin`` at every sample and
+stays clear between them (:func:`~trajtrack.bound.grid_path`, a geometric check: no
+controller runs). Otherwise
 the same generator draws again, up to ``tries`` times.
 """
 
@@ -26,7 +28,7 @@ from .bound import MOST_BYTES, Bound, grid_path
 from .errors import ConfigError
 from .fileio import read_toml
 from .plants.spec import PLANTS
-from .problem import unsafe_positions
+from .problem import start_is_clear, start_margin
 from .references import MAX_RATIO, Circle, FigureEight, Lissajous, Reference, Waypoints
 from .scenario import DT_RANGE, MAX_OBSTACLES, MAX_STEPS, Scenario
 from .shapes import Box, Disc, Shape
@@ -122,8 +124,10 @@ class Family:
     speed_share: float = 0.9
     """The reference's peak speed (sampled at SPEED_SAMPLES points a lap) over v_max, at most."""
     check_margin: float = NOISE_SIGMAS * max(Scenario.sigma[:2])
-    """m: the clearance the start and the check's path keep; default 3 σ of one step's position
-    noise (0.12 m): one step's noise carries a point that far toward an obstacle about once in 740 steps."""
+    """m: the clearance the check's path keeps; the start keeps it times √(k + 1), k the steps the
+    robot turns in place before it faces away from an obstacle
+    (:func:`~trajtrack.problem.start_margin`); default 3 σ of one step's position noise (0.12 m):
+    one step's noise carries a point that far toward an obstacle about once in 740 steps."""
     check_cell: float = 0.05
     """m: the cell of the check's grid."""
     most_error: float = 0.5
@@ -200,7 +204,7 @@ def rejection(scenario: Scenario, family: Family) -> tuple[str | None, Bound | N
     it is), and the check's path where one was found. Where the best path at ``check_margin``
     cuts an obstacle between samples, paths at larger margins are tried, up to half a
     step's reach (at which no step between clear samples meets a convex obstacle)."""
-    if unsafe_positions(scenario, np.asarray(scenario.x0[:2]), family.check_margin):
+    if not start_is_clear(scenario, family.check_margin):
         return "start", None
     widest = max(family.check_margin, 0.5 * max(abs(scenario.v_min), abs(scenario.v_max)) * scenario.dt)
     witness = None
@@ -258,14 +262,15 @@ def _timed(rng: np.random.Generator, family: Family, shape: Reference) -> Refere
 def _obstacles(rng: np.random.Generator, family: Family, table: np.ndarray, robot: float) -> tuple[Shape, ...]:
     """The obstacles: the first ⌈near_share·n⌉ near the reference (:func:`_obstacle`), the
     rest anywhere; each placed again (up to PLACE_TRIES times) while it covers the start
-    (table[0], the robot's body and ``check_margin`` about it)."""
+    (table[0], the robot's body and :func:`~trajtrack.problem.start_margin` about it)."""
     n = int(rng.integers(family.obstacles[0], family.obstacles[1] + 1))
     near = math.ceil(family.near_share * n - 1e-9)
     out: list[Shape] = []
     for i in range(n):
         for _ in range(PLACE_TRIES):
             shape = _obstacle(rng, family, table, i < near)
-            if shape.distance(table[0, :2], robot) >= family.check_margin:
+            if shape.distance(table[0, :2], robot) >= start_margin(shape, table[0], robot, family.check_margin,
+                                                                    family.dt):
                 break
         out.append(shape)
     return tuple(out)

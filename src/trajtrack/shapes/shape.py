@@ -97,6 +97,14 @@ class Shape:
         d = self.distance(mean, grow)
         return np.where(d > 0, normal_cdf(-d / sigma), 1.0)
 
+    def nearest_direction(self, p: np.ndarray, grow: float = 0.0) -> np.ndarray:
+        """The unit vector (2,) from a point p (2,) outside the grown shape toward its
+        nearest point: minus the distance's gradient (forward differences of 1e-7 m)."""
+        p = np.asarray(p, dtype=float)
+        d0 = float(self.distance(p, grow))
+        grad = np.array([float(self.distance(p + e, grow)) - d0 for e in np.eye(2) * 1e-7])
+        return -grad / max(float(np.linalg.norm(grad)), 1e-12)
+
     def step_risk(self, p: np.ndarray, q_mean: np.ndarray, sigma: float, grow: float = 0.0) -> np.ndarray:
         """An upper bound on P(the segment p → q meets the grown shape), q ~ N(q_mean, σ²I₂),
         p (2,), q_mean (..., 2) -> (...). Such a q lies beyond the supporting line at the
@@ -107,9 +115,7 @@ class Shape:
         d0 = float(self.distance(p, grow))
         if d0 <= 0:
             return np.ones(m.shape[:-1])
-        h = 1e-7
-        grad = np.array([float(self.distance(p + e, grow)) - d0 for e in np.eye(2) * h])
-        u = -grad / max(float(np.linalg.norm(grad)), 1e-12)     # from p toward the nearest point
+        u = self.nearest_direction(p, grow)
         depths = [m @ u - d0]
         rel = self.outline() - p
         ccw = np.arctan2(u[0] * rel[:, 1] - u[1] * rel[:, 0], rel @ u)  # each point's angle from u

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from ...dynamics import to_error
-from ...problem import control_cost, segment_risk
+from ...problem import control_cost, segment_clearance, segment_risk
 from ...scenario import Scenario
 from ..base import Controller
 from ..settings import risk_level
@@ -88,8 +88,17 @@ class GPI(Controller):
             risk = self.step_risks(t, e, means)
             safe = risk <= self.risk
             self.status = "ok" if safe.any() else "over_risk"
-            q = np.where(safe, q, np.inf) if safe.any() else risk
+            q = np.where(safe, q, np.inf) if safe.any() else self._escape(t, means, risk)
         return int(np.argmin(q))
+
+    def _escape(self, t: int, means: tuple, risk: np.ndarray) -> np.ndarray:
+        """Where no control is within ε: a score (lookahead_nv, lookahead_nomega) least at
+        the least risky controls, and among those (all of them where p is inside an
+        obstacle, each risk 1) at the one whose mean successor is clearest."""
+        sc = self.scenario
+        q = means[0] + sc.ref(t + 1)[:2]
+        clear = segment_clearance(sc, q, q)[self._pos]
+        return np.where(risk <= risk.min(), -clear, np.inf)
 
     def node(self, e: np.ndarray) -> tuple[int, int, int]:
         """Nearest grid node (θ̃ index, p̃x index, p̃y index) of an error state e (3,)."""
