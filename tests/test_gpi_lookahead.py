@@ -14,8 +14,8 @@ from trajtrack.controllers import GPI
 from trajtrack.controllers.gpi import Grid
 from trajtrack.controllers.gpi.model import position_factors, separable_means
 from trajtrack.controllers.gpi.windows import axis_weights
-from trajtrack.dynamics import to_error
-from trajtrack.problem import segment_risk
+from trajtrack.dynamics import advance, to_error
+from trajtrack.problem import segment_clearance, segment_risk
 from trajtrack.shapes import Box, Disc
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -45,16 +45,23 @@ def reference_q_risk(ctrl: GPI, t: int, e: np.ndarray) -> tuple[np.ndarray, np.n
 
 
 def reference_control(ctrl: GPI, t: int, state: np.ndarray) -> tuple[np.ndarray, str]:
-    """The control and status of the lookahead as it was computed before the fused kernel."""
+    """The control and status of the lookahead as it was computed before the fused kernel;
+    where no control is within ε, the least risky, and among those the one whose noise-free
+    step (the plant's) ends clearest."""
     sc = ctrl.scenario
-    q, risk = reference_q_risk(ctrl, t, to_error(np.asarray(state, dtype=float), sc.ref(t)))
+    x = np.asarray(state, dtype=float)
+    q, risk = reference_q_risk(ctrl, t, to_error(x, sc.ref(t)))
+    v, om = ctrl.solution.grid.lookahead_controls(sc)
     status = "ok"
     if ctrl.risk is not None:
         safe = risk <= ctrl.risk
         status = "ok" if safe.any() else "over_risk"
-        q = np.where(safe, q, np.inf) if safe.any() else risk
+        if not safe.any():
+            ends = np.array([[advance(x, np.array([vk, wl]), sc.dt, sc.model)[:2] for wl in om] for vk in v])
+            q = np.where(risk <= risk.min(), -segment_clearance(sc, ends, ends), np.inf)
+        else:
+            q = np.where(safe, q, np.inf)
     k, l = np.unravel_index(int(np.argmin(q)), q.shape)
-    v, om = ctrl.solution.grid.lookahead_controls(sc)
     return np.array([v[k], om[l]]), status
 
 

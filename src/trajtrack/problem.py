@@ -203,7 +203,6 @@ def start_is_clear(scenario: Scenario, margin: float) -> bool:
     (grown by the robot's radius) and workspace side (the centre's)."""
     p, rr = np.asarray(scenario.x0[:2], dtype=float), scenario.robot_radius
     turn = (scenario.omega_min, scenario.omega_max)
-    return not unsafe_positions(scenario, p, margin) and all(
-        float(shape.distance(p, grow)) >= start_margin(shape, scenario.x0, grow, margin, scenario.dt,
-                                                       scenario.v_min, turn)
-        for shape, grow in [(o, rr) for o in scenario.obstacles] + [(side, 0.0) for side in scenario.sides])
+    return all(float(shape.distance(p, grow)) >= start_margin(shape, scenario.x0, grow, margin, scenario.dt,
+                                                              scenario.v_min, turn)
+               for shape, grow in [(o, rr) for o in scenario.obstacles] + [(side, 0.0) for side in scenario.sides])

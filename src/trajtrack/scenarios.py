@@ -8,8 +8,7 @@ plant. A draw is kept only where it is well-posed (:func:`rejection`): the start
 from an obstacle (:func:`~trajtrack.problem.start_margin`), and a point path over a grid of
 ``check_cell`` m that moves at most v_max·Δ a step keeps ``check_margin`` at every sample and
 stays clear between them (:func:`~trajtrack.bound.grid_path`, a geometric check: no
-controller runs). Otherwise
-the same generator draws again, up to ``tries`` times.
+controller runs). Otherwise the same generator draws again, up to ``tries`` times.
 """
 
 from __future__ import annotations
