@@ -19,7 +19,7 @@ from trajtrack.controllers.gpi.model import auto_margin, auto_penalty
 from trajtrack.controllers.gpi.windows import axis_weights
 from trajtrack.controllers.gpi.settings import SolverSettings
 from trajtrack.dynamics import advance, error_step, to_error, wrap
-from trajtrack.problem import segment_clearance
+from trajtrack.problem import escape_direction, segment_clearance
 from trajtrack.references import Circle, Lissajous
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -339,7 +339,7 @@ def test_risk_filter_waits_rather_than_clip_a_disc():
 
 
 def test_inside_a_disc_the_lookahead_steps_out_where_every_risk_is_one():
-    """With the robot inside a disc every control's risk bound is 1; the lookahead takes the
+    """With the robot inside a disc every control's risk bound is 1; the lookahead takes a
     control whose mean successor is clearest (a plain search over the controls), not the
     first (a stop, which left it there)."""
     sc = Scenario.from_toml(ROOT / "examples/scenarios/figure8_discs.toml").replace(steps=40)
@@ -356,10 +356,35 @@ def test_inside_a_disc_the_lookahead_steps_out_where_every_risk_is_one():
             clear = float(segment_clearance(sc, q[None, :2], q[None, :2])[0])
             if clear > best_clear + 1e-12:
                 best, best_clear = (vk, wl), clear
-    assert ctrl.status == "over_risk" and tuple(u) == best and u[0] > 0
     q = advance(inside, u, sc.dt, sc.model)
+    assert ctrl.status == "over_risk" and u[0] == best[0] > 0
+    assert segment_clearance(sc, q[None, :2], q[None, :2])[0] == pytest.approx(best_clear, abs=1e-12)
     assert segment_clearance(sc, q[None, :2], q[None, :2])[0] > segment_clearance(sc, inside[None, :2],
                                                                                     inside[None, :2])[0]
+
+
+def test_at_the_border_with_no_control_within_its_risk_the_lookahead_turns_away():
+    """0.1 m from the bottom side, heading along it: every control's step risk exceeds ε and
+    the least risky ones end equally clear (a stop, or a step along the side); of those the
+    lookahead takes the one that turns toward the inside (ω_max), where the first (ω_min)
+    would turn it to face the side."""
+    sc = Scenario.default().replace(steps=40, obstacles=())
+    ctrl = GPI(sc, grid=SMALL, cache=False, progress=False)
+    x = np.array([0.0, sc.workspace[2] + 0.1, 0.0])
+    assert np.all(ctrl.step_risks(0, to_error(x, sc.ref(0))) > ctrl.risk)
+    assert tuple(ctrl(0, x)) == (0.0, sc.omega_max) and ctrl.status == "over_risk"
+    for side, heading, turn in ((1, math.pi, sc.omega_max), (0, math.pi / 2, sc.omega_min)):   # the top; the left
+        x = np.array([sc.workspace[0] + 0.1, 0.0, heading]) if side == 0 else np.array([0.0, sc.workspace[3] - 0.1, heading])
+        assert ctrl(0, x)[1] == turn
+
+
+def test_escape_direction_points_away_from_the_nearest_obstacle_or_side():
+    sc = Scenario.default().replace(obstacles=(Obstacle((1.0, 0.0), 0.5),), robot_radius=0.1, x0=(0.0, -2.0, 0.0))
+    for p in ((1.8, 0.3), (1.2, 0.1), (0.2, -0.4)):          # outside, inside, outside the grown disc
+        d = np.subtract(p, (1.0, 0.0))
+        np.testing.assert_allclose(escape_direction(sc, np.array(p)), d / np.linalg.norm(d), atol=1e-6)
+    np.testing.assert_allclose(escape_direction(sc, np.array([-2.95, 2.0])), [1.0, 0.0], atol=1e-6)
+    np.testing.assert_allclose(escape_direction(sc, np.array([-2.0, 2.97])), [0.0, -1.0], atol=1e-6)
 
 
 @pytest.mark.parametrize("option, value", [

@@ -46,8 +46,9 @@ def reference_q_risk(ctrl: GPI, t: int, e: np.ndarray) -> tuple[np.ndarray, np.n
 
 def reference_control(ctrl: GPI, t: int, state: np.ndarray) -> tuple[np.ndarray, str]:
     """The control and status of the lookahead as it was computed before the fused kernel;
-    where no control is within ε, the least risky, and among those the one whose noise-free
-    step (the plant's) ends clearest."""
+    where no control is within ε, the least risky, among those the ones whose noise-free step
+    (the plant's) ends clearest, and among those the one then heading most nearly up the
+    clearance's gradient."""
     sc = ctrl.scenario
     x = np.asarray(state, dtype=float)
     q, risk = reference_q_risk(ctrl, t, to_error(x, sc.ref(t)))
@@ -57,12 +58,24 @@ def reference_control(ctrl: GPI, t: int, state: np.ndarray) -> tuple[np.ndarray,
         safe = risk <= ctrl.risk
         status = "ok" if safe.any() else "over_risk"
         if not safe.any():
-            ends = np.array([[advance(x, np.array([vk, wl]), sc.dt, sc.model)[:2] for wl in om] for vk in v])
-            q = np.where(risk <= risk.min(), -segment_clearance(sc, ends, ends), np.inf)
+            ends = np.array([[advance(x, np.array([vk, wl]), sc.dt, sc.model) for wl in om] for vk in v])
+            clear = np.where(risk <= risk.min(), segment_clearance(sc, ends[..., :2], ends[..., :2]), -np.inf)
+            tied = clear >= clear.max()
+            facing = np.full(q.shape, -np.inf)
+            for k, l in zip(*np.nonzero(tied)):
+                facing[k, l] = np.array([np.cos(ends[k, l, 2]), np.sin(ends[k, l, 2])]) @ clearance_gradient(sc, ends[k, l, :2])
+            q = -facing
         else:
             q = np.where(safe, q, np.inf)
     k, l = np.unravel_index(int(np.argmin(q)), q.shape)
     return np.array([v[k], om[l]]), status
+
+
+def clearance_gradient(sc: Scenario, p: np.ndarray, h: float = 1e-6) -> np.ndarray:
+    """The unit gradient (2,) of the clearance to the nearest obstacle or side at p, by central differences."""
+    g = np.array([(segment_clearance(sc, p + d, p + d) - segment_clearance(sc, p - d, p - d)) / (2 * h)
+                  for d in np.eye(2) * h])
+    return g / np.linalg.norm(g)
 
 
 def random_states(sc: Scenario, rng: np.random.Generator, n: int, spread: float = 0.6) -> list[tuple]:

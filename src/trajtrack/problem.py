@@ -152,6 +152,15 @@ def segment_risk(scenario: Scenario, p: np.ndarray, q_mean: np.ndarray, sigma: f
     return np.minimum(total, 1.0)
 
 
+def escape_direction(scenario: Scenario, p: np.ndarray) -> np.ndarray:
+    """The unit vector (2,) at a position p (2,) away from the nearest obstacle (grown by the
+    robot's radius) or workspace side: the way its distance grows."""
+    p = np.asarray(p, dtype=float)
+    hazards = [(o, scenario.robot_radius) for o in scenario.obstacles] + [(side, 0.0) for side in scenario.sides]
+    shape, grow = min(hazards, key=lambda h: float(h[0].distance(p, h[1])))
+    return -shape.nearest_direction(p, grow)
+
+
 def gap_widths(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
     """Free widths (m, negative where they overlap) between the obstacles grown by the
     robot's radius (:func:`~trajtrack.shapes.gap`): obstacle to obstacle (n, n), its

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from ...dynamics import to_error
-from ...problem import control_cost, segment_clearance, segment_risk
+from ...problem import control_cost, escape_direction, segment_clearance, segment_risk
 from ...scenario import Scenario
 from ..base import Controller
 from ..settings import risk_level
@@ -93,12 +93,21 @@ class GPI(Controller):
 
     def _escape(self, t: int, means: tuple, risk: np.ndarray) -> np.ndarray:
         """Where no control is within ε: a score (lookahead_nv, lookahead_nomega) least at
-        the least risky controls, and among those (all of them where p is inside an
-        obstacle, each risk 1) at the one whose mean successor is clearest."""
-        sc = self.scenario
+        the least risky controls; among those (all of them where p is inside an obstacle,
+        each risk 1) at the ones whose mean successor is clearest; and among those at the
+        one whose mean heading then points most directly away from the nearest obstacle or
+        side (a turn in place, whose end is the same for every ω, turns away from it)."""
+        sc, pos = self.scenario, self._pos
         q = means[0] + sc.ref(t + 1)[:2]
-        clear = segment_clearance(sc, q, q)[self._pos]
-        return np.where(risk <= risk.min(), -clear, np.inf)
+        clear = np.where(risk <= risk.min(), segment_clearance(sc, q, q)[pos], -np.inf)
+        tied = clear >= clear.max()
+        heading = means[1] + sc.ref(t + 1)[2]
+        facing = np.full(risk.shape, -np.inf)
+        for c in np.unique(pos[tied]):
+            away = escape_direction(sc, q[c])
+            k, l = np.nonzero(tied & (pos == c))
+            facing[k, l] = away[0] * np.cos(heading[l]) + away[1] * np.sin(heading[l])
+        return -facing
 
     def node(self, e: np.ndarray) -> tuple[int, int, int]:
         """Nearest grid node (θ̃ index, p̃x index, p̃y index) of an error state e (3,)."""
