@@ -152,12 +152,17 @@ def segment_risk(scenario: Scenario, p: np.ndarray, q_mean: np.ndarray, sigma: f
     return np.minimum(total, 1.0)
 
 
+def hazards(scenario: Scenario) -> list[tuple[Shape, float]]:
+    """Each obstacle with the robot's radius it is grown by, then each workspace side with 0
+    (the centre must stay inside)."""
+    return [(o, scenario.robot_radius) for o in scenario.obstacles] + [(side, 0.0) for side in scenario.sides]
+
+
 def escape_direction(scenario: Scenario, p: np.ndarray) -> np.ndarray:
-    """The unit vector (2,) at a position p (2,) away from the nearest obstacle (grown by the
-    robot's radius) or workspace side: the way its distance grows."""
+    """The unit vector (2,) at a position p (2,) away from the nearest of the :func:`hazards`:
+    the way its distance grows."""
     p = np.asarray(p, dtype=float)
-    hazards = [(o, scenario.robot_radius) for o in scenario.obstacles] + [(side, 0.0) for side in scenario.sides]
-    shape, grow = min(hazards, key=lambda h: float(h[0].distance(p, h[1])))
+    shape, grow = min(hazards(scenario), key=lambda h: float(h[0].distance(p, h[1])))
     return -shape.nearest_direction(p, grow)
 
 
@@ -208,10 +213,9 @@ def start_margin(shape: Shape, pose: Any, grow: float, margin: float, dt: float,
 
 
 def start_is_clear(scenario: Scenario, margin: float) -> bool:
-    """Whether the start keeps :func:`start_margin` (``margin`` a step) from every obstacle
-    (grown by the robot's radius) and workspace side (the centre's)."""
-    p, rr = np.asarray(scenario.x0[:2], dtype=float), scenario.robot_radius
-    turn = (scenario.omega_min, scenario.omega_max)
+    """Whether the start keeps :func:`start_margin` (``margin`` a step) from each of the
+    :func:`hazards`."""
+    p, turn = np.asarray(scenario.x0[:2], dtype=float), (scenario.omega_min, scenario.omega_max)
     return all(float(shape.distance(p, grow)) >= start_margin(shape, scenario.x0, grow, margin, scenario.dt,
                                                               scenario.v_min, turn)
-               for shape, grow in [(o, rr) for o in scenario.obstacles] + [(side, 0.0) for side in scenario.sides])
+               for shape, grow in hazards(scenario))
