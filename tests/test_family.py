@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from PIL import Image
 
@@ -90,6 +90,11 @@ def _turn_steps(heading: float, toward: float, rates: tuple[float, float], dt: f
 def test_start_margin_grows_with_the_steps_turned_in_place(heading, bearing, rates, dt):
     """margin·√(k + 1) with k the steps a turn in place takes (stepped here) before the heading
     is a right angle from the disc's direction; the margin alone where the robot can reverse."""
+    alpha = abs(math.remainder(bearing - heading, 2 * math.pi))
+    assume(abs(alpha - math.pi / 2) > 1e-5)                 # no heading on a boundary of the count
+    for turn in (math.pi / 2 - alpha, math.pi / 2 + alpha):
+        for rate in rates:
+            assume(rate == 0 or abs(turn / (abs(rate) * dt) - round(turn / (abs(rate) * dt))) > 1e-5)
     disc = Disc((math.cos(bearing), math.sin(bearing)), 0.3)
     got = start_margin(disc, (0.0, 0.0, heading), 0.1, 0.12, dt, 0.0, rates)
     assert got == pytest.approx(0.12 * math.sqrt(_turn_steps(heading, bearing, rates, dt) + 1), rel=1e-6)
