@@ -98,8 +98,9 @@ class Shape:
         return np.where(d > 0, normal_cdf(-d / sigma), 1.0)
 
     def nearest_direction(self, p: np.ndarray, grow: float = 0.0) -> np.ndarray:
-        """The unit vector (2,) from a point p (2,) outside the grown shape toward its
-        nearest point: minus the distance's gradient (forward differences of 1e-7 m)."""
+        """Minus the unit gradient (2,) of the distance at a point p (2,), by forward
+        differences of 1e-7 m: from p outside the grown shape toward its nearest point (from
+        p inside, away from the nearest point of its outline)."""
         p = np.asarray(p, dtype=float)
         d0 = float(self.distance(p, grow))
         grad = np.array([float(self.distance(p + e, grow)) - d0 for e in np.eye(2) * 1e-7])

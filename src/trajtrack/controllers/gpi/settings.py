@@ -90,7 +90,8 @@ class GPISettings(Settings):
     controls; "nearest": the control of the nearest grid node."""
     risk: float | str | None = "auto"
     """ε per step: the lookahead keeps only controls whose step is unsafe with probability at most ε (the bound of
-    :func:`~trajtrack.problem.segment_risk` on p_t → p_{t+1}), else takes the least risky (status "over_risk");
+    :func:`~trajtrack.problem.segment_risk` on p_t → p_{t+1}), else takes the least risky (status "over_risk"; of
+    equally risky ones the clearest, then the one heading most directly away from the nearest obstacle or side);
     "auto": 1/(1000·steps); None: off; "nearest" ignores it."""
     cache: bool = True
     """Read and write solved policies in the cache."""
