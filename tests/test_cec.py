@@ -133,10 +133,10 @@ def test_infeasible_start_falls_back_to_plan_then_safe(sc, guard):
     for k in range(1, c.settings.horizon):
         u = c(k, trapped)
         assert c.status == "fallback_plan"
-        if guard == 0.0 or plan.controls[k, 0] * sc.dt <= 0.05:
+        if guard == 0.0:
             np.testing.assert_allclose(u, plan.controls[k])
-        else:                                  # the guard keeps the step's chord out of the disc 5 cm ahead
-            assert u[1] == plan.controls[k, 1] and u[0] * sc.dt < 0.05
+        else:       # within the first margin the guard keeps the step's risk down: well short of the disc 5 cm ahead
+            assert u[1] == plan.controls[k, 1] and u[0] <= plan.controls[k, 0] and u[0] * sc.dt < 0.05
     u = c(c.settings.horizon, trapped)
     assert c.status == "fallback_safe" and u[0] == 0.0
     assert c.plan is plan

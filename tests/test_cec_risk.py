@@ -135,6 +135,21 @@ def test_guard_window_keeps_a_chord_out_of_a_disc(sc):
     assert CEC(sc, horizon=4, guard=0.0).guard.window(state, np.array([1.0, 1.0])) is None
 
 
+def test_guard_moves_a_plan_that_stands_within_the_first_margin(sc):
+    # 0.1 m outside the (−2, −2) disc, inside the first margin (z·σ_1 ≈ 0.18 m): standing lets
+    # the noise carry the robot in (Φ(−0.1/σ) a step), a step away is within ε
+    c = CEC(sc, horizon=4)
+    (cx, cy), grown = sc.obstacles[0].center, sc.obstacles[0].radius + sc.robot_radius
+    assert 0.1 < c.guard.margin == pytest.approx(float(c.design.margins[:, 0].max()))
+    window = c.guard.window(np.array([cx + grown + 0.1, cy, 0.0]), np.array([0.0, 0.0]))     # facing away
+    assert window is not None and 0.0 < window[0] < window[1] == sc.v_max
+    # facing the disc standing is the least risky; driving past at full speed, no slower step
+    # is imposed; and beyond the margin nothing is
+    assert c.guard.window(np.array([cx + grown + 0.1, cy, math.pi]), np.array([0.0, 0.0])) is None
+    assert c.guard.window(np.array([cx + grown + 0.1, cy - 0.3, math.pi / 2]), np.array([1.0, 0.0])) is None
+    assert c.guard.window(np.array([cx + grown + 0.5, cy, 0.0]), np.array([0.0, 0.0])) is None
+
+
 def test_guard_keeps_clear_where_the_plan_cut_its_chord_through_a_disc(sc):
     # held-out seed 1700 (found by benchmarks/bench_safety.py): without the guard, CEC stood by
     # the (1, 2) disc, was pushed 1 cm deeper, then drove a chord through the disc's edge

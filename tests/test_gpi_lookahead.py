@@ -40,8 +40,12 @@ def reference_q_risk(ctrl: GPI, t: int, e: np.ndarray) -> tuple[np.ndarray, np.n
     A = np.einsum("avij,vi,vj->va", V[:, ix[:, :, None], iy[:, None, :]], X.w, Y.w)
     ia = (TH.lo[:, None] + np.arange(TH.w.shape[1])) % na
     EV = np.einsum("vlk,lk->vl", A[pos[:, :, None], ia[None, :, :]], TH.w)
+    # off the grid: V at its edge plus κ times the excess squared, at the mean, κ = max(Q)/(1 − γ)
+    edge = np.column_stack([np.clip(mx[:, 0], g.x_nodes[0], g.x_nodes[-1]),
+                            np.clip(mx[:, 1], g.y_nodes[0], g.y_nodes[-1])])
+    out = max(ctrl.weights.Q) / (1 - ctrl.weights.gamma) * np.sum((mx - edge) ** 2, axis=1)
     risk = segment_risk(sc, e[:2] + sc.ref(t)[:2], mx + sc.ref(t + 1)[:2], max(sx, sy))[pos]
-    return ctrl.control_costs + ctrl.weights.gamma * EV, risk
+    return ctrl.control_costs + ctrl.weights.gamma * (EV + out[pos]), risk
 
 
 def reference_control(ctrl: GPI, t: int, state: np.ndarray) -> tuple[np.ndarray, str]:
@@ -121,6 +125,23 @@ def test_default_grid_matches_reference(maps, name):
     before = ctrl.exact_steps
     assert_same_lookahead(ctrl, random_states(ctrl.scenario, np.random.default_rng(31), 300))
     assert ctrl.exact_steps - before < 300 // 4          # the kernel decides most steps itself
+    assert_same_lookahead(ctrl, random_states(ctrl.scenario, np.random.default_rng(32), 40, spread=3.0))
+
+
+def test_beyond_the_grid_the_lookahead_heads_back():
+    """An error beyond the grid's ±extent (its value flat there, the mass on the edge nodes):
+    facing the reference, GPI drives toward it at full speed and the error shrinks."""
+    sc = Scenario.default().replace(obstacles=(), workspace=(-8.0, 8.0, -8.0, 8.0))
+    ctrl = small(sc, risk=None)
+    extent = ctrl.solution.grid.extent
+    for t, side in [(0, (1.0, 0.0)), (3, (0.0, -1.0)), (7, (-0.6, 0.8))]:
+        r = sc.ref(t)
+        p = r[:2] + (extent + 1.5) * np.array(side)
+        x = np.array([*p, math.atan2(-side[1], -side[0])])
+        u = ctrl(t, x)
+        assert u[0] == sc.v_max
+        nxt = advance(x, u, sc.dt, sc.model)
+        assert np.hypot(*(nxt[:2] - sc.ref(t + 1)[:2])) < np.hypot(*(x[:2] - sc.ref(t + 1)[:2])) - 0.5 * sc.v_max * sc.dt
 
 
 @pytest.mark.filterwarnings("ignore:divide by zero:RuntimeWarning")     # the risk bound at σ = 0

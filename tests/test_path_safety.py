@@ -69,14 +69,15 @@ def test_path_safety_matches_dense_sampling(pts, discs):
 
 
 @settings(max_examples=300, deadline=None)
-@given(point, point, st.lists(st.tuples(point, st.floats(0.05, 1.0)), max_size=4), st.floats(0.0, 0.3))
-def test_segment_is_clear_matches_the_vectorised_clearance(a, b, discs, robot):
+@given(point, point, st.lists(st.tuples(point, st.floats(0.05, 1.0)), max_size=4), st.floats(0.0, 0.3),
+       st.sampled_from([0.0, 0.05, 0.3]))
+def test_segment_is_clear_matches_the_vectorised_clearance(a, b, discs, robot, margin):
     geometry = _Geometry(discs)
     geometry.robot_radius = robot
     for end in (b, a):              # the segment, and the point a alone
         clear = float(segment_clearance(geometry, np.array(a), np.array(end)))
-        if abs(clear) > 1e-12:      # the two may round a touching segment either way
-            assert segment_is_clear(geometry, a, end) == (clear >= 0.0)
+        if abs(clear - margin) > 1e-12:      # the two may round a touching segment either way
+            assert segment_is_clear(geometry, a, end, margin) == (clear >= margin)
 
 
 def test_path_collision_between_safe_samples():

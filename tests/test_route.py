@@ -202,10 +202,10 @@ def test_course2026_cec_keeps_clear_with_the_route(course):
 
 @pytest.mark.parametrize("seed", [1685, 1923])
 def test_the_speed_reserve_and_reaction_tube_keep_the_former_failures_clear(course, seed):
-    # held-out seeds where the full-speed route with the two-step tube was unsafe: 1685 at
-    # the turn back by the (2.35, 0.95) disc, 1923 at the corridor's entry
-    # (benchmarks/results/safety_course2026_cec.md before the speed reserve)
-    former = simulate(course, CEC(course, route_speed=1.0, cap_steps=2), seed=seed).metrics
+    # held-out seeds where the full-speed route with the two-step tube (and no guard of the
+    # first step's risk) was unsafe: 1685 at the turn back by the (2.35, 0.95) disc, 1923 at
+    # the corridor's entry (benchmarks/results/safety_course2026_cec.md before the speed reserve)
+    former = simulate(course, CEC(course, route_speed=1.0, cap_steps=2, guard=0.0), seed=seed).metrics
     assert is_unsafe(former)
     now = simulate(course, CEC(course), seed=seed).metrics
     assert not is_unsafe(now) and now["min_clearance"] > 0.03
@@ -301,9 +301,9 @@ def test_a_run_strays_past_the_bound_by_more_than_the_first_margin():
 
 
 def test_cec_routes_where_its_rehearsal_is_lost():
-    # family map 8 (a tuning map): a disc of 0.6 m on the circle; the 10-step plan cuts
-    # inside and falls behind (0.55 m a step with seed 0's noise; bound + first margin 0.22 m)
-    sc = random_scenario(8)
+    # family map 49 (a tuning map): a circle past four discs and two boxes; the 10-step plan
+    # falls behind (1.36 m a step with seed 0's noise, 0.20 m on the route)
+    sc = random_scenario(49)
     ctrl = CEC(sc, compiled=False)
     assert ctrl.design.routed and ctrl.route is not None
     assert not crosses_closed_gap(sc, ctrl.design.planned[:, :2], float(ctrl.design.margins[:, 0].max()))

@@ -122,15 +122,17 @@ def segment_clearance(scenario: Scenario, a: np.ndarray, b: np.ndarray) -> np.nd
     return clear
 
 
-def segment_is_clear(scenario: Scenario, a: tuple[float, float], b: tuple[float, float]) -> bool:
-    """Whether one segment a → b (m) keeps out of every obstacle and inside the workspace:
-    :func:`segment_clearance` ≥ 0 for a single segment, each shape's
+def segment_is_clear(scenario: Scenario, a: tuple[float, float], b: tuple[float, float], margin: float = 0.0) -> bool:
+    """Whether one segment a → b (m) keeps ``margin`` (m) from every obstacle and from the
+    workspace's sides: :func:`segment_clearance` ≥ margin for a single segment, each shape's
     :meth:`~trajtrack.shapes.Shape.segment_meets` (plain Python for a disc and a box: a
     check made every control step)."""
     x0, x1, y0, y1 = scenario.workspace
+    x0, x1, y0, y1 = x0 + margin, x1 - margin, y0 + margin, y1 - margin
     if not (x0 <= a[0] <= x1 and x0 <= b[0] <= x1 and y0 <= a[1] <= y1 and y0 <= b[1] <= y1):
         return False
-    return not any(shape.segment_meets(a, b, scenario.robot_radius) for shape in scenario.obstacles)
+    grow = scenario.robot_radius + margin
+    return not any(shape.segment_meets(a, b, grow) for shape in scenario.obstacles)
 
 
 def segment_risk(scenario: Scenario, p: np.ndarray, q_mean: np.ndarray, sigma: float) -> np.ndarray:

@@ -1,5 +1,6 @@
 """CEC's guard (option ``guard`` κ): the speeds a plan's first step may take where its
-noise-free chord meets an obstacle or leaves the workspace."""
+noise-free chord meets an obstacle or leaves the workspace, or stands within the first
+stage's margin of one."""
 
 from __future__ import annotations
 
@@ -18,25 +19,30 @@ GUARD_SPEEDS = 21   # speeds the guard checks, v_min to v_max
 
 
 class Guard:
-    """The guard of a CEC on ``scenario`` with factor ``kappa`` (0: off) and per-step risk
-    ``risk`` ε (None: the default risk)."""
+    """The guard of a CEC on ``scenario`` with factor ``kappa`` (0: off), per-step risk
+    ``risk`` ε (None: the default risk) and the first stage's ``margin`` (m), within which
+    a step's risk is above ε."""
 
-    def __init__(self, scenario: Scenario, kappa: float, risk: float | None) -> None:
-        self.scenario, self.kappa, self.risk = scenario, kappa, risk
+    def __init__(self, scenario: Scenario, kappa: float, risk: float | None, margin: float) -> None:
+        self.scenario, self.kappa, self.risk, self.margin = scenario, kappa, risk, margin
         self.speeds = np.linspace(scenario.v_min, scenario.v_max, GUARD_SPEEDS)
 
     def window(self, state: np.ndarray, u: np.ndarray) -> tuple[float, float] | None:
-        """None unless the noise-free first step under u = (v, ω) meets an obstacle or leaves
-        the workspace, else the window of speeds [v_lo, v_hi] (m/s) it must keep to. A
-        speed's risk is the bound of :func:`~trajtrack.problem.segment_risk` on its segment
-        to the noise-free successor (ω kept, σ the position noise); allowed are those within
-        max(ε, κ·least) (None if that takes in u's own); the window is the run of allowed
-        grid speeds nearest v, widened by half a grid step."""
+        """The window of speeds [v_lo, v_hi] (m/s) the first step under u = (v, ω) must keep
+        to, or None. A speed's risk is the bound of :func:`~trajtrack.problem.segment_risk`
+        on its segment to the noise-free successor (ω kept, σ the position noise); allowed are
+        those within max(ε, κ·least); the window is the run of allowed grid speeds nearest v,
+        widened by half a grid step. It is imposed where u's own risk is above that and
+        u's noise-free chord meets an obstacle or leaves the workspace, or, where the chord
+        comes within ``margin`` of one without meeting it (a plan that stands by an obstacle,
+        the noise carrying it in), where the window lies above v: a faster step, never a slower one."""
         sc, v = self.scenario, self.speeds
         if not self.kappa:
             return None
+        a = (state[0], state[1])
         dx, dy, _ = MODELS[sc.model](float(state[2]), float(u[0]), float(u[1]), sc.dt, math.cos, math.sin)
-        if segment_is_clear(sc, (state[0], state[1]), (state[0] + dx, state[1] + dy)):
+        b = (state[0] + dx, state[1] + dy)
+        if segment_is_clear(sc, a, b, self.margin):
             return None
         speeds = np.append(v, u[0])
         q = advance(np.broadcast_to(state, (len(speeds), 3)), np.stack([speeds, np.full_like(speeds, u[1])], axis=1),
@@ -49,7 +55,10 @@ class Guard:
         runs = np.split(ok, np.flatnonzero(np.diff(ok) > 1) + 1)
         run = min(runs, key=lambda run: np.abs(v[run] - u[0]).min())
         h = 0.5 * (v[1] - v[0])     # never lb = ub: fatrop falls back to its default options after a fixed variable
-        return float(max(v[run[0]] - h, sc.v_min)), float(min(v[run[-1]] + h, sc.v_max))
+        lo, hi = float(max(v[run[0]] - h, sc.v_min)), float(min(v[run[-1]] + h, sc.v_max))
+        if lo <= u[0] and segment_is_clear(sc, a, b):
+            return None
+        return lo, hi
 
     def guarded(self, state: np.ndarray, w: np.ndarray, layout: Layout, bounds: list[np.ndarray],
                 solve: Callable[[np.ndarray], tuple[np.ndarray, float] | None]) -> tuple[np.ndarray, bool]:

@@ -92,7 +92,8 @@ class CECSettings(Settings):
     guard: float = 3.0
     """κ (0: off, else ≥ 1): where the noise-free chord of the plan's first step meets an obstacle or leaves the
     workspace and its risk bound exceeds max(ε, κ × the least over a grid of speeds), solve again with v_0 bounded
-    to the speeds within it (status "guarded")."""
+    to the speeds within it (status "guarded"); where the chord meets nothing but comes within the first-stage margin,
+    only where those speeds are faster than v_0."""
     route: bool | str = "auto"
     """Track a free route (:mod:`~trajtrack.controllers.route`) instead of the reference: True always (failing
     without one); "auto" where a route exists and the reference crosses a gap the first-stage margin closes or a

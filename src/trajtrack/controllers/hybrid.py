@@ -22,6 +22,7 @@ from .base import Controller, check_scenario
 from .cec import CEC
 from .cec_settings import CECSettings, check_fits
 from .compiled import compile_seconds
+from .gpi.model import off_grid_weight
 from .gpi.settings import SolverSettings
 from .gpi.solve import Solution, solve_policy
 from .settings import Settings
@@ -134,7 +135,7 @@ class ValueTerminal(TerminalCost):
     def __init__(self, solution: Solution, s: HybridSettings, weights: Weights, period_steps: int) -> None:
         self.solution, self.settings, self.weights, self.period_steps = solution, s, weights, period_steps
         self._knots, self._coeffs, self.pitch = value_table(solution)
-        self.kappa = max(weights.Q) / (1.0 - weights.gamma)
+        self.kappa = off_grid_weight(weights)
         self.kernel: ValueKernel | None = None
         self.value: ca.Function | None = None
 

@@ -2,8 +2,9 @@
 
 For error state e at t it forms the mean successors under the lookahead controls
 (:func:`~.model.separable_means`), their "interp" factors X (P', ≤ nx), Y (P', ≤ ny),
-Θ (nω', ≤ 3·nθ) (:func:`~.windows.axis_weights`), Q(u) = uᵀRu + γ Σ Θ·(X V_{t+1} Yᵀ) over
-the (position factor, θ̃ node) pairs some control reaches, and walks the controls by
+Θ (nω', ≤ 3·nθ) (:func:`~.windows.axis_weights`), Q(u) = uᵀRu + γ (Σ Θ·(X V_{t+1} Yᵀ) + B) over
+the (position factor, θ̃ node) pairs some control reaches, with B (P',) V's extension
+off the grid at the means (:func:`~.model.off_grid_cost`), and walks the controls by
 increasing Q, bounding each position factor's step risk when first reached
 (:func:`~trajtrack.problem.segment_risk`: discs and sides here, other shapes passed in).
 
@@ -24,6 +25,7 @@ import numpy as np
 
 from ... import dynamics
 from ...shapes import Disc
+from .model import off_grid_weight
 from .windows import EDGE_TOL, interp_window, ndtr
 
 RISK_TOL = 1e-6
@@ -44,6 +46,13 @@ def _wrap(x):
     """:func:`~trajtrack.dynamics.wrap` of a float."""
     out = (x + math.pi) % (2 * math.pi) - math.pi
     return out - 2 * math.pi if out >= math.pi else out
+
+
+@nb.njit(cache=True)
+def _off_grid(m, nodes):
+    """(m − clip(m))², m beyond the nodes' range on one axis."""
+    c = min(max(m, nodes[0]), nodes[-1])
+    return (m - c) * (m - c)
 
 
 @nb.njit(cache=True)
@@ -83,10 +92,11 @@ def _disc_factors(px, py, discs, dfac):
 
 
 @nb.njit(cache=True)
-def _weights(e, r, rn, xn, yn, th_ext, v, om, dt, exact, sigma, na, xlo, xcnt, xw, ylo, ycnt, yw,
-             tlo, tcnt, tw, mxy):
-    """The means (:func:`~trajtrack.dynamics.error_step`) and windows of every position
-    factor and heading into the buffers; returns whether some window end is uncertain."""
+def _weights(e, r, rn, xn, yn, th_ext, v, om, dt, exact, sigma, kappa, na, xlo, xcnt, xw, ylo, ycnt, yw,
+             tlo, tcnt, tw, mxy, out):
+    """The means (:func:`~trajtrack.dynamics.error_step`), windows and off-grid costs
+    (``out``, weight ``kappa``) of every position factor and heading into the buffers;
+    returns whether some window end is uncertain."""
     nw, th = om.shape[0], e[2] + r[2]
     uncertain = False
     for c in range(xlo.shape[0]):
@@ -99,6 +109,7 @@ def _weights(e, r, rn, xn, yn, th_ext, v, om, dt, exact, sigma, na, xlo, xcnt, x
             dx, dy = dt * v[k] * math.cos(th), dt * v[k] * math.sin(th)
         mx, my = e[0] + dx + r[0] - rn[0], e[1] + dy + r[1] - rn[1]
         mxy[c, 0], mxy[c, 1] = mx, my
+        out[c] = kappa * (_off_grid(mx, xn) + _off_grid(my, yn))
         xlo[c], xcnt[c], u1 = interp_window(mx, xn, sigma[0], xw, c)
         ylo[c], ycnt[c], u2 = interp_window(my, yn, sigma[1], yw, c)
         uncertain = uncertain or u1 or u2
@@ -111,8 +122,9 @@ def _weights(e, r, rn, xn, yn, th_ext, v, om, dt, exact, sigma, na, xlo, xcnt, x
 
 
 @nb.njit(cache=True)
-def _q_all(V, pos, ccost, gamma, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw, A, stamp, Q):
-    """Q (nv·nω,) of every lookahead control, flat k·nω + l; A[c, a] = X_c V[a] Y_cᵀ is
+def _q_all(V, pos, ccost, gamma, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw, out, A, stamp, Q):
+    """Q (nv·nω,) of every lookahead control, flat k·nω + l (``out``: each position
+    factor's off-grid cost); A[c, a] = X_c V[a] Y_cᵀ is
     formed once per reached (c, a) pair (stamp[c, a] == stamp[-1, -1] marks this call's)."""
     na = V.shape[0]
     nv, nw = pos.shape
@@ -136,12 +148,12 @@ def _q_all(V, pos, ccost, gamma, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw, A,
                     A[c, a] = acc
                     stamp[c, a] = call
                 ev += tw[l, kt] * A[c, a]
-            Q[k * nw + l] = ccost[k, l] + gamma * ev
+            Q[k * nw + l] = ccost[k, l] + gamma * (ev + out[c])
 
 
 @nb.njit(cache=True)
-def _choose(x, r, rn, V, vmax, eps, given, xn, yn, th_ext, v, om, dt, exact, sigma, pos, ccost, gamma,
-            sides, discs, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw, mxy, A, stamp, Q,
+def _choose(x, r, rn, V, vmax, eps, given, xn, yn, th_ext, v, om, dt, exact, sigma, kappa, pos, ccost, gamma,
+            sides, discs, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw, mxy, out, A, stamp, Q,
             dfac, rstate):
     """The flat index of the lookahead's control at state x (3,): the least Q among the
     controls whose risk is within eps (eps < 0: no filter), or −1 where that is not certain
@@ -149,10 +161,10 @@ def _choose(x, r, rn, V, vmax, eps, given, xn, yn, th_ext, v, om, dt, exact, sig
     bounded here (discs and sides)."""
     na = V.shape[0]
     e = np.array([x[0] - r[0], x[1] - r[1], _wrap(x[2] - r[2])])    # to_error
-    if _weights(e, r, rn, xn, yn, th_ext, v, om, dt, exact, sigma, na, xlo, xcnt, xw, ylo, ycnt, yw,
-                tlo, tcnt, tw, mxy):
+    if _weights(e, r, rn, xn, yn, th_ext, v, om, dt, exact, sigma, kappa, na, xlo, xcnt, xw, ylo, ycnt, yw,
+                tlo, tcnt, tw, mxy, out):
         return -1
-    _q_all(V, pos, ccost, gamma, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw, A, stamp, Q)
+    _q_all(V, pos, ccost, gamma, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw, out, A, stamp, Q)
     px, py = e[0] + r[0], e[1] + r[1]
     sig = max(sigma[0], sigma[1])
     if eps >= 0 and given.shape[0] == 0 and _disc_factors(px, py, discs, dfac) != 0:
@@ -184,11 +196,12 @@ def _choose(x, r, rn, V, vmax, eps, given, xn, yn, th_ext, v, om, dt, exact, sig
 class Lookahead:
     """The fused lookahead of a GPI controller on ``scenario``: value tables V (nt, nθ, nx,
     ny), grid nodes (m, rad), lookahead controls v (nv',), ω (nω',), position factors pos
-    (nv', nω'), control costs (nv', nω'), discount γ, per-step risk ε (None: no filter).
+    (nv', nω'), control costs (nv', nω'), the cost ``weights`` (γ, and κ of the off-grid
+    cost), per-step risk ε (None: no filter).
     Holds its buffers, reused every call (not thread-safe); a pickled copy makes its own
     where it is loaded (Ray hands large arrays over read-only)."""
 
-    def __init__(self, scenario, V, nodes, v, om, pos, control_costs, gamma, risk) -> None:
+    def __init__(self, scenario, V, nodes, v, om, pos, control_costs, weights, risk) -> None:
         xn, yn, thn = (np.ascontiguousarray(n, dtype=float) for n in nodes)
         nt, na, nx, ny = V.shape
         npos, nw = int(pos.max()) + 1, len(om)
@@ -201,8 +214,9 @@ class Lookahead:
         self.static = (xn, yn, np.concatenate([thn - 2 * math.pi, thn, thn + 2 * math.pi]),
                        np.asarray(v, dtype=float), np.asarray(om, dtype=float), float(scenario.dt),
                        scenario.model == "exact", np.asarray(scenario.sigma, dtype=float),
-                       np.ascontiguousarray(pos, dtype=np.int64), np.ascontiguousarray(control_costs, dtype=float),
-                       float(gamma), np.array(sides, dtype=float).reshape(-1, 3),
+                       off_grid_weight(weights), np.ascontiguousarray(pos, dtype=np.int64),
+                       np.ascontiguousarray(control_costs, dtype=float),
+                       float(weights.gamma), np.array(sides, dtype=float).reshape(-1, 3),
                        np.array([(*o.center, o.radius + rr) for o in discs], dtype=float).reshape(-1, 3))
         self.sizes = (npos, nw, na, nx, ny, len(v), len(discs))
         self.no_risks = np.zeros(0)
@@ -213,7 +227,7 @@ class Lookahead:
         self.windows = (np.zeros(npos, np.int64), np.zeros(npos, np.int64), np.zeros((npos, nx)),
                         np.zeros(npos, np.int64), np.zeros(npos, np.int64), np.zeros((npos, ny)),
                         np.zeros(nw, np.int64), np.zeros(nw, np.int64), np.zeros((nw, 3 * na)),
-                        np.zeros((npos, 2)))
+                        np.zeros((npos, 2)), np.zeros(npos))
         self.tables = (np.zeros((npos, na)), np.zeros((npos + 1, na), np.int64), np.zeros(nv * nw),
                        np.zeros((nd, 5)), np.zeros(npos, np.int8))
 
@@ -233,9 +247,9 @@ class Lookahead:
     def q_values(self, t: int, e: np.ndarray) -> np.ndarray:
         """Q(u) of every lookahead control at error state e (3,) and step t, (nv', nω')."""
         r, rn, t1 = self._ref(t)
-        _weights(e, r, rn, *self.static[:8], self.V.shape[1], *self.windows)
-        _q_all(self.V[t1], *self.static[8:11], *self.windows[:9], *self.tables[:3])
-        return self.tables[2].reshape(self.static[9].shape).copy()
+        _weights(e, r, rn, *self.static[:9], self.V.shape[1], *self.windows)
+        _q_all(self.V[t1], *self.static[9:12], *self.windows[:9], self.windows[10], *self.tables[:3])
+        return self.tables[2].reshape(self.static[10].shape).copy()
 
     def choose(self, t: int, x: np.ndarray, risks: np.ndarray | None = None) -> int:
         """The flat index k·nω' + l of the lookahead's control at state x (3,) and step t, or

@@ -30,6 +30,18 @@ from .grid import Grid
 from .windows import SCHEMES, Factor, axis_weights
 
 
+def off_grid_weight(weights: Weights) -> float:
+    """κ = max(Q)/(1 − γ): V is extended off the grid by κ‖p̃ − clip(p̃)‖², the state
+    cost of that excess (at the larger position weight) held forever; a way back."""
+    return max(weights.Q) / (1.0 - weights.gamma)
+
+
+def off_grid_cost(p: np.ndarray, x_nodes: np.ndarray, y_nodes: np.ndarray, kappa: float) -> np.ndarray:
+    """κ‖p̃ − clip(p̃)‖² at position errors p (..., 2) in m, clipped to the nodes' range; 0 on the grid."""
+    edge = np.stack([np.clip(p[..., 0], x_nodes[0], x_nodes[-1]), np.clip(p[..., 1], y_nodes[0], y_nodes[-1])], -1)
+    return kappa * np.sum((p - edge) ** 2, axis=-1)
+
+
 def position_factors(nv: int, nomega: int, model: str) -> np.ndarray:
     """pos (nv, nω) int32: the position factor of control (v_k, ω_l), k under "euler",
     k·nω + l under "exact" (see the module's docstring)."""

@@ -14,7 +14,7 @@ from ..base import Controller
 from ..settings import risk_level
 from .grid import nearest_index
 from .lookahead import Lookahead
-from .model import auto_margin, position_factors, separable_means
+from .model import auto_margin, off_grid_cost, off_grid_weight, position_factors, separable_means
 from .windows import axis_weights
 from .settings import GPISettings
 from .solve import solve_policy
@@ -60,7 +60,7 @@ class GPI(Controller):
                                           self.weights)
         self.risk = risk_level(scenario, s.risk)
         self._look = Lookahead(scenario, self.solution.V, self._nodes, self._v, self._om, self._pos,
-                               self.control_costs, self.weights.gamma, self.risk)
+                               self.control_costs, self.weights, self.risk)
         self.exact_steps = 0
         if s.lookup == "lookahead":
             self._look.warm_up()
@@ -125,7 +125,8 @@ class GPI(Controller):
     def q_values(self, t: int, e: np.ndarray) -> np.ndarray:
         """Lookahead Q(u) = uᵀRu + γ E V_{t+1}(e'(u) + w), shape (lookahead_nv, lookahead_nomega);
         V_{t+1} is interpolated multilinearly and the expectation over w is exact for the
-        interpolant (the "interp" factors at the continuous mean). By the fused kernel
+        interpolant (the "interp" factors at the continuous mean); off the grid V is
+        extended by :func:`~.model.off_grid_cost` at the mean. By the fused kernel
         (:class:`~trajtrack.controllers.gpi.lookahead.Lookahead`)."""
         return self._look.q_values(t, np.asarray(e, dtype=float))
 
@@ -145,7 +146,8 @@ class GPI(Controller):
         A = np.einsum("avij,vi,vj->va", V[:, ix[:, :, None], iy[:, None, :]], X.w, Y.w)   # (P', na)
         ia = (TH.lo[:, None] + np.arange(TH.w.shape[1])) % na
         EV = np.einsum("vlk,lk->vl", A[self._pos[:, :, None], ia[None, :, :]], TH.w)
-        return self.control_costs + self.weights.gamma * EV
+        beyond = off_grid_cost(mx, xn, yn, off_grid_weight(self.weights))[self._pos]
+        return self.control_costs + self.weights.gamma * (EV + beyond)
 
     def step_risks(self, t: int, e: np.ndarray, means: tuple | None = None) -> np.ndarray:
         """For each lookahead control, a bound on the chance that the step from error state
