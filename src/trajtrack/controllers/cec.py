@@ -85,7 +85,7 @@ class CEC(Controller):
         self._weight_values = weight_values(self.weights, s.terminal_weight)
         t0, c0 = time.perf_counter(), compile_seconds()
         self._design(resolve(scenario, s))
-        self.guard = Guard(scenario, s.guard, self.design.risk, float(self.design.margins[:, 0].max()))
+        self.guard = Guard(scenario, s.guard, self.design.risk, self.design.first_margin)
         self.n_builds = 0
         self._build()
         if s.route == "auto" and not (self.design.routed or s.rebuild_every_step) and scenario.obstacles \

@@ -63,11 +63,16 @@ class CECDesign:
     compiled: bool
     """Whether the NLP is to be solved on compiled code (a C compiler found)."""
 
+    @property
+    def first_margin(self) -> float:
+        """The first stage's largest margin m_1 (m)."""
+        return float(self.margins[:, 0].max())
+
     def to_dict(self) -> dict[str, Any]:
         """The design as plain data: the scalars and the margin table's range per stage."""
         return {"risk": self.risk, "z": self.z, "cap_steps": self.cap_steps, "routed": self.routed,
                 "route_speed": self.route_speed, "nose_length": self.nose_length, "nose_speed": self.nose_speed,
-                "first_margin": float(self.margins[:, 0].max()), "largest_margin": float(self.margins.max()),
+                "first_margin": self.first_margin, "largest_margin": float(self.margins.max()),
                 "compiled": self.compiled}
 
 
@@ -122,7 +127,7 @@ def strays(scenario: Scenario, d: CECDesign, positions: np.ndarray) -> bool:
     or as coarse as ``LOST_CELL_STEPS`` needs) of an N-step path that keeps m_1: the horizon
     cannot see round what blocks the reference."""
     N = len(positions) - 1
-    first = float(d.margins[:, 0].max())
+    first = d.first_margin
     if np.any(segment_clearance(scenario, positions[:-1], positions[1:]) < 0):
         return True
     error = float(np.mean(np.linalg.norm(positions[1:] - scenario.ref(np.arange(1, N + 1))[:, :2], axis=1)))
