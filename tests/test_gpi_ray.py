@@ -52,7 +52,7 @@ def test_bad_workers_name_the_option(short, workers):
 
 
 def test_killed_actor_mid_solve_still_gives_the_serial_result(local_ray, monkeypatch):
-    sc = Scenario(reference=Lissajous(period=50.0))      # 100 slices per sweep: a solve of seconds
+    sc = Scenario(reference=Lissajous(period=25.0))      # 50 slices per sweep: a solve of seconds on Ray
     kw = dict(grid=Grid(nx=7, ny=7, ntheta=8, nv=2, nomega=3), tol=1e-9, cache=False, progress=False)
     serial = solve_policy(sc, **kw)
     made = []

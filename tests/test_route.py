@@ -35,6 +35,12 @@ def course() -> Scenario:
     return Scenario.from_toml(COURSE)
 
 
+@pytest.fixture(scope="module")
+def course_cec(course) -> CEC:
+    """CEC on course2026 with its library defaults (simulate resets it)."""
+    return CEC(course)
+
+
 def test_the_route_engages_only_where_a_closed_gap_is_crossed(course):
     margin = float(CEC(course, horizon=2).design.margins[:, 0].max())
     assert margin == pytest.approx(0.178, abs=1e-3)
@@ -192,22 +198,22 @@ def test_a_route_keeps_speed_in_hand_and_a_reaction_time_tube(course):
         CEC(course, horizon=2, cap_steps="long")
 
 
-def test_course2026_cec_keeps_clear_with_the_route(course):
+def test_course2026_cec_keeps_clear_with_the_route(course, course_cec):
     # seed 0 (a tuning seed): CEC without the route squeezed into a closed gap; with it the
     # run keeps its clearance
-    res = simulate(course, CEC(course), seed=0)
+    res = simulate(course, course_cec, seed=0)
     assert not is_unsafe(res.metrics) and res.metrics["min_clearance"] > 0.02
     assert is_unsafe(simulate(course, CEC(course, route=False), seed=0).metrics)
 
 
 @pytest.mark.parametrize("seed", [1685, 1923])
-def test_the_speed_reserve_and_reaction_tube_keep_the_former_failures_clear(course, seed):
+def test_the_speed_reserve_and_reaction_tube_keep_the_former_failures_clear(course, course_cec, seed):
     # held-out seeds where the full-speed route with the two-step tube (and no guard of the
     # first step's risk) was unsafe: 1685 at the turn back by the (2.35, 0.95) disc, 1923 at
     # the corridor's entry (benchmarks/results/safety_course2026_cec.md before the speed reserve)
     former = simulate(course, CEC(course, route_speed=1.0, cap_steps=2, guard=0.0), seed=seed).metrics
     assert is_unsafe(former)
-    now = simulate(course, CEC(course), seed=seed).metrics
+    now = simulate(course, course_cec, seed=seed).metrics
     assert not is_unsafe(now) and now["min_clearance"] > 0.03
 
 
@@ -301,17 +307,18 @@ def test_a_run_strays_past_the_bound_by_more_than_the_first_margin():
 
 
 def test_cec_routes_where_its_rehearsal_is_lost():
-    # family map 49 (a tuning map): a circle past four discs and two boxes; the 10-step plan
-    # falls behind (1.36 m a step with seed 0's noise, 0.20 m on the route)
-    sc = random_scenario(49)
+    # family map 40 (a tuning map): no closed gap, but the 10-step plan falls behind (0.32 m
+    # a step with seed 0's noise, 0.14 m on the route)
+    sc = random_scenario(40)
     ctrl = CEC(sc, compiled=False)
+    assert not resolve(sc, CECSettings.make(None, sc)).routed          # routed by its rehearsal, not by a gap
     assert ctrl.design.routed and ctrl.route is not None
-    assert not crosses_closed_gap(sc, ctrl.design.planned[:, :2], float(ctrl.design.margins[:, 0].max()))
+    assert not crosses_closed_gap(sc, ctrl.design.planned[:, :2], ctrl.design.first_margin)
     plain = CEC(sc, compiled=False, route=False)
     assert plain.route is None
     # the rehearsal is the run of REHEARSAL_SEED on the planning model: lost, as strays says
     rehearsal = simulate(sc, plain, seed=REHEARSAL_SEED)
     assert strays(sc, plain.design, rehearsal.states[:, :2])
     run = simulate(sc, ctrl, seed=REHEARSAL_SEED)
-    assert not run.metrics.unsafe
+    assert not run.metrics.unsafe and not strays(sc, ctrl.design, run.states[:, :2])
     assert run.metrics.aligned.error_trans / sc.steps < 0.5 * rehearsal.metrics.aligned.error_trans / sc.steps
