@@ -42,7 +42,7 @@ def course_cec(course) -> CEC:
 
 
 def test_the_route_engages_only_where_a_closed_gap_is_crossed(course):
-    margin = float(CEC(course, horizon=2).design.margins[:, 0].max())
+    margin = CEC(course, horizon=2).design.first_margin
     assert margin == pytest.approx(0.178, abs=1e-3)
     # course2026: the 5 cm gaps between (±1, 0) and (±2.35, ±0.95), and those discs to the
     # side walls (past them), are closed; the figure-eight crosses the first two
@@ -60,7 +60,7 @@ def test_the_route_engages_only_where_a_closed_gap_is_crossed(course):
 
 def test_course2026_route_keeps_the_margin_and_goes_around(course):
     ctrl = CEC(course, horizon=2)
-    route, margin, tube = ctrl.route, float(ctrl.design.margins[:, 0].max()), ctrl.design.margins.max(axis=1)
+    route, margin, tube = ctrl.route, ctrl.design.first_margin, ctrl.design.margins.max(axis=1)
     P = course.period_steps
     assert route.shape == (P, 3)
     ref = ctrl.reference_window(0)[:1]      # the table starts from the route
@@ -178,7 +178,7 @@ def test_a_route_keeps_speed_in_hand_and_a_reaction_time_tube(course):
 
     ctrl = CEC(course, horizon=6)
     assert ctrl.design.routed and ctrl.design.cap_steps == reaction_steps(course) == 5
-    z_sigma = float(ctrl.design.margins[:, 0].max())                  # z·σ_1 (no margin_base)
+    z_sigma = ctrl.design.first_margin                               # z·σ_1 (no margin_base)
     assert ctrl.design.route_speed == pytest.approx(course.v_max - z_sigma / course.dt)
     assert ctrl.design.route_speed == pytest.approx(0.643, abs=1e-3)
     assert ctrl.design.margins[0, 4] > ctrl.design.margins[0, 1]             # the tube grows past two steps
@@ -238,7 +238,7 @@ def test_a_route_whose_nlp_fails_falls_back_to_the_grid_path(course, monkeypatch
     tube, p = ctrl.design.margins.max(axis=1), ctrl.route[:, :2]
     centers, radii = obstacle_arrays(course)
     assert np.all(np.linalg.norm(p[:, None] - centers, axis=-1) - radii >= tube[:4] - 1e-9)
-    assert not crosses_closed_gap(course, p, float(ctrl.design.margins[:, 0].max()))
+    assert not crosses_closed_gap(course, p, ctrl.design.first_margin)
     assert np.all(np.abs(ctrl.route[:, 2]) <= np.pi)
 
 
@@ -296,7 +296,7 @@ def _clear_circle(obstacles=(Disc(center=(2.4, 2.4), radius=0.3),)) -> Scenario:
 def test_a_run_strays_past_the_bound_by_more_than_the_first_margin():
     sc = _clear_circle()
     d = resolve(sc, CECSettings(horizon=2))
-    first = float(d.margins[:, 0].max())
+    first = d.first_margin
     bound = lower_bound(sc, margin=first, cell=LOST_CELL).per_step
     assert bound < 0.05                       # the disc is off the circle: the bound is the grid's snap
     assert not strays(sc, d, _off_reference(0.0))
