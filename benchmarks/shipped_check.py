@@ -1,7 +1,8 @@
 """CEC, GPI and the hybrid on the shipped maps, held-out seeds: unsafe runs, aligned error,
-and the runs a rule can have changed: for CEC and the hybrid the runs in which the guard
-imposed a faster first step on a plan that stood within its first-stage margin (the
-guard's second rule), for GPI those with a step whose mean successor left the grid (where
+and the runs the latest rule can have changed: for CEC and the hybrid those with a solve
+from a cold guess that the primary solver would not have converged within ``max_iter``
+(the first step's, the same in every run of a map, or one after failed warm solves:
+status "restarted"), for GPI those with a step whose mean successor left the grid (where
 the value's extension off the grid enters). Every other run takes the same controls as
 without the rule, seed for seed, since a run is deterministic in its seed.
 
@@ -16,7 +17,6 @@ processes, chunks of 100 seeds.
 from __future__ import annotations
 
 import argparse
-import math
 from multiprocessing import Pool
 
 import numpy as np
@@ -34,23 +34,12 @@ TABLES = {("hybrid", "course2026"): (True,), ("gpi", "course2026"): (False, True
 
 def _chunk(job: tuple[str, str, bool, int, int]) -> list[tuple]:
     """(controller, map, table, seed, unsafe, aligned error, steps the rule can have changed) per seed."""
-    from trajtrack.controllers import CEC, GPI, Hybrid, cec_guard
-    from trajtrack.dynamics import MODELS
-    from trajtrack.problem import segment_is_clear
+    from trajtrack.controllers import CEC, GPI, Hybrid
+    from trajtrack.dynamics import branch_offset
 
     controller, name, table, start, n = job
     sc = load_scenario(name)
     touched = [0]
-    window = cec_guard.Guard.window
-
-    def counted(self, state, u):
-        w = window(self, state, u)
-        if w is not None:   # imposed on a chord that meets nothing: the second rule
-            dx, dy, _ = MODELS[sc.model](float(state[2]), float(u[0]), float(u[1]), sc.dt, math.cos, math.sin)
-            touched[0] += segment_is_clear(sc, (state[0], state[1]), (state[0] + dx, state[1] + dy))
-        return w
-
-    cec_guard.Guard.window = counted
     options = file_options(name, controller) if table else {}
     if controller == "gpi":
         inner = GPI(sc, progress=False, **options)
@@ -59,12 +48,19 @@ def _chunk(job: tuple[str, str, bool, int, int]) -> list[tuple]:
             u = inner(t, x)
             touched[0] += inner._look.windows[10].max() > 0
             return u
+        first = 0
     else:
         ctrl = (CEC if controller == "cec" else Hybrid)(sc, **options)
+        cec = ctrl if controller == "cec" else ctrl.cec
+        x0, ref = np.array(sc.x0, dtype=float), cec.reference_window(0)
+        ref[:, 2] -= branch_offset(ref[0, 2], x0[2])
+        p = np.concatenate([cec.parameters(x0, ref), cec.terminal.parameters(0)])
+        first = int(not cec._solvers[0](cec._cold_guess(x0), p)[2])   # the primary at max_iter, cold
     rows = []
     for seed in range(start, start + n):
-        touched[0] = 0
+        touched[0] = first
         m = simulate(sc, ctrl, seed=seed).metrics
+        touched[0] += m.solver.get("restarted", 0)
         rows.append((controller, name, table, seed, bool(m.unsafe), m.aligned.error_trans, touched[0]))
     return rows
 
@@ -85,7 +81,7 @@ def main() -> None:
     with Pool(2) as pool:
         for chunk in tqdm(pool.imap_unordered(_chunk, jobs), total=len(jobs), desc="chunks"):
             rows += chunk
-    lines = ["# The shipped maps: the guard's second rule (CEC, hybrid) and the value off the grid (GPI)", "",
+    lines = ["# The shipped maps: CEC's cold solves (CEC, hybrid) and the value off the grid (GPI)", "",
              *provenance(), "",
              f"Held-out seeds from {args.seed_start}; library defaults, or the file's table where the map says so. "
              "A run the rule never touched takes the controls it took before the rule, so only the touched runs "

@@ -109,13 +109,13 @@ def test_solver_is_built_once(sc):
 
 
 def test_iteration_cap_is_retried_with_other_solver(sc):
-    r = simulate(sc, CEC(sc, max_iter=1), seed=0, steps=20)
-    assert r.metrics["solver"] == {"ok": 0, "retried": 20, "capped": 0, "guarded": 0, "fallback_plan": 0, "fallback_safe": 0}
+    r = simulate(sc, CEC(sc, max_iter=1, cold_max_iter=0), seed=0, steps=20)
+    assert r.metrics["solver"] == {"ok": 0, "retried": 20, "capped": 0, "guarded": 0, "restarted": 0, "fallback_plan": 0, "fallback_safe": 0}
     assert r.metrics["collisions"] == 0
 
 
 def test_no_plan_means_safe_stop(sc):
-    r = simulate(sc, CEC(sc, max_iter=1, retry_max_iter=1), seed=0, steps=8)
+    r = simulate(sc, CEC(sc, max_iter=1, retry_max_iter=1, cold_max_iter=0), seed=0, steps=8)
     assert r.metrics["solver"]["fallback_safe"] == 8
     assert np.all(r.controls[:, 0] == 0.0)
     assert np.all(np.abs(r.controls[:, 1]) > 0)  # turning toward the reference

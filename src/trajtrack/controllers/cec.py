@@ -5,9 +5,10 @@ The noise-free T-step problem is a multiple-shooting NLP built once (SX, exact H
 warm-started from the previous solution shifted one step. Each step runs one chain, every
 link of which returns a control and its status or passes: the primary solver (resumed once
 at its iteration cap, restarted from a neutral guess where the solution uses slack, its
-first step guarded), the other solver ("retried"), the previous plan shifted one step
-("fallback_plan"), a safe control ("fallback_safe", after which the next solve starts
-cold).
+first step guarded; from a cold guess, the primary at ``cold_max_iter`` instead), the other
+solver ("retried"), the primary at ``cold_max_iter`` from a cold guess ("restarted"), the
+previous plan shifted one step ("fallback_plan"), a safe control ("fallback_safe", after
+which the next solve starts cold).
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ from .terminal import QuadraticTerminal, TerminalCost
 
 REHEARSAL_SEED = 0     # the noise seed of the rehearsal that decides a route "auto" (a tuning seed)
 REHEARSAL_STEPS = 500  # its most steps (a longer run is rehearsed in part)
-NLP_FIELDS = ("_solvers", "_bounds", "_first_rows", "objective", "_n_p")   # what _build makes
+NLP_FIELDS = ("_solvers", "_n_warm", "_bounds", "_first_rows", "objective", "_n_p")   # what _build makes
 
 
 class Plan(NamedTuple):
@@ -70,7 +71,7 @@ class CEC(Controller):
     """
 
     name = "cec"
-    statuses = ("ok", "retried", "capped", "guarded", "fallback_plan", "fallback_safe")
+    statuses = ("ok", "retried", "capped", "guarded", "restarted", "fallback_plan", "fallback_safe")
     settings_type = CECSettings
     tuning_space = {"horizon": ("randint", 5, 21)}
 
@@ -147,7 +148,8 @@ class CEC(Controller):
     def _build(self) -> None:
         """Build the NLP and its solvers (:func:`~trajtrack.controllers.cec_problem.build`)."""
         problem = build(self.settings, self.scenario, self.design, self.weights, self.layout, self.terminal)
-        self._solvers, self._bounds, self.compiled = problem.solvers, problem.bounds, problem.compiled
+        self._solvers, self._n_warm, self._bounds = problem.solvers, problem.n_warm, problem.bounds
+        self.compiled = problem.compiled
         self._first_rows, self.objective, self._n_p = problem.first_rows, problem.objective, problem.n_p
         self.n_builds += 1
 
@@ -181,14 +183,11 @@ class CEC(Controller):
         self.plan: Plan | None = None
 
     def _shifted_guess(self, state: np.ndarray) -> np.ndarray:
-        """The stored solution shifted one stage, its last stage rolled forward, x_0 = state.
-
-        Without one (cold start): every x_k = state, controls mid-range, slack 0.5 m².
-        """
-        L, sc = self.layout, self.scenario
+        """The stored solution shifted one stage, its last stage rolled forward, x_0 = state
+        (without one, :meth:`_cold_guess`)."""
         if self._guess is None:
-            mid = 0.5 * (sc.u_min + sc.u_max)
-            return L.uniform(state, mid[0], mid[1], 0.5)
+            return self._cold_guess(state)
+        L, sc = self.layout, self.scenario
         old, T = self._guess, L.horizon
         g = np.empty(L.size)
         g[:L.size - L.stride] = old[L.stride:]
@@ -199,6 +198,11 @@ class CEC(Controller):
         theta -= branch_offset(theta[0], state[2])
         g[:3] = state
         return g
+
+    def _cold_guess(self, state: np.ndarray) -> np.ndarray:
+        """A cold start: every x_k = state, controls mid-range, slack 0.5 m²."""
+        mid = 0.5 * (self.scenario.u_min + self.scenario.u_max)
+        return self.layout.uniform(state, mid[0], mid[1], 0.5)
 
     def __call__(self, t: int, state: np.ndarray) -> np.ndarray:
         if self.settings.rebuild_every_step:
@@ -211,7 +215,12 @@ class CEC(Controller):
         ref[:, 2] -= branch_offset(ref[0, 2], state[2])
         guess = self._shifted_guess(state)
         p = np.concatenate([self.parameters(state, ref), self.terminal.parameters(t)])
-        chain = [lambda i=i: self._solved(i, state, guess, p) for i in range(len(self._solvers))]
+        warm, cold = list(range(self._n_warm)), self._solvers[self._n_warm:]
+        if self._guess is None and cold:           # a cold start: the cold solver stands for the primary
+            warm[0] = self._n_warm
+        chain = [lambda i=i: self._solved(i, state, guess, p) for i in warm]
+        if self._guess is not None and cold:
+            chain.append(lambda: self._restarted(state, p))
         for link in (*chain, lambda: self._previous_plan(state, guess), lambda: self._safe_stop(state, ref[0])):
             u, status = link()
             if u is not None:
@@ -234,11 +243,16 @@ class CEC(Controller):
                 sol = alt
         if sol is None:
             return None, ""
-        status = "capped" if capped else ("ok" if i == 0 else "retried")
+        status = "capped" if capped else ("retried" if 0 < i < self._n_warm else "ok")
         w, guarded = self.guard.guarded(state, sol[0], self.layout, self._bounds,
                                         lambda guess: self._solve(solver, guess, p)[0])
         self._accept(w)
         return self.plan.controls[0].copy(), "guarded" if guarded else status
+
+    def _restarted(self, state: np.ndarray, p: np.ndarray) -> tuple[np.ndarray | None, str]:
+        """The warm solves failed: the cold solver's link from a cold guess (:meth:`_cold_guess`)."""
+        u, _ = self._solved(self._n_warm, state, self._cold_guess(state), p)
+        return (None, "") if u is None else (u, "restarted")
 
     def _previous_plan(self, state: np.ndarray, guess: np.ndarray) -> tuple[np.ndarray | None, str]:
         """No solver succeeded: the previous plan shifted one more step, its speed within the

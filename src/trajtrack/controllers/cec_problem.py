@@ -26,12 +26,15 @@ from .terminal import QuadraticTerminal, TerminalCost
 
 @dataclass(frozen=True, eq=False)
 class Problem:
-    """A built NLP: ``solvers`` (primary first), ``bounds`` [lbx, ubx, lbg, ubg] shared by
-    them (the guard bounds v_0 in place), ``first_rows(w, p)`` (stage 0's gap and path rows),
+    """A built NLP: ``solvers`` (the primary, the retry's, then the cold solver: the
+    primary's at ``cold_max_iter``, where that exceeds ``max_iter``), ``n_warm`` the first of
+    them solved from a warm guess, ``bounds`` [lbx, ubx, lbg, ubg] shared by them (the guard
+    bounds v_0 in place), ``first_rows(w, p)`` (stage 0's gap and path rows),
     ``objective(w, p)``, ``n_p`` the stages' parameters and ``compiled`` whether the primary
     solver runs compiled code."""
 
     solvers: list[Solver]
+    n_warm: int
     bounds: list[np.ndarray]
     first_rows: ca.Function
     objective: ca.Function
@@ -120,17 +123,21 @@ def build_problem(s: CECSettings, sc: Scenario, d: CECDesign, weights: Weights, 
     terminal.prepare(d.compiled)
     nlp = terminal.problem(w, p, J, ca.vertcat(*rows), e_T, quadratic, weights.gamma ** T)
     bounds = [*variable_bounds(sc, layout), np.array(lbg, dtype=float), np.array(ubg, dtype=float)]
-    solvers, compiled = _solvers(s, d, nlp, eq, bounds)
-    return Problem(solvers, bounds, ca.Function("first_rows", [w, p], [first]),
+    solvers, n_warm, compiled = _solvers(s, d, nlp, eq, bounds)
+    return Problem(solvers, n_warm, bounds, ca.Function("first_rows", [w, p], [first]),
                    ca.Function("objective", [nlp["x"], nlp["p"]], [nlp["f"]]), p.numel(), compiled)
 
 
 def _solvers(s: CECSettings, d: CECDesign, nlp: dict, eq: list[bool],
-             bounds: list[np.ndarray]) -> tuple[list[Solver], bool]:
-    """The solvers of ``nlp`` (``s.solver``, then the other with ``retry``), compiled when
-    the design says so and the problem is SX; whether the primary runs compiled code."""
+             bounds: list[np.ndarray]) -> tuple[list[Solver], int, bool]:
+    """The solvers of ``nlp`` (``s.solver``, then the other with ``retry``, then ``s.solver``
+    at ``cold_max_iter`` where that exceeds ``max_iter``), compiled when the design says so
+    and the problem is SX; how many are warm; whether the primary runs compiled code."""
     names = [s.solver] + ([n for n in SOLVERS if n != s.solver] if s.retry else [])
-    caps = [s.max_iter, s.retry_max_iter]
+    caps = [s.max_iter, s.retry_max_iter][:len(names)]
+    n_warm = len(names)
+    if s.cold_max_iter > s.max_iter:
+        names, caps = [*names, s.solver], [*caps, s.cold_max_iter]
     expand = isinstance(nlp["x"], ca.SX)
     options = [solver_options(n, cap, eq, expand) for n, cap in zip(names, caps)]
     functions = [ca.nlpsol(f"cec_{n}", n, nlp, opts) for n, opts in zip(names, options)]
@@ -139,7 +146,7 @@ def _solvers(s: CECSettings, d: CECDesign, nlp: dict, eq: list[bool],
         built = compiled_solvers(functions, names, options, strict=s.compiled is True)
         compiled = built[0] is not functions[0]
         functions = built
-    return [Solver(f, bounds) for f in functions], compiled
+    return [Solver(f, bounds) for f in functions], n_warm, compiled
 
 
 def variable_bounds(sc: Scenario, layout: Layout) -> tuple[np.ndarray, np.ndarray]:

@@ -89,6 +89,9 @@ class CECSettings(Settings):
     """Use a primary solve stopped at ``max_iter`` when its first step is clear (status "capped")."""
     resume: bool = True
     """Continue a primary solve stopped at ``max_iter`` once from where it stopped."""
+    cold_max_iter: int = 300
+    """The primary solver's iteration cap from a cold guess: at the first step and after a safe stop, and where both
+    warm solves failed, before the previous plan (status "restarted"); at most ``max_iter``: none of these."""
     guard: float = 3.0
     """κ (0: off, else ≥ 1): where the noise-free chord of the plan's first step meets an obstacle or leaves the
     workspace and its risk bound exceeds max(ε, κ × the least over a grid of speeds), solve again with v_0 bounded
@@ -141,6 +144,7 @@ class CECSettings(Settings):
             route=auto_or(self.route, "route", check.boolean),
             max_iter=check.integer("max_iter", self.max_iter, 1, MAX_ITER),
             retry_max_iter=check.integer("retry_max_iter", self.retry_max_iter, 1, MAX_ITER),
+            cold_max_iter=check.integer("cold_max_iter", self.cold_max_iter, 0, MAX_ITER),
             obstacle_form=check.one_of("obstacle_form", self.obstacle_form, OBSTACLE_FORMS),
             slack_weight=check.number("slack_weight", self.slack_weight, 0.0, check.MOST_WEIGHT, low_open=True,
                                       what=f"a weight in (0, {check.MOST_WEIGHT:g}]"),
