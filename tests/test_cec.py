@@ -114,6 +114,29 @@ def test_iteration_cap_is_retried_with_other_solver(sc):
     assert r.metrics["collisions"] == 0
 
 
+def test_a_cold_start_is_solved_at_the_cold_cap(sc):
+    x0 = np.array(sc.x0, dtype=float)
+    short, long_primary = CEC(sc, max_iter=3), CEC(sc, max_iter=300, cold_max_iter=0)
+    u = short(0, x0)
+    assert short.status == "ok"                            # 3 iterations would not do: see below
+    np.testing.assert_array_equal(u, long_primary(0, x0))  # the same solver from the same cold guess
+    np.testing.assert_array_equal(short.plan.states, long_primary.plan.states)
+    without = CEC(sc, max_iter=3, cold_max_iter=0)
+    without(0, x0)
+    assert without.status != "ok"
+
+
+def test_failed_warm_solves_restart_from_a_cold_guess(sc):
+    r = simulate(sc, CEC(sc, max_iter=1, retry_max_iter=1), seed=0, steps=6)
+    assert r.status == ("ok",) + ("restarted",) * 5 and r.metrics["collisions"] == 0
+    c, cold = CEC(sc, max_iter=1, retry_max_iter=1), CEC(sc, max_iter=300, cold_max_iter=0)
+    c(0, r.states[0])
+    u = c(1, r.states[1])
+    assert c.status == "restarted"
+    np.testing.assert_array_equal(u, cold(1, r.states[1]))     # the cold solver from a cold guess
+    np.testing.assert_array_equal(r.controls[1], u)
+
+
 def test_no_plan_means_safe_stop(sc):
     r = simulate(sc, CEC(sc, max_iter=1, retry_max_iter=1, cold_max_iter=0), seed=0, steps=8)
     assert r.metrics["solver"]["fallback_safe"] == 8
@@ -171,7 +194,7 @@ def test_weights(sc):
 
 @pytest.mark.parametrize("option, value", [
     ("horizon", 0), ("horizon", 2.5), ("horizon", True), ("solver", "snopt"), ("weights", "heavy"),
-    ("margin", -0.1), ("margin", math.nan), ("max_iter", 0), ("retry_max_iter", -3), ("retry", "yes"),
+    ("margin", -0.1), ("margin", math.nan), ("max_iter", 0), ("retry_max_iter", -3), ("cold_max_iter", -1), ("retry", "yes"),
     ("terminal_weight", -1.0), ("nose", -0.2), ("lag", -0.5), ("slack_weight", 0.0), ("soft", 1), ("rebuild_every_step", None),
     ("obstacle_form", "cubic"), ("restart", 0),
 ])
