@@ -27,8 +27,8 @@ from .terminal import QuadraticTerminal, TerminalCost
 @dataclass(frozen=True, eq=False)
 class Problem:
     """A built NLP: ``solvers`` (the primary, the retry's, then the cold solver: the
-    primary's at ``cold_max_iter``, where that exceeds ``max_iter``), ``n_warm`` the first of
-    them solved from a warm guess, ``bounds`` [lbx, ubx, lbg, ubg] shared by them (the guard
+    primary's at ``cold_max_iter``, where that exceeds ``max_iter``), ``n_warm`` how many of
+    them (from the first) solve from a warm guess, ``bounds`` [lbx, ubx, lbg, ubg] shared by them (the guard
     bounds v_0 in place), ``first_rows(w, p)`` (stage 0's gap and path rows),
     ``objective(w, p)``, ``n_p`` the stages' parameters and ``compiled`` whether the primary
     solver runs compiled code."""
