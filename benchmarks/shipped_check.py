@@ -35,7 +35,6 @@ TABLES = {("hybrid", "course2026"): (True,), ("gpi", "course2026"): (False, True
 def _chunk(job: tuple[str, str, bool, int, int]) -> list[tuple]:
     """(controller, map, table, seed, unsafe, aligned error, steps the rule can have changed) per seed."""
     from trajtrack.controllers import CEC, GPI, Hybrid
-    from trajtrack.dynamics import branch_offset
 
     controller, name, table, start, n = job
     sc = load_scenario(name)
@@ -52,9 +51,8 @@ def _chunk(job: tuple[str, str, bool, int, int]) -> list[tuple]:
     else:
         ctrl = (CEC if controller == "cec" else Hybrid)(sc, **options)
         cec = ctrl if controller == "cec" else ctrl.cec
-        x0, ref = np.array(sc.x0, dtype=float), cec.reference_window(0)
-        ref[:, 2] -= branch_offset(ref[0, 2], x0[2])
-        p = np.concatenate([cec.parameters(x0, ref), cec.terminal.parameters(0)])
+        x0 = np.array(sc.x0, dtype=float)
+        _, p = cec._step_parameters(0, x0)
         first = int(not cec._solvers[0](cec._cold_guess(x0), p)[2])   # the primary at max_iter, cold
     rows = []
     for seed in range(start, start + n):

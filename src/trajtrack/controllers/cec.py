@@ -204,17 +204,22 @@ class CEC(Controller):
         mid = 0.5 * (self.scenario.u_min + self.scenario.u_max)
         return self.layout.uniform(state, mid[0], mid[1], 0.5)
 
+    def _step_parameters(self, t: int, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Step t's reference window (T+1, 3), its headings on the branch of ``state``'s, and
+        the NLP's parameters there (:meth:`parameters`, then the terminal cost's)."""
+        ref = self.reference_window(t)
+        ref[:, 2] -= branch_offset(ref[0, 2], state[2])
+        return ref, np.concatenate([self.parameters(state, ref), self.terminal.parameters(t)])
+
     def __call__(self, t: int, state: np.ndarray) -> np.ndarray:
         if self.settings.rebuild_every_step:
             self._build()
         state = np.asarray(state, dtype=float)
-        ref = self.reference_window(t)
         if not np.all(np.isfinite(state)):        # nothing to plan from: stand still
             self.status = "fallback_safe"
-            return safe_control(self.scenario, state, ref[0])
-        ref[:, 2] -= branch_offset(ref[0, 2], state[2])
+            return safe_control(self.scenario, state, self.reference_window(t)[0])
+        ref, p = self._step_parameters(t, state)
         guess = self._shifted_guess(state)
-        p = np.concatenate([self.parameters(state, ref), self.terminal.parameters(t)])
         warm, cold = list(range(self._n_warm)), self._solvers[self._n_warm:]
         if self._guess is None and cold:           # a cold start: the cold solver stands for the primary
             warm[0] = self._n_warm
