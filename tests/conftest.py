@@ -6,6 +6,12 @@ import pytest
 
 # before any test module imports ray (Ray 2.61 reads it on import; see cluster.import_ray)
 os.environ.setdefault("RAY_AUTH_MODE", "disabled")
+# before numba is imported: with a pytest-xdist process per core, each process's share of
+# the cores as its Numba threads (parallel kernels across processes would only contend);
+# tests/test_gpi.py runs the parallel kernels on two threads in a process of their own
+if "PYTEST_XDIST_WORKER_COUNT" in os.environ:
+    os.environ.setdefault("NUMBA_NUM_THREADS",
+                          str(max(1, (os.cpu_count() or 1) // int(os.environ["PYTEST_XDIST_WORKER_COUNT"]))))
 
 from trajtrack import Scenario
 from trajtrack.controllers import CEC

@@ -4,6 +4,9 @@ the controller. Small grids and short reference periods keep this fast."""
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +17,7 @@ from hypothesis import strategies as st
 from trajtrack import ConfigError, Obstacle, Scenario, Weights, simulate
 from trajtrack.controllers import GPI, REGISTRY
 from trajtrack.controllers.gpi import Grid, PRESETS, Solution, build_model, cost_vector, solve_policy, transition_matrix
+from trajtrack.controllers.gpi import windows
 from trajtrack.controllers.gpi.kernels import NumbaKernel, NumpyKernel
 from trajtrack.controllers.gpi.model import auto_margin, auto_penalty
 from trajtrack.controllers.gpi.windows import axis_weights
@@ -103,6 +107,22 @@ def test_interp_weights_are_the_expected_hat_weights_of_the_clamped_noisy_mean(s
             np.add.at(expected, cell + 1, p * frac)
         np.testing.assert_allclose(w[:cnt], expected, atol=1e-6)
         assert np.all(w[cnt:] == 0)
+
+
+def test_many_means_are_windowed_in_parallel_blocks_as_one_at_a_time():
+    """Over SERIAL_BELOW means the windows come from parallel blocks (the last one partial):
+    each mean's window is the one it gets alone, on this thread."""
+    rng = np.random.default_rng(11)
+    nodes = np.cumsum(rng.uniform(0.02, 0.4, 15)) - 2.0
+    mu = rng.uniform(nodes[0] - 0.3, nodes[-1] + 0.3, (3, windows.SERIAL_BELOW - 5))   # 3 blocks, the last partial
+    many = axis_weights(mu, nodes, 0.1, "interp")
+    K = many.w.shape[-1]
+    for idx in [(0, 0), (0, windows.SERIAL_BELOW - 6), (1, 0), (2, windows.SERIAL_BELOW - 6)] + \
+            [tuple(i) for i in rng.integers(0, mu.shape, (60, 2))]:
+        one = axis_weights(mu[idx][None], nodes, 0.1, "interp")
+        assert (many.lo[idx], many.cnt[idx]) == (one.lo[0], one.cnt[0])
+        np.testing.assert_array_equal(many.w[idx][:one.w.shape[1]], one.w[0])
+        assert not many.w[idx][one.w.shape[1]:K].any()
 
 
 def test_gaussian_weights_are_the_three_nearest_likelihoods_with_the_border_mass_merged():
@@ -223,6 +243,32 @@ def test_solution_satisfies_bellman(short, backend):
     s = sol.stats
     assert s["sweeps"]["improve"] >= 2 and s["residuals"][-1]["changed"] == 0
     assert s["time_s"]["solve"] > 0 and s["memory_bytes"]["explicit_tensor"] > s["memory_bytes"]["tables"]
+
+
+PARALLEL_SOLVE = """
+import sys
+import numpy as np
+from trajtrack import Scenario
+from trajtrack.controllers.gpi import solve_policy
+from trajtrack.references import Lissajous
+sol = solve_policy(Scenario(reference=Lissajous(period=5.0)), cache=False, progress=False)
+np.savez(sys.argv[1], V=sol.V, policy=sol.policy)
+"""
+
+
+def test_numba_threads_change_no_bit_of_the_solution(short, tmp_path):
+    """The default grid's windows (in parallel blocks) and backups (prange over θ̃ nodes)
+    on another number of Numba threads, in a process of its own: the same V and policy."""
+    import numba
+
+    threads = 1 if numba.config.NUMBA_NUM_THREADS > 1 else 2
+    env = {**os.environ, "NUMBA_NUM_THREADS": str(threads)}
+    subprocess.run([sys.executable, "-c", PARALLEL_SOLVE, str(tmp_path / "other.npz")], env=env, check=True,
+                   timeout=300)
+    here = solve_policy(short, cache=False, progress=False)
+    with np.load(tmp_path / "other.npz") as other:
+        np.testing.assert_array_equal(other["policy"], here.policy)
+        np.testing.assert_array_equal(other["V"], here.V)
 
 
 def test_value_iteration_and_gpi_agree(short):

@@ -73,19 +73,21 @@ class Shape:
 
     def segment_distance(self, a: np.ndarray, b: np.ndarray, grow: float = 0.0) -> np.ndarray:
         """Least signed distance (m) along each segment a → b (..., 2) -> (...): a
-        golden-section search of the distance, convex along a segment."""
+        golden-section search of the distance, convex along a segment (both of a step's
+        points in one call of :meth:`distance`)."""
         a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
         a, b = np.broadcast_arrays(a, b)
 
-        def f(tau: np.ndarray) -> np.ndarray:
-            return self.distance(a + tau[..., None] * (b - a), grow)
+        def f(*taus: np.ndarray) -> np.ndarray:
+            return self.distance(a + np.stack(taus)[..., None] * (b - a), grow)
 
         lo, hi, g = np.zeros(a.shape[:-1]), np.ones(a.shape[:-1]), (math.sqrt(5.0) - 1.0) / 2.0
         for _ in range(GOLDEN_STEPS):
             m1, m2 = hi - g * (hi - lo), lo + g * (hi - lo)
-            left = f(m1) < f(m2)
+            d1, d2 = f(m1, m2)
+            left = d1 < d2
             hi, lo = np.where(left, m2, hi), np.where(left, lo, m1)
-        return np.minimum.reduce([f(np.zeros_like(lo)), f(np.ones_like(lo)), f(0.5 * (lo + hi))])
+        return np.min(f(np.zeros_like(lo), np.ones_like(lo), 0.5 * (lo + hi)), axis=0)
 
     def segment_meets(self, a: tuple[float, float], b: tuple[float, float], grow: float = 0.0) -> bool:
         """Whether one segment a → b meets the grown shape (:meth:`segment_distance` < 0)."""

@@ -121,24 +121,48 @@ def interp_window(mu, nodes, sigma, w, row):
     return lo, cnt, uncertain
 
 
-@nb.njit(parallel=True, cache=True)
-def _interp_spans(mu, nodes, sigma, lo, cnt):
-    for q in nb.prange(mu.shape[0]):
+SERIAL_BELOW = 2048    # means: fewer are windowed on the calling thread (a parallel launch costs more)
+
+
+@nb.njit(cache=True)
+def _interp_spans(mu, nodes, sigma, lo, cnt, a, b):
+    """lo, cnt of the "interp" windows of the means mu[a:b]."""
+    for q in range(a, b):
         lo[q], cnt[q], _ = interp_span(mu[q], nodes, sigma)
 
 
-@nb.njit(parallel=True, cache=True)
-def _interp_weights(mu, nodes, sigma, lo, cnt, w):
-    for q in nb.prange(mu.shape[0]):
+@nb.njit(cache=True)
+def _interp_weights(mu, nodes, sigma, lo, cnt, w, a, b):
+    """The "interp" weights of the means mu[a:b] over their windows into w[a:b]."""
+    for q in range(a, b):
         interp_fill(mu[q], nodes, sigma, lo[q], cnt[q], w, q)
 
 
+@nb.njit(parallel=True, cache=True)
+def _interp_spans_parallel(mu, nodes, sigma, lo, cnt, a, b):
+    """:func:`_interp_spans` in blocks of SERIAL_BELOW means, in parallel."""
+    for c in nb.prange((b - a + SERIAL_BELOW - 1) // SERIAL_BELOW):
+        _interp_spans(mu, nodes, sigma, lo, cnt, a + c * SERIAL_BELOW, min(b, a + (c + 1) * SERIAL_BELOW))
+
+
+@nb.njit(parallel=True, cache=True)
+def _interp_weights_parallel(mu, nodes, sigma, lo, cnt, w, a, b):
+    """:func:`_interp_weights` in blocks of SERIAL_BELOW means, in parallel."""
+    for c in nb.prange((b - a + SERIAL_BELOW - 1) // SERIAL_BELOW):
+        _interp_weights(mu, nodes, sigma, lo, cnt, w, a + c * SERIAL_BELOW, min(b, a + (c + 1) * SERIAL_BELOW))
+
+
 def _interp_window(mu: np.ndarray, nodes: np.ndarray, sigma: float) -> Factor:
-    flat = mu.reshape(-1)
+    """The "interp" windows of means mu (any shape): in parallel blocks, or on this thread
+    for at most SERIAL_BELOW means; the same windows either way."""
+    flat, sigma = mu.reshape(-1), float(sigma)
+    n = flat.shape[0]
+    spans, weights = ((_interp_spans, _interp_weights) if n <= SERIAL_BELOW
+                      else (_interp_spans_parallel, _interp_weights_parallel))
     lo, cnt = np.empty(flat.shape, dtype=np.int32), np.empty(flat.shape, dtype=np.int32)
-    _interp_spans(flat, nodes, float(sigma), lo, cnt)
+    spans(flat, nodes, sigma, lo, cnt, 0, n)
     w = np.zeros(flat.shape + (int(cnt.max()),))
-    _interp_weights(flat, nodes, float(sigma), lo, cnt, w)
+    weights(flat, nodes, sigma, lo, cnt, w, 0, n)
     return Factor(lo.reshape(mu.shape), cnt.reshape(mu.shape), w.reshape(mu.shape + w.shape[-1:]))
 
 
