@@ -3,6 +3,7 @@ the controller. Small grids and short reference periods keep this fast."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import subprocess
@@ -24,6 +25,7 @@ from trajtrack.controllers.gpi.windows import axis_weights
 from trajtrack.controllers.gpi.settings import SolverSettings
 from trajtrack.dynamics import advance, error_step, to_error, wrap
 from trajtrack.problem import escape_direction, segment_clearance
+from trajtrack.shapes import Box
 from trajtrack.references import Circle, Lissajous
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -175,13 +177,18 @@ def test_auto_penalty_option():
 
 
 def test_auto_margin_is_the_chord_dip_plus_one_and_a_half_sigma():
-    """margin="auto" = √(R_min² + (v_max·Δ)²/4) − R_min + 1.5·max(σ_x, σ_y), R_min the smallest
-    inflated radius: discs 0.3 and 0.7 m, robot 0.2 m, so R_min = 0.5; a 0.6 m step
-    (1.2 m/s × 0.5 s); σ = (0.04, 0.06): √(0.25 + 0.09) − 0.5 + 0.09 = 0.173095..."""
+    """margin="auto" = the most step_dip of the obstacles + 1.5·max(σ_x, σ_y): discs 0.3 and
+    0.7 m, robot 0.2 m, so the smaller's √(R² + (v_max·Δ)²/4) − R with R = 0.5; a 0.6 m step
+    (1.2 m/s × 0.5 s); σ = (0.04, 0.06): √(0.25 + 0.09) − 0.5 + 0.09 = 0.173095...; a box
+    beside them dips more (its corners are rounded by the robot's radius only)."""
     sc = Scenario(obstacles=(Obstacle((0.0, 0.0), 0.3), Obstacle((2.0, 2.0), 0.7)), robot_radius=0.2,
                   v_max=1.2, dt=0.5, sigma=(0.04, 0.06, 0.004))
     assert auto_margin(sc) == pytest.approx(math.sqrt(0.25 + 0.09) - 0.5 + 0.09)
     assert auto_margin(Scenario(obstacles=())) == pytest.approx(0.06)     # no discs: 1.5 σ
+    box = Box((-1.5, 1.5), (0.8, 0.6), 0.4)                            # past its corners: less than a point's
+    boxed = dataclasses.replace(sc, obstacles=(*sc.obstacles, box))
+    assert auto_margin(boxed) == pytest.approx(box.step_dip(0.6, 0.2) + 0.09)
+    assert auto_margin(boxed) > auto_margin(sc) and box.step_dip(0.6, 0.2) < math.sqrt(0.04 + 0.09) - 0.2
     auto = build_model(sc, PRESETS["default"], "gaussian", collision_penalty=7.0, margin="auto")
     fixed = build_model(sc, PRESETS["default"], "gaussian", collision_penalty=7.0, margin=auto_margin(sc))
     np.testing.assert_array_equal(auto.penalty, fixed.penalty)

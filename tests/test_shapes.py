@@ -180,6 +180,64 @@ def test_mujoco_geoms_of_every_shape():
     assert model.nmesh == 1 and 'type="box"' in xml and 'euler="0 0 0.3"' in xml
 
 
+def _touching_step_clearances(shape: Shape, step: float, grow: float, n: int = 6000) -> np.ndarray:
+    """The clearance of the nearer end of each random step (length up to ``step``, near the
+    shape) that touches the shape grown by ``grow``."""
+    rng = np.random.default_rng(0)
+    x0, x1, y0, y1 = shape.bounds(grow + step)
+    a = np.column_stack([rng.uniform(x0, x1, n), rng.uniform(y0, y1, n)])
+    t = rng.uniform(0.0, 2 * math.pi, n)
+    b = a + rng.uniform(0.0, step, n)[:, None] * np.column_stack([np.cos(t), np.sin(t)])
+    touch = shape.segment_distance(a, b, grow) <= 0
+    return np.minimum(shape.distance(a[touch], grow), shape.distance(b[touch], grow))
+
+
+def _witness(shape: Shape, step: float, grow: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """The step that reaches step_dip, where it is exact: tangent to a disc, or to a box's
+    corner arc and square to its diagonal (None where a box takes a point's bound)."""
+    half = 0.5 * step
+    if isinstance(shape, Disc):
+        c, r = np.asarray(shape.center), shape.radius + grow
+        return c + (r, -half), c + (r, half)
+    if half <= grow or (half - grow) * math.sqrt(0.5) > min(shape.size):
+        return None
+    hx, hy = 0.5 * shape.size[0], 0.5 * shape.size[1]
+    u, v = np.array([1.0, 1.0]) / math.sqrt(2), np.array([-1.0, 1.0]) / math.sqrt(2)
+    rot = np.array([[math.cos(shape.angle), -math.sin(shape.angle)], [math.sin(shape.angle), math.cos(shape.angle)]])
+    return tuple(rot @ (np.array([hx, hy]) + grow * u + side * half * v) + np.asarray(shape.center)
+                 for side in (-1, 1))
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.one_of(boxes, st.builds(Disc, st.tuples(coord, coord), st.floats(0.05, 1.0))),
+       st.floats(0.05, 1.2), st.floats(0.0, 0.3))
+def test_a_shapes_step_dip_bounds_how_far_both_ends_of_a_touching_step_lie(shape, step, grow):
+    """No step up to ``step`` long that touches the grown shape has both ends farther than
+    step_dip (random steps), never more than a point's bound; where it is exact, one step
+    reaches it (it touches, and its nearer end lies step_dip away)."""
+    dip = shape.step_dip(step, grow)
+    assert 0.0 <= dip <= math.sqrt(grow ** 2 + step ** 2 / 4) - grow + 1e-12
+    assert np.all(_touching_step_clearances(shape, step, grow) <= dip + 1e-9)
+    witness = _witness(shape, step, grow)
+    if witness is not None:
+        a, b = witness
+        assert float(shape.segment_distance(a, b, grow)) <= 1e-9
+        assert min(float(shape.distance(a, grow)), float(shape.distance(b, grow))) == pytest.approx(dip, abs=1e-9)
+
+
+def test_a_boxs_step_dip_is_less_than_its_corners_as_points_and_a_users_shape_keeps_the_discs():
+    """A right-angled corner lets a step dip (step/2)·cos 45° past it, not a point's step/2;
+    a box too small for that (sides under (step/2)·cos 45°) and a user's shape without its
+    own take a disc's bound of their corner radius, which no random touching step exceeds."""
+    assert Box((0.0, 0.0), (0.8, 0.6)).step_dip(0.5) == pytest.approx(0.25 * math.sqrt(0.5))
+    assert Box((0.0, 0.0), (0.8, 0.6)).step_dip(0.5, 0.1) == pytest.approx(0.35 * math.sqrt(0.5) - 0.1)
+    assert Box((0.0, 0.0), (1.0, 0.1)).step_dip(0.5) == pytest.approx(0.25)
+    assert Box((0.0, 0.0), (0.8, 0.6)).step_dip(0.5, 0.3) == pytest.approx(math.sqrt(0.09 + 0.0625) - 0.3)
+    hexagon = Hexagon((0.3, -0.2), 0.8)
+    assert hexagon.step_dip(0.5, 0.1) == pytest.approx(math.sqrt(0.01 + 0.0625) - 0.1)
+    assert np.all(_touching_step_clearances(hexagon, 0.5, 0.1) <= hexagon.step_dip(0.5, 0.1) + 1e-9)
+
+
 # ---------------------------------------------------------------- a user's own shape
 @register_shape
 @dataclasses.dataclass(frozen=True)

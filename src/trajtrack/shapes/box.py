@@ -91,6 +91,16 @@ class Box(Shape):
         return any(point_segment_gap(cx, cy, (ax, ay), (bx, by)) < grow
                    for cx, cy in ((-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)))
 
+    def step_dip(self, step: float, grow: float = 0.0) -> float:
+        """:meth:`Shape.step_dip`: past a right-angled corner rounded by ``grow``, exactly
+        (grow + step/2)·cos 45° − grow (the step tangent to the corner's arc, square to its
+        diagonal), where step/2 > grow and the sides run at least (step/2 − grow)·cos 45° from
+        the corner; else the bound of a point grown by ``grow``."""
+        half = 0.5 * step
+        if half <= grow or (half - grow) * math.sqrt(0.5) > min(self.size):
+            return super().step_dip(step, grow)
+        return (grow + half) * math.sqrt(0.5) - grow
+
     def outline(self) -> np.ndarray:
         hx, hy = 0.5 * self.size[0], 0.5 * self.size[1]
         local = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]])

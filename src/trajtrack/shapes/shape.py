@@ -93,6 +93,14 @@ class Shape:
         """Whether one segment a → b meets the grown shape (:meth:`segment_distance` < 0)."""
         return bool(self.segment_distance(np.asarray(a, dtype=float), np.asarray(b, dtype=float), grow) < 0)
 
+    def step_dip(self, step: float, grow: float = 0.0) -> float:
+        """How far (m) from the shape grown by ``grow`` both ends of a straight step of length
+        at most ``step`` (m) can lie while the step touches it, at most: √(R² + step²/4) − R,
+        R = corner_radius + grow (each point of the grown outline lies on a disc of radius R
+        inside it; exact for a disc)."""
+        r = self.corner_radius + grow
+        return float(np.sqrt(r ** 2 + step ** 2 / 4) - r)
+
     def hit_probability(self, mean: np.ndarray, sigma: float, grow: float = 0.0) -> np.ndarray:
         """An upper bound on P(q in the grown shape), q ~ N(mean, σ²I₂), mean (..., 2): the
         half-plane of the nearest point, Φ(−d/σ) (1 inside)."""

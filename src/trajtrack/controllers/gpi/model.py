@@ -127,18 +127,17 @@ def auto_penalty(state_cost: np.ndarray, control_cost: np.ndarray, gamma: float)
 
 
 def auto_margin(scenario: Scenario) -> float:
-    """The ``margin="auto"`` value (m): √(R² + (v_max·Δ)²/4) − R + 1.5·σ_pos, R the least
-    radius of curvature of the obstacles grown by the robot's radius (a disc's radius, a
-    box's corner: the robot's radius), Δ = dt, σ_pos the larger position noise σ. The first
-    term is the chord's dip: a full step whose two ends lie outside R + that dip keeps its
-    segment outside R; the second is 1.5 σ of one-step noise, what a one-step lookahead
-    controller must absorb. No obstacles: the noise term only."""
+    """The ``margin="auto"`` value (m): the most any obstacle's :meth:`~trajtrack.shapes.Shape.step_dip`
+    for a full step v_max·Δ past it grown by the robot's radius (√(R² + (v_max·Δ)²/4) − R
+    past a disc of inflated radius R; less past a box's right-angled corners), plus 1.5·σ_pos,
+    σ_pos the larger position noise σ. The first term keeps a full step whose two ends lie
+    outside the margin clear of the obstacle; the second is 1.5 σ of one-step noise, what a
+    one-step lookahead controller must absorb. No obstacles: the noise term only."""
     step = scenario.v_max * scenario.dt
     noise = 1.5 * float(max(scenario.sigma[0], scenario.sigma[1]))
     if not scenario.obstacles:
         return noise
-    r = min(o.corner_radius + scenario.robot_radius for o in scenario.obstacles)
-    return float(np.sqrt(r ** 2 + step ** 2 / 4) - r) + noise
+    return max(o.step_dip(step, scenario.robot_radius) for o in scenario.obstacles) + noise
 
 
 def build_model(scenario: Scenario, grid: Grid, scheme: str = "interp", weights: Weights | None = None,

@@ -44,13 +44,13 @@ class SolverSettings(Settings):
     max_iterations: int = 50
     """The most improvement sweeps."""
     collision_penalty: float | str = "auto"
-    """Added to the stage cost where p̃ + r_t lies within ``margin`` of a disc or of the workspace border; "auto":
+    """Added to the stage cost where p̃ + r_t lies within ``margin`` of an obstacle or of the workspace border; "auto":
     (max stage cost on the grid) / (1 − γ), the most any policy can lose by tracking badly forever
     (:func:`~trajtrack.controllers.gpi.model.auto_penalty`)."""
     margin: float | str = "auto"
-    """The collision penalty's margin (m); "auto": √(R_min² + (v_max·Δ)²/4) − R_min + 1.5·σ_pos, the chord's dip
-    of a full step past the smallest inflated disc plus 1.5 σ of one-step noise
-    (:func:`~trajtrack.controllers.gpi.model.auto_margin`)."""
+    """The collision penalty's margin (m); "auto": the most a full step's chord dips past an obstacle grown by the
+    robot's radius (√(R² + (v_max·Δ)²/4) − R past a disc of inflated radius R, less past a box's right-angled
+    corners) plus 1.5 σ of one-step noise (:func:`~trajtrack.controllers.gpi.model.auto_margin`)."""
     weights: Weights | None = None
     """The cost weights (None: the scenario's)."""
     backend: str = "numba"
