@@ -29,10 +29,12 @@ from trajtrack.statistics import rate_ci  # noqa: E402
 
 
 def point_margin(sc) -> float:
-    """The margin before Shape.step_dip: every corner as a point grown by the robot's radius."""
-    step = sc.v_max * sc.dt
-    r = min(o.corner_radius + sc.robot_radius for o in sc.obstacles)
-    return float(np.sqrt(r ** 2 + step ** 2 / 4) - r) + 1.5 * float(max(sc.sigma[0], sc.sigma[1]))
+    """The margin before Box.step_dip: every obstacle's bound as a disc of its corner radius
+    (Shape.step_dip's; a box's corners as points grown by the robot's radius), plus 1.5 σ."""
+    from trajtrack.shapes import Shape
+
+    dip = max(Shape.step_dip(o, sc.v_max * sc.dt, sc.robot_radius) for o in sc.obstacles)
+    return dip + 1.5 * float(max(sc.sigma[0], sc.sigma[1]))
 
 
 def _map(job: tuple[int, int, int]) -> dict | None:
