@@ -242,44 +242,61 @@ def test_a_route_whose_nlp_fails_falls_back_to_the_grid_path(course, monkeypatch
     assert np.all(np.abs(ctrl.route[:, 2]) <= np.pi)
 
 
-def test_a_route_nlp_that_stops_feasible_short_of_convergence_is_the_route(monkeypatch):
-    # tuning map 31: a figure-eight whose crossing runs between grown discs; ipopt's step 2
-    # gives up (a restoration phase) on an iterate that keeps every row: that iterate is
-    # the route, drivable, not the grid's path, which runs into a pocket and turns on the spot
+def test_an_unconverged_route_nlp_is_the_route_where_its_iterate_keeps_every_row(monkeypatch):
+    # tuning map 31: a figure-eight whose crossing runs between grown discs. ipopt may stop
+    # unconverged (a restoration phase, an iteration limit) on an iterate that keeps every row
+    # to ROW_TOL: that iterate is the route, drivable, not the grid's path, which runs into a
+    # pocket and turns on the spot. Here ipopt's solution is moved ``miss`` m along x at one
+    # state and reported unconverged, whatever this ipopt's own path to it
     import warnings
 
     sc = random_scenario(31)
     s = CECSettings.make(None, sc)
     d = resolve(sc, s, routed=True)
-    statuses = []
-    real = route_module.ca.nlpsol
+    real, solved = route_module.ca.nlpsol, []
 
-    class Recorded:
-        """ipopt, recording whether each solve succeeded."""
+    class Unconverged:
+        """ipopt (solved once), its solution moved by ``miss`` at x_0 and reported as not converged."""
 
         def __init__(self, *args, **kwargs):
             self.solver = real(*args, **kwargs)
 
         def __call__(self, **kw):
-            out = self.solver(**kw)
-            statuses.append(self.stats()["success"])
-            return out
+            if not solved:
+                solved.append(np.asarray(self.solver(**kw)["x"], dtype=float).ravel())
+            x = solved[0].copy()
+            x[0] += miss
+            return {"x": route_module.ca.DM(x)}
 
         def stats(self):
-            return self.solver.stats()
+            return {"success": False}
 
-    monkeypatch.setattr(route_module.ca, "nlpsol", Recorded)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")               # no fallback to the grid's path
-        route = plan_design_route(sc, s, d, CEC.weights_of(sc, s))
-    assert statuses == [False]
+    grid_path, paths = route_module._grid_path, []
+
+    def once(*args):
+        """The grid's path (step 1), found once."""
+        paths[:] = paths or [grid_path(*args)]
+        return paths[0]
+
+    monkeypatch.setattr(route_module.ca, "nlpsol", Unconverged)
+    monkeypatch.setattr(route_module, "_grid_path", once)
     tol = route_module.ROW_TOL
-    turn = np.abs(np.angle(np.exp(1j * np.diff(np.r_[route[:, 2], route[0, 2]]))))
-    step = np.linalg.norm(np.diff(np.vstack([route[:, :2], route[:1, :2]]), axis=0), axis=1)
-    assert turn.max() <= sc.omega_max * sc.dt + tol and step.max() <= d.route_speed * sc.dt + tol
-    tube = d.margins.max(axis=1)
-    clear = np.array([o.distance(route[:, :2], sc.robot_radius) for o in sc.obstacles])
-    assert np.all(clear >= tube[:len(sc.obstacles), None] - tol)
+    for miss, routed in [(0.0, True), (0.5 * tol, True), (2 * tol, False)]:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            route = plan_design_route(sc, s, d, CEC.weights_of(sc, s))
+        assert sum("grid's path" in str(w.message) for w in caught) == (not routed)
+        P = len(route)
+        iterate = solved[0][:3 * P].reshape(P, 3).copy()
+        iterate[0, 0] += miss
+        assert np.array_equal(route[:, :2], iterate[:, :2]) == routed
+        if routed:
+            turn = np.abs(np.angle(np.exp(1j * np.diff(np.r_[route[:, 2], route[0, 2]]))))
+            step = np.linalg.norm(np.diff(np.vstack([route[:, :2], route[:1, :2]]), axis=0), axis=1)
+            assert turn.max() <= sc.omega_max * sc.dt + tol and step.max() <= d.route_speed * sc.dt + tol
+        tube = d.margins.max(axis=1)
+        clear = np.array([o.distance(route[:, :2], sc.robot_radius) for o in sc.obstacles])
+        assert np.all(clear >= tube[:len(sc.obstacles), None] - tol)
 
 
 def _off_reference(shift: float) -> np.ndarray:
