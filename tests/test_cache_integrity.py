@@ -278,7 +278,8 @@ def test_compiled_code_without_a_writable_cache(plain, blocked, monkeypatch):
     assert list(own.glob("nlp-*.so")) and not blocked.exists()
     np.testing.assert_allclose(simulate(plain, fast, seed=0).states,
                                simulate(plain, _cec(plain, compiled=False), seed=0).states, rtol=0, atol=1e-9)
-    (kernel,) = libraries([value_kernel.SOURCE.read_text(encoding="utf-8")], "value-kernel", "the value kernel")
+    (kernel,) = libraries([value_kernel.SOURCE.read_text(encoding="utf-8")], "value-kernel", "the value kernel",
+                          value_kernel.KERNEL)
     assert isinstance(kernel, Path) and kernel.parent == own and artefacts.trusted(kernel, _key_of(kernel))
 
 

@@ -13,7 +13,7 @@ import pytest
 from trajtrack import ConfigError, Scenario, simulate
 from trajtrack.cli import main
 from trajtrack.controllers import CEC, Hybrid, value_kernel
-from trajtrack.controllers.compiled import c_compiler, compile_wanted
+from trajtrack.controllers.compiled import GENERATED, KERNEL, c_compiler, compile_wanted, libraries
 from trajtrack.fileio import cache_dir
 from trajtrack.references import Lissajous
 
@@ -55,6 +55,33 @@ def test_a_different_nlp_gets_its_own_library(scenario):
     assert len(list(cache_dir().glob("nlp-*.so"))) == 1     # weights are parameters: the same NLP
     CEC(scenario, horizon=4, compiled=True, retry=False)
     assert len(list(cache_dir().glob("nlp-*.so"))) == 2
+
+
+@pytest.mark.needs_cc
+def test_each_level_reaches_the_compiler_and_has_its_own_library(monkeypatch):
+    source = "double trajtrack_level_test(double x) { return 2.0 * x; }\n"
+    commands, real = [], subprocess.Popen
+
+    def recorded(args, **kwargs):
+        commands.append(list(args))
+        return real(args, **kwargs)
+
+    monkeypatch.setattr(subprocess, "Popen", recorded)
+    generated, kernel = libraries([source])[0], libraries([source], level=KERNEL)[0]
+    assert GENERATED != KERNEL and isinstance(generated, Path) and isinstance(kernel, Path)
+    assert generated != kernel and len(commands) == 2
+    assert commands[0][1] == GENERATED and commands[1][1] == KERNEL
+    assert libraries([source]) == [generated] and len(commands) == 2      # cached: no compile again
+    levels = []
+
+    def refused(sources, stem, what, level):
+        levels.append(level)
+        return [RuntimeError("not built here")]
+
+    monkeypatch.setattr(value_kernel, "libraries", refused)
+    with pytest.raises(RuntimeError, match="not built here"):
+        value_kernel._library.__wrapped__()                               # the value kernel asks for KERNEL
+    assert levels == [KERNEL]
 
 
 def test_a_broken_compiler_warns_and_keeps_the_virtual_machine(scenario, monkeypatch):

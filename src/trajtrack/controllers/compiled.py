@@ -34,7 +34,9 @@ from ..errors import ConfigError
 from ..progress import bar
 
 ENV = "TRAJTRACK_COMPILE"
-FLAGS = ("-O1", "-shared", "-fPIC")   # -O1: about 5 s for cluttered's NLP; -O2 took 17 s and was no faster
+FLAGS = ("-shared", "-fPIC")
+GENERATED = "-Og"    # optimisation level of CasADi's generated code (long straight-line functions)
+KERNEL = "-O1"       # and of hand-written loops (the value kernel)
 NAME = "trajtrack_nlp"                # the generated file's name (its symbols' prefix), fixed for the hash
 
 
@@ -79,18 +81,20 @@ def compile_seconds() -> float:
     return _COMPILING[0]
 
 
-def libraries(sources: Sequence[str], stem: str = "nlp", what: str = "the NLP") -> list[Path | Exception]:
-    """The shared library ``<stem>-<hash>.so`` of each C source (the hash of the source, the
-    compiler and its flags), or the error that kept it from being built (RuntimeError with the
-    compiler's last line, or OSError). A library is used only if :func:`~trajtrack.artefacts.trusted`
-    (its record names this hash and the SHA-256 of its bytes); the others are compiled side by
-    side in a private temporary folder (``what`` names them on the progress bar) and published
-    into the cache or, where it cannot be written, into this process's own folder
-    (:func:`~trajtrack.artefacts.store`)."""
+def libraries(sources: Sequence[str], stem: str = "nlp", what: str = "the NLP",
+              level: str = GENERATED) -> list[Path | Exception]:
+    """The shared library ``<stem>-<hash>.so`` of each C source compiled at optimisation
+    ``level`` (the hash of the source, the compiler and its flags), or the error that kept
+    it from being built (RuntimeError with the compiler's last line, or OSError). A library
+    is used only if :func:`~trajtrack.artefacts.trusted` (its record names this hash and the
+    SHA-256 of its bytes); the others are compiled side by side in a private temporary
+    folder (``what`` names them on the progress bar) and published into the cache or, where
+    it cannot be written, into this process's own folder (:func:`~trajtrack.artefacts.store`)."""
     cc = c_compiler()
     if cc is None:
         return [RuntimeError("no C compiler found")] * len(sources)
-    keys = [hashlib.sha256("\n".join([ca.__version__, cc, *FLAGS, source]).encode()).hexdigest() for source in sources]
+    flags = (level, *FLAGS)
+    keys = [hashlib.sha256("\n".join([ca.__version__, cc, *flags, source]).encode()).hexdigest() for source in sources]
     names = [f"{stem}-{key[:24]}.so" for key in keys]
     found: dict[str, Path | Exception | None] = {name: artefacts.find(name, key) for name, key in zip(names, keys)}
     todo = {name: (key, source) for name, key, source in zip(names, keys, sources) if found[name] is None}
@@ -98,15 +102,16 @@ def libraries(sources: Sequence[str], stem: str = "nlp", what: str = "the NLP") 
         try:
             folder = artefacts.store(private=True)
             with artefacts.workspace(folder) as work:
-                found.update(_compile(cc, todo, work, folder, what))
+                found.update(_compile([cc, *flags], todo, work, folder, what))
         except OSError as exc:                 # the libraries already published stay usable
             found.update({name: artefacts.find(name, key) or exc for name, (key, _) in todo.items()})
     return [found[name] for name in names]
 
 
-def _compile(cc: str, todo: dict[str, tuple[str, str]], work: Path, folder: Path,
+def _compile(command: list[str], todo: dict[str, tuple[str, str]], work: Path, folder: Path,
              what: str) -> dict[str, Path | Exception]:
-    """Compile each library ``name: (key, source)`` of ``todo`` in ``work``, all at once, and
+    """Compile each library ``name: (key, source)`` of ``todo`` in ``work`` with ``command``
+    (the compiler and its flags), all at once, and
     publish each that builds into ``folder``; its path there, or the compiler's error."""
     jobs: dict[str, subprocess.Popen] = {}
     out: dict[str, Path | Exception] = {}
@@ -115,7 +120,7 @@ def _compile(cc: str, todo: dict[str, tuple[str, str]], work: Path, folder: Path
         for name, (key, source) in todo.items():
             c_file = work / f"{name}.c"
             c_file.write_text(source, encoding="utf-8")
-            jobs[name] = subprocess.Popen([cc, *FLAGS, str(c_file), "-o", str(work / name)],
+            jobs[name] = subprocess.Popen([*command, str(c_file), "-o", str(work / name)],
                                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         kept = "once; cached" if folder == artefacts.cache_dir() else "for this process: the cache cannot be written"
         with bar(len(jobs), f"compiling {what} ({kept})", "library", delay=0.5) as done:
@@ -143,7 +148,8 @@ def compiled_solvers(solvers: Sequence[ca.Function], plugins: Sequence[str], opt
     ``options`` (``expand`` set False: nothing is left to expand). One that cannot be built:
     with ``strict`` a ConfigError naming ``compiled``, else a warning and the solver itself."""
     out = []
-    for solver, plugin, opts, path in zip(solvers, plugins, options, libraries([_source(s) for s in solvers])):
+    paths = libraries([_source(s) for s in solvers], level=GENERATED)
+    for solver, plugin, opts, path in zip(solvers, plugins, options, paths):
         if isinstance(path, Exception):
             if strict:
                 raise ConfigError("compiled", f"could not compile the NLP: {path}") from None

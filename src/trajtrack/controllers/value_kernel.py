@@ -23,7 +23,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .compiled import libraries
+from .compiled import KERNEL, libraries
 
 SOURCE = Path(__file__).with_name("value_kernel.c")
 NAME = "trajtrack_value"
@@ -34,7 +34,7 @@ def _library() -> tuple[ctypes.CDLL, str, ca.Function]:
     """The kernel library, compiled (once; cached) and loaded with global symbols, its path and
     its CasADi external function (one for every table: the id is its last input); RuntimeError
     or OSError when it cannot be built or loaded."""
-    path = libraries([SOURCE.read_text(encoding="utf-8")], "value-kernel", "the value kernel")[0]
+    path = libraries([SOURCE.read_text(encoding="utf-8")], "value-kernel", "the value kernel", KERNEL)[0]
     if isinstance(path, Exception):
         raise path
     lib = ctypes.CDLL(str(path), mode=ctypes.RTLD_GLOBAL)
