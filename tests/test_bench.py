@@ -2,6 +2,7 @@
 
 import json
 
+import casadi
 import numpy as np
 import pytest
 
@@ -120,6 +121,9 @@ def test_cli_writes_the_leaderboard(tmp_path, capsys, monkeypatch):
     assert board["seeds"] == [1000, 1001] and board["controllers"][0]["runs"] == 4
     md = (out / "leaderboard.md").read_text().splitlines()
     assert md[2].startswith("command: `trajtrack bench --controllers simple") and md[3].startswith("machine:")
+    versions = md[4].removeprefix("versions: ").removesuffix("  ").split(", ")
+    assert md[4].startswith("versions: ") and f"casadi {casadi.__version__}" in versions
+    assert f"numpy {np.__version__}" in versions and board["versions"] == ", ".join(versions)
 
 
 @pytest.mark.parametrize("argv, flag", [

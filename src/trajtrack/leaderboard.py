@@ -76,7 +76,8 @@ class WorstMap(Record):
 @dataclass(frozen=True)
 class Leaderboard(Record):
     """A suite's results: per controller pooled, per map × controller, the worst maps, the
-    noise ``seeds``, the ``command`` that made it and the ``machine``."""
+    noise ``seeds``, the ``command`` that made it, the ``machine`` and the ``versions`` of
+    Python and the packages the runs depend on ("casadi 3.8.2, ...")."""
 
     controllers: tuple[ControllerRow, ...]
     maps: tuple[MapRow, ...]
@@ -84,6 +85,7 @@ class Leaderboard(Record):
     seeds: tuple[int, ...]
     command: str
     machine: str
+    versions: str
 
 
 def per_step(m: RunMetrics) -> float:
@@ -128,7 +130,9 @@ def leaderboard(runs: dict[str, dict[str, list[RunMetrics]]], bounds: dict[str, 
             seed = max(runs[row.map][c], key=per_step).seed
             worst.append(WorstMap(c, row.map, row.bound_ratio, seed,
                                   f"trajtrack run --controller {c} --config {configs[row.map]} --seed {seed}"))
-    return Leaderboard(tuple(rows), tuple(per_map), tuple(worst), tuple(seeds), command, environment()["machine"])
+    env = environment()
+    versions = ", ".join(f"{name} {version}" for name, version in env.items() if name != "machine")
+    return Leaderboard(tuple(rows), tuple(per_map), tuple(worst), tuple(seeds), command, env["machine"], versions)
 
 
 def tables(board: Leaderboard) -> dict[str, str]:
@@ -151,13 +155,14 @@ def tables(board: Leaderboard) -> dict[str, str]:
 
 
 def _header(board: Leaderboard) -> list[str]:
-    return [f"command: `{board.command}`", f"machine: {board.machine}",
+    return [f"command: `{board.command}`", f"machine: {board.machine}", f"versions: {board.versions}",
             f"noise seeds: {board.seeds[0]}–{board.seeds[-1]} ({len(board.seeds)}), per-step error "
             "= aligned.error_trans / steps (m)"]
 
 
 def markdown(board: Leaderboard) -> str:
-    """The leaderboard as Markdown: command and machine, then the pooled, per-map and worst-map tables."""
+    """The leaderboard as Markdown: command, machine and versions, then the pooled, per-map and
+    worst-map tables."""
     lines = ["# Leaderboard", "", *(f"{line}  " for line in _header(board)), ""]
     for i, (caption, table) in enumerate(tables(board).items()):
         lines += ([] if i == 0 else ["", f"## {caption}", ""]) + [table]

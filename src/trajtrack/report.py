@@ -263,7 +263,7 @@ def _environment_text() -> str:
 def environment() -> dict[str, str]:
     """Versions and machine, so that a report can be repeated."""
     env = {"trajtrack": _version("trajtrack"), "python": platform.python_version()}
-    for pkg in ("numpy", "casadi", "numba", "ray"):
+    for pkg in ("numpy", "scipy", "casadi", "numba", "ray"):
         v = _version(pkg)
         if v != "absent":
             env[pkg] = v
