@@ -64,6 +64,17 @@ def test_segment_distance_is_the_least_along_the_segment(shape, a, b, grow):
     assert dense - got <= math.dist(a, b) / 20000 + 1e-9
 
 
+def test_a_subnormal_segment_is_its_ends_distance_without_a_warning():
+    # (level − start) / delta overflows for a delta of 1e-309: τ is clipped to an end, silently
+    import warnings
+
+    box = Box(center=(0.0, 0.0), size=(1.0, 1.0), angle=0.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        d = box.segment_distance(np.array([0.0, 0.7]), np.array([1e-309, 0.7]), 0.1)
+    assert float(d) == pytest.approx(0.1)
+
+
 @settings(max_examples=300, deadline=None)
 @given(st.one_of(boxes, st.builds(Disc, st.tuples(coord, coord), st.floats(0.05, 1.0))),
        st.tuples(coord, coord), st.tuples(coord, coord), st.floats(0.0, 0.3))

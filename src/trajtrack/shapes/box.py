@@ -70,7 +70,7 @@ class Box(Shape):
         dx, dy = bx - ax, by - ay
         hx, hy = 0.5 * self.size[0], 0.5 * self.size[1]
         taus = [np.zeros_like(ax), np.ones_like(ax)]
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):   # a tiny delta: τ clipped to 0 or 1
             for start, delta, levels in ((ax, dx, (-hx, 0.0, hx)), (ay, dy, (-hy, 0.0, hy)),
                                          (ax - ay, dx - dy, (hx - hy, hy - hx)), (ax + ay, dx + dy, (hx - hy, hy - hx))):
                 taus += [np.clip(np.where(delta != 0, (level - start) / delta, 0.0), 0.0, 1.0) for level in levels]
