@@ -13,15 +13,14 @@ from pathlib import Path
 def provenance() -> list[str]:
     """Three markdown lines (each ending in a line break): this machine and the date, the
     command that ran the calling script with its arguments (quoted for a shell), and the
-    versions of trajtrack and of the packages its runs depend on."""
-    from trajtrack.report import environment
+    versions of trajtrack, Python and the packages its runs depend on."""
+    from trajtrack.report import versions
 
     command = shlex.join([".venv/bin/python", f"benchmarks/{Path(sys.argv[0]).name}", *sys.argv[1:]])
-    versions = ", ".join(f"{name} {v}" for name, v in environment().items() if name not in ("machine", "python"))
     return [f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}, "
             f"{time.strftime('%Y-%m-%d %H:%M')}  ",
             f"command: `{command}`  ",
-            f"versions: {versions}  "]
+            f"versions: {versions()}  "]
 
 
 def emit(lines: list[str], out: Path | None) -> None:

@@ -13,7 +13,7 @@ import numpy as np
 
 from .metrics import RunMetrics, unsafe_runs
 from .records import Record
-from .report import environment, unsafe_cell
+from .report import environment, unsafe_cell, versions
 from .statistics import mean_ci, rate_ci, rate_upper
 
 WORST = 5  # worst maps listed per controller
@@ -130,9 +130,8 @@ def leaderboard(runs: dict[str, dict[str, list[RunMetrics]]], bounds: dict[str, 
             seed = max(runs[row.map][c], key=per_step).seed
             worst.append(WorstMap(c, row.map, row.bound_ratio, seed,
                                   f"trajtrack run --controller {c} --config {configs[row.map]} --seed {seed}"))
-    env = environment()
-    versions = ", ".join(f"{name} {version}" for name, version in env.items() if name != "machine")
-    return Leaderboard(tuple(rows), tuple(per_map), tuple(worst), tuple(seeds), command, env["machine"], versions)
+    return Leaderboard(tuple(rows), tuple(per_map), tuple(worst), tuple(seeds), command, environment()["machine"],
+                       versions())
 
 
 def tables(board: Leaderboard) -> dict[str, str]:

@@ -271,6 +271,11 @@ def environment() -> dict[str, str]:
     return env
 
 
+def versions() -> str:
+    """:func:`environment` but the machine, as one line: "trajtrack 0.1.0, python 3.11.7, ..."."""
+    return ", ".join(f"{k} {v}" for k, v in environment().items() if k != "machine")
+
+
 def _version(pkg: str) -> str:
     try:
         return metadata.version(pkg)

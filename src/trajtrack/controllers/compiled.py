@@ -111,8 +111,8 @@ def libraries(sources: Sequence[str], stem: str = "nlp", what: str = "the NLP",
 def _compile(command: list[str], todo: dict[str, tuple[str, str]], work: Path, folder: Path,
              what: str) -> dict[str, Path | Exception]:
     """Compile each library ``name: (key, source)`` of ``todo`` in ``work`` with ``command``
-    (the compiler and its flags), all at once, and
-    publish each that builds into ``folder``; its path there, or the compiler's error."""
+    (the compiler and its flags), all at once, and publish each that builds into
+    ``folder``; its path there, or the compiler's error."""
     jobs: dict[str, subprocess.Popen] = {}
     out: dict[str, Path | Exception] = {}
     t0 = time.perf_counter()
