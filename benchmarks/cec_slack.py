@@ -1,6 +1,6 @@
 """CEC's unsafe runs in a bench folder, replayed: for the steps before each run's first
-sample collision, the status, the control, the plan's stage-0 slack (one slack relaxes
-every path row of its stage) and the stage-0 rows that slack covers (below zero without it).
+sample collision, the status, the control, the plan's stage-0 slacks (one for each point
+the rows read: centre, nose, midpoint) and the stage-0 rows they cover (below zero without).
 
     .venv/bin/python benchmarks/cec_slack.py runs/tune-cec-0 [--steps 6] [--out results/cec_slack.md]
 
@@ -37,7 +37,7 @@ def replay(map_seed: int, seed: int, steps: int) -> list[str]:
     row saying it had none)."""
     from trajtrack import simulate
     from trajtrack.controllers import make_controller
-    from trajtrack.controllers.cec_nlp import path_constraints
+    from trajtrack.controllers.cec_nlp import path_constraints, row_points
     from trajtrack.scenarios import random_scenario
 
     sc = random_scenario(map_seed)
@@ -49,8 +49,11 @@ def replay(map_seed: int, seed: int, steps: int) -> list[str]:
         return [f"| {map_seed} | {seed} | – | no sample collision (path {run.metrics.path_collisions}, "
                 f"workspace {run.metrics.out_of_bounds}) | | | | |"]
     k = int(hit[0])
-    names = [f"{type(r.shape).__name__.lower()} {r.row} {r.point}"
-             for r in path_constraints(sc, bool(ctrl.design.nose_length), ctrl.settings.midpoint)]
+    nose, midpoint = bool(ctrl.design.nose_length), ctrl.settings.midpoint
+    points = row_points(nose, midpoint)
+    constraints = path_constraints(sc, nose, midpoint)
+    names = [f"{type(r.shape).__name__.lower()} {r.row} {r.point}" for r in constraints]
+    kind = np.array([points.index(r.point) for r in constraints])
     rows = []
     ctrl.reset()
     for t in range(k):
@@ -58,11 +61,12 @@ def replay(map_seed: int, seed: int, steps: int) -> list[str]:
         if t < k - steps or ctrl._guess is None:
             continue
         _, p = ctrl._step_parameters(t, run.states[t])
-        slack = float(ctrl.layout.slacks(ctrl._guess)[0])
-        raw = ctrl._first_rows(ctrl._guess, p[:ctrl._n_p]).full().ravel()[3:] - slack
+        slack = ctrl.layout.slacks(ctrl._guess)[0]
+        raw = ctrl._first_rows(ctrl._guess, p[:ctrl._n_p]).full().ravel()[3:] - slack[kind]
         covered = ", ".join(f"{names[i]} {raw[i]:+.3f}" for i in np.argsort(raw)[:3] if raw[i] < 0) or "–"
+        slacks = ", ".join(f"{point} {s:.3f}" for point, s in zip(points, slack))
         rows.append(f"| {map_seed} | {seed} | {t} | {ctrl.status} | {u[0]:.2f}, {u[1]:+.2f} | {clear[t]:.3f} "
-                    f"| {slack:.3f} | {covered} |")
+                    f"| {slacks} | {covered} |")
     return rows + [f"| {map_seed} | {seed} | {k} | **sample collision** | | {clear[k]:.3f} | | |"]
 
 
@@ -77,9 +81,9 @@ def main() -> None:
     lines = ["# CEC's unsafe runs, replayed: the stage-0 slack before each collision", "", *provenance(),
              f"folder: `{args.folder}` ({len(cases)} unsafe CEC runs); clearance: of the robot's centre "
              "from the nearest obstacle grown by its radius, at the step's state (m); slack: the plan's "
-             "stage-0 slack, added to every path row of stage 0; covered: the stage-0 rows below zero "
-             "without it (the three lowest)", "",
-             "| map | seed | step | status | v, ω | clearance m | slack | rows covered (row − slack) |",
+             "stage-0 slacks, each added to the stage-0 rows at its point; covered: the stage-0 rows "
+             "below zero without their slack (the three lowest)", "",
+             "| map | seed | step | status | v, ω | clearance m | slacks | rows covered (row − slack) |",
              "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for map_seed, seed in cases:
         lines += replay(map_seed, seed, args.steps)

@@ -240,19 +240,24 @@ def test_squared_obstacle_form_also_keeps_plans_clear(sc):
 
 @pytest.mark.parametrize("form", ["1-cos", "(1-cos)^2"])
 def test_nlp_objective_is_the_discounted_stage_cost(sc, form):
-    """The NLP's objective at any point equals Σ γ^k (ℓ(e_k, u_k) + ρ(s_k + s_k²)) + γ^T w_T
-    (state part of ℓ)(e_T), with ℓ the problem's stage cost for either heading form."""
+    """The NLP's objective at any point equals Σ γ^k (ℓ(e_k, u_k) + ρ Σ_j c_j (s_kj + s_kj²)) +
+    γ^T w_T (state part of ℓ)(e_T), with ℓ the problem's stage cost for either heading form,
+    s_k stage k's slacks, one per point its rows read (centre, nose, midpoint), priced
+    c = (1, 1/n, 1), n = 5 the default scenario's reaction steps."""
     scenario = sc.replace(weights=dataclasses.replace(sc.weights, heading_cost=form))
     c = CEC(scenario, horizon=4)
     T, w, s = 4, c.weights, c.settings
     rng = np.random.default_rng(1)
-    x, u, slack = rng.normal(size=(T + 1, 3)), rng.normal(size=(T, 2)), rng.uniform(0, 0.1, T)
+    assert c.layout.n_slacks == 3
+    x, u, slack = rng.normal(size=(T + 1, 3)), rng.normal(size=(T, 2)), rng.uniform(0, 0.1, (T, 3))
     ref = c.reference_window(7)
-    variables = np.concatenate([np.concatenate([x[k], u[k], [slack[k]]]) for k in range(T)] + [x[T]])
+    variables = np.concatenate([np.concatenate([x[k], u[k], slack[k]]) for k in range(T)] + [x[T]])
+    np.testing.assert_array_equal(c.layout.slacks(variables), slack)
     got = float(c.objective(variables, c.parameters(x[0], ref)))
     e = to_error(x, ref)
     disc = w.gamma ** np.arange(T)
-    want = (np.sum(disc * (stage_cost(e[:T], u, w) + s.slack_weight * (slack + slack ** 2)))
+    price = np.array([1.0, 1.0 / 5, 1.0])
+    want = (np.sum(disc * (stage_cost(e[:T], u, w) + s.slack_weight * ((slack + slack ** 2) @ price)))
             + w.gamma ** T * s.terminal_weight * state_cost(e[T], w))
     assert got == pytest.approx(want, rel=1e-12)
 
@@ -334,3 +339,37 @@ def test_path_constraints_are_one_object_per_row():
                                                                  "mid": mid[c.row % 2, 1]}[c.point]
         got = float(c.expression(at, squared=False))
         assert got == pytest.approx(want, abs=1e-2) and got <= want + 1e-12     # a box's smooth form: conservative
+
+
+def test_each_point_of_a_stage_has_a_slack_of_its_own(sc):
+    """Stage 0's rows at the centre (and the workspace's sides), the nose and the midpoint
+    are each relaxed by their own slack, and by no other (a nose that needs slack leaves
+    every centre row as it is)."""
+    from trajtrack.controllers.cec_nlp import path_constraints, row_points
+
+    c = CEC(sc, horizon=4)
+    points = row_points(bool(c.design.nose_length), c.settings.midpoint)
+    assert points == ("centre", "nose", "mid") and c.layout.n_slacks == 3
+    rows = path_constraints(sc, True, True)
+    x = np.array(sc.x0)
+    w = c.layout.uniform(x, 0.4, 0.2, 0.0)
+    p = c.parameters(x, c.reference_window(0))[:c._n_p]
+    base = c._first_rows(w, p).full().ravel()[3:]
+    for j, point in enumerate(points):
+        relaxed = w.copy()
+        relaxed[c.layout.inputs(0).start + 2 + j] = 0.25
+        np.testing.assert_array_equal(c.layout.slacks(relaxed)[0], np.eye(3)[j] * 0.25)
+        moved = c._first_rows(relaxed, p).full().ravel()[3:] - base
+        want = np.array([0.25 if r.point == point else 0.0 for r in rows])
+        np.testing.assert_allclose(moved, want, atol=1e-12)
+
+
+def test_the_nose_slack_costs_one_over_the_reaction_steps(sc):
+    # n stages of a nose within s of its margin cost one stage of the centre within s:
+    # n = ⌈(π/2)/(ω_max·Δ)⌉ + 1, 5 on the default scenario, 8 at ω_max = 0.5 rad/s
+    from trajtrack.controllers.cec_nlp import slack_prices
+
+    assert slack_prices(sc, ("centre", "nose", "mid")) == [1.0, 0.2, 1.0]
+    slow = sc.replace(omega_min=-0.5, omega_max=0.5)
+    assert slack_prices(slow, ("centre", "nose")) == [1.0, 0.125]
+    assert slack_prices(slow, ("centre", "mid")) == [1.0, 1.0]

@@ -150,11 +150,27 @@ def test_guard_moves_a_plan_that_stands_within_the_first_margin(sc):
     assert c.guard.window(np.array([cx + grown + 0.5, cy, 0.0]), np.array([0.0, 0.0])) is None
 
 
-def test_guard_keeps_clear_where_the_plan_cut_its_chord_through_a_disc(sc):
-    # held-out seed 1700 (found by benchmarks/bench_safety.py): without the guard, CEC stood by
-    # the (1, 2) disc, was pushed 1 cm deeper, then drove a chord through the disc's edge
-    off = simulate(sc, CEC(sc, guard=0.0), seed=1700).metrics
-    assert off["path_collisions"] > 0
-    on = simulate(sc, CEC(sc), seed=1700).metrics
-    assert on["path_collisions"] == on["collisions"] == 0 and on["min_clearance"] > 0.05
-    assert on["solver"]["guarded"] >= 1
+def test_guard_solves_again_with_the_first_speed_in_its_window(sc):
+    # seed 1700's step 211 (as above): a plan whose first step (1, 1) cuts the (1, 2) disc is
+    # solved again once, v_0 bounded to the window, and the step it then takes is clear
+    from trajtrack.dynamics import advance
+    from trajtrack.problem import segment_is_clear
+
+    c = CEC(sc, horizon=4)
+    state = np.array([1.597, 1.95, -2.294])
+    window = c.guard.window(state, np.array([1.0, 1.0]))
+    _, p = c._step_parameters(211, state)
+    v0, lbx, ubx = c.layout.speed(0), c._bounds[0], c._bounds[1]
+    seen = []
+
+    def solve(guess):
+        seen.append((lbx[v0], ubx[v0]))
+        return c._solve(c._solvers[0], guess, p)[0]
+
+    w, guarded = c.guard.guarded(state, c.layout.uniform(state, 1.0, 1.0, 0.0), c.layout, c._bounds, solve)
+    assert guarded and seen == [window]
+    assert (lbx[v0], ubx[v0]) == (sc.v_min, sc.v_max)          # the bounds are the scenario's again
+    u = w[c.layout.control(0)]
+    assert window[0] - 1e-9 <= u[0] <= window[1] + 1e-9
+    assert segment_is_clear(sc, state[:2], advance(state, u, sc.dt, sc.model)[:2])
+    assert not segment_is_clear(sc, state[:2], advance(state, np.array([1.0, 1.0]), sc.dt, sc.model)[:2])

@@ -34,6 +34,7 @@ from trajtrack.references import Lissajous
 GRID = Grid(nx=7, ny=7, ntheta=8, nv=3, nomega=5, lookahead_nv=3, lookahead_nomega=5)
 W = Weights(Q=(3.0, 5.0), q=1.5, R=(0.2, 0.05), gamma=0.9)        # not the scenario's
 FAST = {"grid": GRID, "cache": False, "progress": False}
+PRICE = np.array([1.0, 1.0 / 5, 1.0])   # the slacks' prices: the nose's 1/n, n = 5 reaction steps
 GPI0 = SolverSettings(margin=0.0)    # the hybrid's documented GPI default: GPI's, but margin 0
 HYPOTHESIS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 
@@ -396,9 +397,10 @@ def test_tail_slice_is_the_end_of_the_horizon(sc, hyb):
 
 @pytest.mark.parametrize("t,far", [(0, False), (3, True), (7, True), (9, False)])
 def test_objective_is_stage_costs_plus_the_discounted_value_tail(sc, hyb, t, far):
-    """objective(w, p) = Σ_{k<T} γ^k (ℓ(e_k, u_k) + ρ(s_k + s_k²))
+    """objective(w, p) = Σ_{k<T} γ^k (ℓ(e_k, u_k) + ρ Σ_j c_j (s_kj + s_kj²))
     + γ^T (value_weight (Ṽ_τ(wrap θ̃_T, clip p̃_T) + κ‖p̃_T − clip p̃_T‖²) + w_T (state part of ℓ)(e_T)),
-    κ = max(Q)/(1 − γ), τ = (t + T) mod nt, everything with the hybrid's weights."""
+    κ = max(Q)/(1 − γ), τ = (t + T) mod nt, c = PRICE the slacks' prices (centre, nose,
+    midpoint), everything with the hybrid's weights."""
     T, s = 5, hyb.settings
     assert s.cec.horizon == T and hyb.weights == W
     rng = np.random.default_rng(t)
@@ -406,8 +408,8 @@ def test_objective_is_stage_costs_plus_the_discounted_value_tail(sc, hyb, t, far
     x = ref + rng.normal(scale=0.5, size=(T + 1, 3))
     if far:                                       # e_T off the grid and on another heading branch
         x[T] = ref[T] + [4.0 * (-1) ** t, -3.5, 2 * math.pi + 2.5]
-    u, slack = rng.normal(size=(T, 2)), rng.uniform(0.0, 0.1, T)
-    variables = np.concatenate([np.concatenate([x[k], u[k], [slack[k]]]) for k in range(T)] + [x[T]])
+    u, slack = rng.normal(size=(T, 2)), rng.uniform(0.0, 0.1, (T, hyb.cec.layout.n_slacks))
+    variables = np.concatenate([np.concatenate([x[k], u[k], slack[k]]) for k in range(T)] + [x[T]])
     p = np.concatenate([hyb.parameters(x[0], ref), hyb.terminal.parameters(t)])
     got = float(hyb.objective(variables, p))
 
@@ -419,7 +421,7 @@ def test_objective_is_stage_costs_plus_the_discounted_value_tail(sc, hyb, t, far
     tau = (t + T) % sc.period_steps
     kappa = max(W.Q) / (1.0 - W.gamma)
     tail = spline_at(f, pitch, tau, [e[T, 2], *clip])[0] + kappa * np.sum((e[T, :2] - clip) ** 2)
-    want = (np.sum(W.gamma ** np.arange(T) * (stage_cost(e[:T], u, W) + s.cec.slack_weight * (slack + slack ** 2)))
+    want = (np.sum(W.gamma ** np.arange(T) * (stage_cost(e[:T], u, W) + s.cec.slack_weight * ((slack + slack ** 2) @ PRICE)))
             + W.gamma ** T * (0.7 * tail + 2.0 * state_cost(e[T], W)))
     assert got == pytest.approx(want, rel=1e-12)
     # the slice matters: another τ gives another objective (the solved slices differ)
@@ -441,8 +443,8 @@ def test_without_the_value_it_is_cec(sc):
     for t in (0, 6):
         ref = h.reference_window(t)
         x = ref + rng.normal(scale=0.3, size=(T + 1, 3))
-        u, slack = rng.normal(size=(T, 2)), rng.uniform(0.0, 0.1, T)
-        variables = np.concatenate([np.concatenate([x[k], u[k], [slack[k]]]) for k in range(T)] + [x[T]])
+        u, slack = rng.normal(size=(T, 2)), rng.uniform(0.0, 0.1, (T, h.cec.layout.n_slacks))
+        variables = np.concatenate([np.concatenate([x[k], u[k], slack[k]]) for k in range(T)] + [x[T]])
         p = h.parameters(x[0], ref)
         np.testing.assert_array_equal(p, c.parameters(x[0], ref))
         assert float(h.objective(variables, np.r_[p, h.terminal.parameters(t)])) == \

@@ -199,11 +199,12 @@ def test_a_route_keeps_speed_in_hand_and_a_reaction_time_tube(course):
 
 
 def test_course2026_cec_keeps_clear_with_the_route(course, course_cec):
-    # seed 0 (a tuning seed): CEC without the route squeezed into a closed gap; with it the
-    # run keeps its clearance
+    # seed 0 (a tuning seed): CEC without the route cannot follow the reference through the
+    # closed gaps and falls far behind; with it the run keeps its clearance and tracks
     res = simulate(course, course_cec, seed=0)
     assert not is_unsafe(res.metrics) and res.metrics["min_clearance"] > 0.02
-    assert is_unsafe(simulate(course, CEC(course, route=False), seed=0).metrics)
+    plain = simulate(course, CEC(course, route=False), seed=0).metrics
+    assert plain.aligned.error_trans > 2 * res.metrics.aligned.error_trans
 
 
 @pytest.mark.parametrize("seed", [1685, 1923])
@@ -324,9 +325,9 @@ def test_a_run_strays_past_the_bound_by_more_than_the_first_margin():
 
 
 def test_cec_routes_where_its_rehearsal_is_lost():
-    # family map 40 (a tuning map): no closed gap, but the 10-step plan falls behind (0.32 m
-    # a step with seed 0's noise, 0.14 m on the route)
-    sc = random_scenario(40)
+    # family map 49 (a tuning map): no closed gap, but the 10-step plan falls behind (0.53 m
+    # a step with seed 0's noise, 0.20 m on the route)
+    sc = random_scenario(49)
     ctrl = CEC(sc, compiled=False)
     assert not resolve(sc, CECSettings.make(None, sc)).routed          # routed by its rehearsal, not by a gap
     assert ctrl.design.routed and ctrl.route is not None

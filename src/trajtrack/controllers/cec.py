@@ -28,7 +28,7 @@ from .base import Controller, check_scenario
 from .cec_design import CECDesign, plan_design_route, resolve, strays
 from .cec_guard import Guard
 from .cec_layout import Layout
-from .cec_nlp import Solver, rebound, safe_control
+from .cec_nlp import Solver, rebound, row_points, safe_control
 from .cec_problem import build, weight_values
 from .cec_settings import CECSettings, check_fits, default_weights
 from .compiled import compile_seconds
@@ -81,11 +81,12 @@ class CEC(Controller):
         s = self.settings = CECSettings.make(settings, scenario, **options)
         check_fits(scenario, s)
         super().__init__(scenario, self.weights_of(scenario, s))
-        self.layout = Layout(s.horizon, s.soft)
         self.terminal = terminal or QuadraticTerminal()
         self._weight_values = weight_values(self.weights, s.terminal_weight)
         t0, c0 = time.perf_counter(), compile_seconds()
         self._design(resolve(scenario, s))
+        points = row_points(bool(self.design.nose_length), s.midpoint)
+        self.layout = Layout(s.horizon, len(points) if s.soft else 0)
         self.guard = Guard(scenario, s.guard, self.design.risk, self.design.first_margin)
         self.n_builds = 0
         self._build()
@@ -200,7 +201,7 @@ class CEC(Controller):
         return g
 
     def _cold_guess(self, state: np.ndarray) -> np.ndarray:
-        """A cold start: every x_k = state, controls mid-range, slack 0.5 m²."""
+        """A cold start: every x_k = state, controls mid-range, slacks 0.5 m²."""
         mid = 0.5 * (self.scenario.u_min + self.scenario.u_max)
         return self.layout.uniform(state, mid[0], mid[1], 0.5)
 
@@ -279,7 +280,7 @@ class CEC(Controller):
         return float(np.max(slacks)) if slacks.size else 0.0
 
     def _restart_guess(self, state: np.ndarray) -> np.ndarray:
-        """Every x_k = state, v mid-range, ω and slack 0 (v = 0 could stall at the bound v = 0;
+        """Every x_k = state, v mid-range, ω and slacks 0 (v = 0 could stall at the bound v = 0;
         the cold start's slack could settle inside the margin)."""
         sc = self.scenario
         return self.layout.uniform(state, 0.5 * (sc.u_min[0] + sc.u_max[0]), 0.0, 0.0)
@@ -301,8 +302,8 @@ class CEC(Controller):
         """Whether an unconverged iterate's first step can be used: x_1 = F(x_0, u_0) (gap
         ≤ 1e-6 m), every stage-0 row clear with its margin, no slack."""
         rows = self._first_rows(w, p[:self._n_p]).full().ravel()
-        slack = self.layout.slacks(w)[0] if self.settings.soft else 0.0
-        return bool(np.all(np.abs(rows[:3]) <= 1e-6) and np.all(rows[3:] >= -1e-6) and slack <= 1e-6
+        slack = self.layout.slacks(w)[0]
+        return bool(np.all(np.abs(rows[:3]) <= 1e-6) and np.all(rows[3:] >= -1e-6) and np.all(slack <= 1e-6)
                     and abs(w[0:3] - p[:3]).max() <= 1e-6)
 
     def _accept(self, w: np.ndarray) -> None:

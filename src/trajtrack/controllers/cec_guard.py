@@ -65,8 +65,8 @@ class Guard:
         """(the solution w, False), or, where its first step is riskier than allowed, (``solve``
         again, from w with v_0 clipped, with v_0 bounded to the window in ``bounds`` [lbx,
         ubx, …], True); should that fail, w with v_0 clipped into the window. A bound of its
-        own, not a row the stage's shared slack could buy through: a plan that stood by an
-        obstacle may not cut its chord through it."""
+        own, not a row a slack could buy through: a plan that stood by an obstacle may not
+        cut its chord through it."""
         window = self.window(state, w[layout.control(0)])
         if window is None:
             return w, False

@@ -1,6 +1,7 @@
 """The variable layout of CEC's NLP, by name: stage-ordered (x_0, u_0[, s_0], x_1, …, x_T),
-x_k (3,) the state, u_k (2,) the control (v, ω), s_k the slack of stage k's path rows
-(with ``soft``). Every index into a solution or a guess goes through it."""
+x_k (3,) the state, u_k (2,) the control (v, ω), s_k (m,) the slacks of stage k's path
+rows, one per point they read (:func:`~trajtrack.controllers.cec_nlp.row_points`). Every index
+into a solution or a guess goes through it."""
 
 from __future__ import annotations
 
@@ -11,15 +12,15 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Layout:
-    """The layout of a T-stage NLP (``horizon`` T, ``soft``: a slack per stage)."""
+    """The layout of a T-stage NLP (``horizon`` T, ``n_slacks`` m slacks a stage, 0: hard rows)."""
 
     horizon: int
-    soft: bool
+    n_slacks: int
 
     @property
     def nu(self) -> int:
-        """Inputs per stage: (v, ω) and the slack with ``soft``."""
-        return 3 if self.soft else 2
+        """Inputs per stage: (v, ω) and the m slacks."""
+        return 2 + self.n_slacks
 
     @property
     def stride(self) -> int:
@@ -40,7 +41,7 @@ class Layout:
         return slice(k * self.stride + 3, k * self.stride + 5)
 
     def inputs(self, k: int) -> slice:
-        """u_k and, with ``soft``, s_k."""
+        """u_k and s_k."""
         return slice(k * self.stride + 3, (k + 1) * self.stride)
 
     def speed(self, k: int) -> int:
@@ -48,8 +49,8 @@ class Layout:
         return k * self.stride + 3
 
     def slacks(self, w: np.ndarray) -> np.ndarray:
-        """s_0..s_{T−1} of a solution (none without ``soft``)."""
-        return w[5:self.horizon * self.stride:self.stride] if self.soft else np.zeros(0)
+        """s_0..s_{T−1} of a solution, (T, m)."""
+        return w[:self.horizon * self.stride].reshape(self.horizon, self.stride)[:, 5:]
 
     def stages(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The states (T+1, 3) and the controls (T, 2) of a solution."""
@@ -58,5 +59,5 @@ class Layout:
 
     def uniform(self, state: np.ndarray, v: float, omega: float, slack: float) -> np.ndarray:
         """Every x_k = state, every u_k = (v, ω), every slack ``slack``."""
-        stage = np.concatenate([state, [v, omega], [slack] * (self.nu - 2)])
+        stage = np.concatenate([state, [v, omega], [slack] * self.n_slacks])
         return np.tile(stage, self.horizon + 1)[:self.size]

@@ -15,6 +15,7 @@ import numpy as np
 from ..dynamics import casadi_step, wrap
 from ..scenario import Scenario
 from ..shapes import Shape
+from .risk import reaction_steps
 from .settings import Settings
 
 
@@ -65,11 +66,26 @@ class Clearance:
         return self.shape.clearance(p[0], p[1], self.grow, margin, ca.sqrt, squared)
 
 
+def row_points(nose: bool, midpoint: bool) -> tuple[str, ...]:
+    """The points a stage's path rows read: the centre, then the nose and the midpoint (with
+    ``nose``, ``midpoint``); each has a slack of its own."""
+    return ("centre",) + ("nose",) * nose + ("mid",) * midpoint
+
+
+def slack_prices(sc: Scenario, points: tuple[str, ...]) -> list[float]:
+    """Each point's slack price, relative to ρ: 1, but 1/n for the nose, n the reaction steps
+    (:func:`~trajtrack.controllers.risk.reaction_steps`): a robot facing an obstacle turns
+    for n steps before it can move away, and n stages of a nose within s of its margin cost
+    what one stage of the centre within s does, so where both cannot be kept, the centre's
+    margin is."""
+    return [1.0 / reaction_steps(sc) if point == "nose" else 1.0 for point in points]
+
+
 def path_constraints(sc: Scenario, nose: bool, midpoint: bool) -> tuple[Clearance, ...]:
-    """CEC's path rows on ``sc``: per obstacle its centre row, then its nose and midpoint rows
-    (with ``nose``, ``midpoint``); then each side of the workspace at the centre."""
+    """CEC's path rows on ``sc``: per obstacle its row at each of :func:`row_points`, then
+    each side of the workspace at the centre."""
     rows: list[Clearance] = []
-    points = ("centre",) + ("nose",) * nose + ("mid",) * midpoint
+    points = row_points(nose, midpoint)
     for i, shape in enumerate(sc.obstacles):
         rows += [Clearance(shape, i, point, sc.robot_radius) for point in points]
     n = len(sc.obstacles)
@@ -80,7 +96,8 @@ def stage_rows(s: Settings, sc: Scenario, k: int, x: ca.SX, u: ca.SX, *, margins
                nose: float, nose_speed: float, spread: float) -> tuple[ca.SX, list, Any]:
     """Stage k (x (3,), u) of a CEC with settings ``s``: the successor under the scenario's
     kinematic model (``sc.model``: Euler, or exact for the exact and MuJoCo plants), its
-    path rows (:func:`path_constraints`, ≥ 0 when clear, slack added) with the margins (m)
+    path rows (:func:`path_constraints`, ≥ 0 when clear; with ``s.soft``, each point's
+    slack u[2 + j] added to its rows, j its place in :func:`row_points`) with the margins (m)
     ``margins`` (obstacles then sides, × T) and ``mid_margins`` (the steps' midpoints,
     obstacles × T), parameters or numbers, and its risk cost λ·Σ_i Φ(−c_i/σ_k) over the
     centre's clearances c_i, σ_k = ``spread`` (m).
@@ -93,15 +110,15 @@ def stage_rows(s: Settings, sc: Scenario, k: int, x: ca.SX, u: ca.SX, *, margins
     at = Points(k, (nxt[0], nxt[1]), nxt[:2] + length * ca.vertcat(ca.cos(nxt[2]), ca.sin(nxt[2])),
                 0.5 * (x[:2] + nxt[:2]), margins, mid_margins)
     squared = s.obstacle_form == "squared"
+    points = row_points(bool(nose), s.midpoint)
     rows, clear = [], []
     for c in path_constraints(sc, bool(nose), s.midpoint):
         priced = bool(s.risk_weight) and c.point == "centre"
         free = c.free(at) if priced or c.offset else None
-        rows.append(c.expression(at, squared, free))
+        rows.append(c.expression(at, squared, free) + (u[2 + points.index(c.point)] if s.soft else 0))
         clear += [free] if priced else []
     risk = s.risk_weight * sum(0.5 * (1.0 + ca.erf(-q / (spread * math.sqrt(2.0)))) for q in clear) if clear else 0
-    slack = u[2] if s.soft else 0
-    return nxt, [row + slack for row in rows], risk
+    return nxt, rows, risk
 
 
 def solver_options(solver: str, max_iter: int, equality: list[bool], expand: bool = True) -> dict[str, Any]:

@@ -18,7 +18,7 @@ from ..problem import control_cost, state_cost
 from ..scenario import Scenario, Weights
 from .cec_design import CECDesign
 from .cec_layout import Layout
-from .cec_nlp import Solver, rebound, solver_options, stage_rows
+from .cec_nlp import Solver, rebound, row_points, slack_prices, solver_options, stage_rows
 from .cec_settings import SOLVERS, CECSettings
 from .compiled import build_context, compiled_solvers
 from .terminal import QuadraticTerminal, TerminalCost
@@ -102,6 +102,7 @@ def build_problem(s: CECSettings, sc: Scenario, d: CECDesign, weights: Weights, 
     wp = ca.SX.sym("weights", WEIGHTS)
     cost = SymbolicWeights((wp[0], wp[1]), wp[2], (wp[3], wp[4]), weights.heading_cost)
     J, rows, lbg, ubg, eq, variables = 0, [X[0] - x_init], [0.0] * 3, [0.0] * 3, [True] * 3, []
+    price = ca.DM(slack_prices(sc, row_points(bool(d.nose_length), s.midpoint))[:layout.n_slacks])
     for k in range(T):
         x, u = X[k], U[k]
         variables += [x, u]
@@ -113,9 +114,9 @@ def build_problem(s: CECSettings, sc: Scenario, d: CECDesign, weights: Weights, 
         lbg += [0.0] * (3 + len(path))
         ubg += [0.0] * 3 + [math.inf] * len(path)
         eq += [True] * 3 + [False] * len(path)
-        slack = u[2] if s.soft else 0
+        slack = u[2:]
         J += weights.gamma ** k * (state_cost(x - ref[:, k], cost, ca.cos) + control_cost(u, cost) + risk
-                                   + s.slack_weight * (slack + s.slack_quad * slack * slack))
+                                   + s.slack_weight * ca.dot(price, slack + s.slack_quad * slack * slack))
     variables.append(X[T])
     w, p = ca.vertcat(*variables), ca.vertcat(x_init, ca.vec(ref), ca.vec(M), ca.vec(MM), wp)
     e_T = X[T] - ref[:, T]
@@ -155,6 +156,5 @@ def variable_bounds(sc: Scenario, layout: Layout) -> tuple[np.ndarray, np.ndarra
     for k in range(layout.horizon):
         i = layout.control(k)
         lbx[i], ubx[i] = sc.u_min, sc.u_max
-        if layout.soft:
-            lbx[i.stop] = 0.0
+        lbx[i.stop:layout.inputs(k).stop] = 0.0
     return lbx, ubx

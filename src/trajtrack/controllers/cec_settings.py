@@ -60,9 +60,10 @@ class CECSettings(Settings):
     restart: bool = False
     """Re-solve a solution that uses slack from a neutral guess, kept when slack-free and cheaper."""
     slack_weight: float = 1e4
-    """ρ, the L1 weight of the slack on the path rows."""
+    """ρ, the L1 weight of a slack on the path rows (the nose's: ρ/n, n the reaction steps)."""
     soft: bool = True
-    """Slack on the path rows (keeps the NLP feasible after noise pushed the robot into a margin)."""
+    """Slack on the path rows, one a stage for each point they read (centre, nose, midpoint):
+    keeps the NLP feasible after noise pushed the robot into a margin."""
     rebuild_every_step: bool = False
     """Build the NLP again at every step (the original report's CEC, for benchmarks)."""
     risk: float | str | None = "auto"
