@@ -85,8 +85,7 @@ class CEC(Controller):
         self._weight_values = weight_values(self.weights, s.terminal_weight)
         t0, c0 = time.perf_counter(), compile_seconds()
         self._design(resolve(scenario, s))
-        points = row_points(bool(self.design.nose_length), s.midpoint)
-        self.layout = Layout(s.horizon, len(points) if s.soft else 0)
+        self.layout = Layout(s.horizon, row_points(bool(self.design.nose_length), s.midpoint) if s.soft else ())
         self.guard = Guard(scenario, s.guard, self.design.risk, self.design.first_margin)
         self.n_builds = 0
         self._build()

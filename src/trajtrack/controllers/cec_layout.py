@@ -12,10 +12,16 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Layout:
-    """The layout of a T-stage NLP (``horizon`` T, ``n_slacks`` m slacks a stage, 0: hard rows)."""
+    """The layout of a T-stage NLP (``horizon`` T, ``slack_points`` the points whose rows
+    have a slack, in the order of their slacks; empty: hard rows)."""
 
     horizon: int
-    n_slacks: int
+    slack_points: tuple[str, ...]
+
+    @property
+    def n_slacks(self) -> int:
+        """m, the slacks a stage."""
+        return len(self.slack_points)
 
     @property
     def nu(self) -> int:

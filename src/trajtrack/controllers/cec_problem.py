@@ -18,7 +18,7 @@ from ..problem import control_cost, state_cost
 from ..scenario import Scenario, Weights
 from .cec_design import CECDesign
 from .cec_layout import Layout
-from .cec_nlp import Solver, rebound, row_points, slack_prices, solver_options, stage_rows
+from .cec_nlp import Solver, rebound, slack_prices, solver_options, stage_rows
 from .cec_settings import SOLVERS, CECSettings
 from .compiled import build_context, compiled_solvers
 from .terminal import QuadraticTerminal, TerminalCost
@@ -102,7 +102,7 @@ def build_problem(s: CECSettings, sc: Scenario, d: CECDesign, weights: Weights, 
     wp = ca.SX.sym("weights", WEIGHTS)
     cost = SymbolicWeights((wp[0], wp[1]), wp[2], (wp[3], wp[4]), weights.heading_cost)
     J, rows, lbg, ubg, eq, variables = 0, [X[0] - x_init], [0.0] * 3, [0.0] * 3, [True] * 3, []
-    price = ca.DM(slack_prices(sc, row_points(bool(d.nose_length), s.midpoint))[:layout.n_slacks])
+    price = ca.DM(slack_prices(sc, layout.slack_points))
     for k in range(T):
         x, u = X[k], U[k]
         variables += [x, u]
