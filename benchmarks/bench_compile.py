@@ -30,8 +30,6 @@ from pathlib import Path
 
 from provenance import emit, provenance
 
-ROOT = Path(__file__).resolve().parents[1]
-SHIPPED = ("default", "circle", "cluttered", "corridor", "course2026", "figure8_discs", "waypoints")
 
 
 def child(name: str, controller: str, levels: list[str], seeds: int) -> dict:
@@ -41,13 +39,12 @@ def child(name: str, controller: str, levels: list[str], seeds: int) -> dict:
     os.environ["TRAJTRACK_CACHE_DIR"] = tempfile.mkdtemp()
     import numpy as np
 
+    from safety_runs import load_scenario
     from trajtrack import simulate
-    from trajtrack.config import load_config
     from trajtrack.controllers import cec_problem, compiled, make_controller
     from trajtrack.scenarios import random_scenario
 
-    scenario = (random_scenario(int(name)) if name.isdigit()
-                else load_config(ROOT / "examples" / "scenarios" / f"{name}.toml")[0])
+    scenario = random_scenario(int(name)) if name.isdigit() else load_scenario(name)
     ctrls, out = {}, {}
     for level in levels:
         compiled.GENERATED = level
@@ -87,7 +84,9 @@ def main() -> None:
     args = ap.parse_args()
     from tqdm import tqdm
 
-    names = [*SHIPPED, *(str(args.map_seed + i) for i in range(args.maps))]
+    from safety_runs import CHOICES
+
+    names = [*sorted(CHOICES), *(str(args.map_seed + i) for i in range(args.maps))]
     cells = [(n, c) for n in names for c in args.controllers]
     results: dict[tuple, list[dict]] = {}
     with tqdm(total=len(cells) * args.repeats, desc="cells", unit="process") as bar:
