@@ -230,6 +230,94 @@ def test_default_avoids_discs_where_warm_starts_cut_the_margin(sc, seed):
     assert simulate(sc, CEC(sc, restart=True), seed=seed).metrics["collisions"] == 0
 
 
+@pytest.mark.parametrize("restart, f_alt, s_alt, taken", [
+    (True, 50.0, 0.03, True),        # cheaper, less slack
+    (True, 50.0, 0.05, True),        # cheaper, as much slack
+    (True, 50.0, 0.07, False),       # cheaper, more slack
+    (True, 150.0, 0.0, False),       # dearer
+    (True, None, None, False),       # no neutral solve converged
+    (False, 50.0, 0.0, False),       # not asked for
+])
+def test_restart_keeps_a_neutral_solve_that_is_cheaper_with_no_more_slack(sc, restart, f_alt, s_alt, taken):
+    c = CEC(sc, restart=restart)
+    x = np.array(sc.x0, dtype=float)
+    c(0, x)
+    warm, alt = c._guess.copy(), c._guess.copy()
+    warm[c.layout.inputs(2).start + 2] = 0.05              # stage 2's centre slack, objective 100
+    if s_alt is not None:
+        alt[c.layout.inputs(3).start + 2] = s_alt
+    calls = []
+
+    def neutral(i, state, p):
+        calls.append(i)
+        return None if f_alt is None else (alt, f_alt)
+
+    c._solve = lambda solver, guess, p: ((warm, 100.0), False, None)
+    c._neutral_solve = neutral
+    _, p = c._step_parameters(1, x)
+    u, status = c._solved(0, x, c._shifted_guess(x), p)
+    assert calls == ([0] if restart else []) and status == "ok"
+    np.testing.assert_array_equal(c._guess, alt if taken else warm)
+
+
+@pytest.mark.parametrize("i, order", [(0, [0, 1]), (1, [1])])
+def test_a_neutral_solve_tries_the_solver_then_the_other_warm_ones(sc, i, order):
+    """From the neutral guess, solver i then the other warm solvers, until one converges
+    (an iterate stopped at a cap is not kept, however clear its first step)."""
+    c = CEC(sc)
+    x = np.array(sc.x0, dtype=float)
+    c(0, x)
+    _, p = c._step_parameters(1, x)
+    real, seen = c._solvers, []
+
+    def solver(j, converges):
+        def solve(guess, p):
+            seen.append(j)
+            np.testing.assert_array_equal(guess, c._restart_guess(x))
+            w, f, _ = real[j](guess, p)
+            return w, f, converges
+        return solve
+
+    c._solvers = [solver(0, False), solver(1, True), solver(2, True)]
+    w, f = c._neutral_solve(i, x, p)
+    want, f_want, converged = real[order[-1]](c._restart_guess(x), p)
+    assert converged and seen == order and f == f_want
+    np.testing.assert_array_equal(w, want)
+    c._solvers = [solver(0, False), solver(1, False), solver(2, True)]
+    assert c._neutral_solve(0, x, p) is None
+
+
+def test_restart_leaves_a_local_minimum_of_the_warm_start():
+    """figure8_discs, seed 1541, step 159: from the shifted guess the plan's first step uses
+    0.12 m of slack by a disc (the run with the defaults touches it); from the neutral guess
+    fatrop stops short and ipopt converges to a plan over 5× cheaper, with less slack, which
+    the step takes."""
+    from pathlib import Path
+
+    from trajtrack.controllers import make_controller
+
+    fig8 = Scenario.from_toml(Path(__file__).resolve().parents[1] / "examples" / "scenarios" / "figure8_discs.toml")
+    c = make_controller("cec", fig8)
+    run = simulate(fig8, c, seed=1541)
+    assert run.metrics["collisions"] > 0
+    c.reset()
+    for t in range(159):
+        c(t, run.states[t])
+    x = run.states[159]
+    _, p = c._step_parameters(159, x)
+    _, _, stopped = c._solve(c._solvers[0], c._shifted_guess(x), p)     # stopped at the cap, resumed
+    (w, f), _, _ = c._solve(c._solvers[0], stopped, p)
+    assert c.layout.slacks(w)[0, 0] > 0.1
+    assert c._solve(c._solvers[0], c._restart_guess(x), p)[0] is None
+    alt, f_alt = c._neutral_solve(0, x, p)
+    want, f_want, converged = c._solvers[1](c._restart_guess(x), p)
+    assert converged and f_alt == f_want and f_alt < f / 5 and c._max_slack(alt) < c._max_slack(w)
+    c.settings = dataclasses.replace(c.settings, restart=True)     # the same warm start, restart on
+    c(159, x)
+    assert c.status == "ok"
+    np.testing.assert_array_equal(c._guess, alt)
+
+
 def test_squared_obstacle_form_also_keeps_plans_clear(sc):
     c = CEC(sc, obstacle_form="squared", risk=None, nose=0.03, midpoint=False, max_iter=50)  # the fixed-margin form: the
     # start is 0.05 m from the disc, inside the risk margins, where fatrop fails and ipopt retries

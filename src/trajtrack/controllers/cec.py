@@ -236,16 +236,15 @@ class CEC(Controller):
     def _solved(self, i: int, state: np.ndarray, guess: np.ndarray, p: np.ndarray) -> tuple[np.ndarray | None, str]:
         """Solver i's link: its solve (the primary's resumed once from where its iteration
         cap stopped it; with ``restart``, one that uses slack solved again from a neutral
-        guess and replaced when that is clean and cheaper), then the guard."""
+        guess and replaced where that converges cheaper with no more slack), then the guard."""
         s, solver = self.settings, self._solvers[i]
         sol, capped, iterate = self._solve(solver, guess, p)
         if sol is None and i == 0 and iterate is not None and s.resume:
             sol, capped, _ = self._solve(solver, iterate, p)
         if sol is not None and s.restart and self._max_slack(sol[0]) > 1e-6:
-            alt, alt_capped, _ = self._solve(solver, self._restart_guess(state), p)
-            capped |= alt_capped
-            if alt is not None and alt[1] < sol[1] and self._max_slack(alt[0]) <= 1e-6:
-                sol = alt
+            alt = self._neutral_solve(i, state, p)
+            if alt is not None and alt[1] < sol[1] and self._max_slack(alt[0]) <= self._max_slack(sol[0]):
+                sol, capped = alt, False
         if sol is None:
             return None, ""
         status = "capped" if capped else ("retried" if 0 < i < self._n_warm else "ok")
@@ -253,6 +252,16 @@ class CEC(Controller):
                                         lambda guess: self._solve(solver, guess, p)[0])
         self._accept(w)
         return self.plan.controls[0].copy(), "guarded" if guarded else status
+
+    def _neutral_solve(self, i: int, state: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, float] | None:
+        """The first converged solve from :meth:`_restart_guess`, by solver i, then the other
+        warm solvers in order: (solution, objective), or None."""
+        guess = self._restart_guess(state)
+        for j in (i, *(j for j in range(self._n_warm) if j != i)):
+            sol, capped, _ = self._solve(self._solvers[j], guess, p)
+            if sol is not None and not capped:
+                return sol
+        return None
 
     def _restarted(self, state: np.ndarray, p: np.ndarray) -> tuple[np.ndarray | None, str]:
         """The warm solves failed: the cold solver's link from a cold guess (:meth:`_cold_guess`)."""

@@ -58,7 +58,8 @@ class CECSettings(Settings):
     obstacle_form: str = "distance"
     """Disc rows as "distance" (m) or "squared" (m²)."""
     restart: bool = False
-    """Re-solve a solution that uses slack from a neutral guess, kept when slack-free and cheaper."""
+    """Solve again from a neutral guess where a solution uses slack (the same solver, then the other warm ones), and
+    keep the first that converges where its objective is lower and its largest slack no larger."""
     slack_weight: float = 1e4
     """ρ, the L1 weight of a slack on the path rows (the nose's: ρ/n, n the reaction steps)."""
     soft: bool = True
