@@ -241,9 +241,10 @@ class CEC(Controller):
         sol, capped, iterate = self._solve(solver, guess, p)
         if sol is None and i == 0 and iterate is not None and s.resume:
             sol, capped, _ = self._solve(solver, iterate, p)
-        if sol is not None and s.restart and self._max_slack(sol[0]) > 1e-6:
+        slack = self._max_slack(sol[0]) if sol is not None and s.restart else 0.0
+        if slack > 1e-6:
             alt = self._neutral_solve(i, state, p)
-            if alt is not None and alt[1] < sol[1] and self._max_slack(alt[0]) <= self._max_slack(sol[0]):
+            if alt is not None and alt[1] < sol[1] and self._max_slack(alt[0]) <= slack:
                 sol, capped = alt, False
         if sol is None:
             return None, ""
