@@ -9,6 +9,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from hypothesis import given, strategies as st
 
 from trajtrack import ConfigError, Scenario, simulate
 from trajtrack.bound import lower_bound
@@ -127,20 +128,28 @@ def _dp_reference(free: np.ndarray, cost: np.ndarray, start: tuple[int, int], mo
 
 
 @pytest.mark.parametrize("reach, moves", [(0.4, 2), (0.2, 1)])
-def test_grid_programme_matches_a_plain_reference(monkeypatch, reach, moves):
+@pytest.mark.parametrize("room", [None, 0.2])
+def test_grid_programme_matches_a_plain_reference(monkeypatch, reach, moves, room):
     # a 1.2 m box, h = 0.2 m (v_max·Δ = 0.4 m by 2 moves; a top speed of half that, 1 move),
-    # one disc in the middle; the reference a small square loop through it
+    # one disc in the middle; the reference a small square loop through it. With ``room``,
+    # at the steps whose reference point is inside the disc's margin, a cell within 0.2 m
+    # of the disc costs more than any cycle's tracking: the plain programme prices it so
     monkeypatch.setattr(route_module, "GRID_MOVES", 2)
     box, full, margin = (0.0, 1.2, 0.0, 1.2), 0.4, 0.05
     geometry = SimpleNamespace(workspace=box, obstacles=(Disc((0.6, 0.6), 0.25),), robot_radius=0.0)
     ref = np.array([[0.2, 0.6], [0.6, 0.6], [1.0, 0.6], [1.0, 1.0], [0.6, 1.0], [0.2, 1.0]])
-    cells = route_module._grid_path(geometry, full, reach, ref, np.full(5, margin))
+    cells = route_module._grid_path(geometry, full, reach, ref, np.full(5, margin),
+                                    None if room is None else np.array([room]))
     h = full / 2
     xs = np.arange(0.0, 1.2 + 0.5 * h, h)
     X, Y = np.meshgrid(xs, xs, indexing="ij")
-    clear = np.minimum.reduce([X, 1.2 - X, Y, 1.2 - Y, np.hypot(X - 0.6, Y - 0.6) - 0.25])
+    disc = np.hypot(X - 0.6, Y - 0.6) - 0.25
+    clear = np.minimum.reduce([X, 1.2 - X, Y, 1.2 - Y, disc])
     free = clear >= margin
-    cost = np.array([(X - r[0]) ** 2 + (Y - r[1]) ** 2 for r in ref])
+    waits = np.hypot(*(ref - 0.6).T) - 0.25 < margin           # r_t not free: only (0.6, 0.6)
+    cramped = disc < (room or 0.0)
+    track = np.array([(X - r[0]) ** 2 + (Y - r[1]) ** 2 for r in ref])
+    cost = track + len(ref) * 2 * 1.2 ** 2 * (waits[:, None, None] & cramped)
     start = np.unravel_index(np.argmin(np.where(free, cost[0], np.inf)), X.shape)
     best = _dp_reference(free, cost, start, moves=moves)
     idx = [tuple(np.rint(c / h).astype(int)) for c in cells]
@@ -151,6 +160,31 @@ def test_grid_programme_matches_a_plain_reference(monkeypatch, reach, moves):
     for a, b in zip(idx, idx[1:] + idx[:1]):
         assert max(abs(a[0] - b[0]), abs(a[1] - b[1])) <= moves
     assert not free[tuple(np.rint(np.array([0.6, 0.6]) / h).astype(int))]   # the disc's cell is avoided
+    if room is not None and moves == 2:   # a roomy cell in reach: the wait moves there, at more tracking cost
+        plain = [tuple(np.rint(c / h).astype(int))
+                 for c in route_module._grid_path(geometry, full, reach, ref, np.full(5, margin))]
+        assert waits.sum() == 1 and cramped[plain[1]] and not cramped[idx[1]]
+        assert sum(track[t][c] for t, c in enumerate(idx)) > sum(track[t][c] for t, c in enumerate(plain))
+
+
+@given(st.lists(st.booleans(), min_size=1, max_size=30), st.integers(0, 8))
+def test_long_runs_keeps_the_cyclic_runs_longer_than_its_bound(flags, longest):
+    flags = np.array(flags)
+    P = len(flags)
+
+    def run_length(i: int) -> int:
+        """The length of the cyclic run of True through i, by walking both ways."""
+        if flags.all():
+            return P
+        n = 1
+        for way in (-1, 1):
+            j = (i + way) % P
+            while flags[j]:
+                n, j = n + 1, (j + way) % P
+        return n
+
+    expected = [bool(f) and run_length(i) > longest for i, f in enumerate(flags)]
+    assert route_module._long_runs(flags, longest).tolist() == expected
 
 
 def test_route_option_is_checked_and_fails_clearly():
@@ -241,6 +275,40 @@ def test_a_route_whose_nlp_fails_falls_back_to_the_grid_path(course, monkeypatch
     assert np.all(np.linalg.norm(p[:, None] - centers, axis=-1) - radii >= tube[:4] - 1e-9)
     assert not crosses_closed_gap(course, p, ctrl.design.first_margin)
     assert np.all(np.abs(ctrl.route[:, 2]) <= np.pi)
+
+
+def test_a_route_nlp_that_fails_from_a_nook_starts_again_from_room_to_turn(monkeypatch):
+    # family map 6063: a figure-eight whose left lobe runs through a box. The grid's path
+    # waits for it in a nook between the box and two discs, where no drivable path can turn
+    # round with its nose clear: ipopt finds no route from there. The grid's path with turn
+    # room waits in the open, and from it ipopt finds a route that keeps every row
+    sc = random_scenario(6063)
+    s = CECSettings.make(None, sc)
+    d = resolve(sc, s, routed=True)
+    grids, routes = [], []
+    grid_path, trajectory = route_module._grid_path, route_module._trajectory
+    monkeypatch.setattr(route_module, "_grid_path", lambda *a: grids.append(grid_path(*a)) or grids[-1])
+    monkeypatch.setattr(route_module, "_trajectory", lambda *a: routes.append(trajectory(*a)) or routes[-1])
+    route = plan_design_route(sc, s, d, CEC.weights_of(sc, s))
+    assert len(grids) == 2 and routes[0] is None and routes[1] is route
+    n = len(sc.obstacles)
+    room = d.margins[:n, 0] + d.nose_length
+    tube = d.margins.max(axis=1)
+    refs = d.planned[:, :2]
+    waits = route_module._long_runs(np.array([o.distance(refs, sc.robot_radius) < m
+                                              for o, m in zip(sc.obstacles, tube)]).any(axis=0), d.cap_steps)
+    assert waits.sum() > d.cap_steps
+
+    def least_room(p):
+        return (np.array([o.distance(p, sc.robot_radius) for o in sc.obstacles]) - room[:, None])[:, waits].min()
+
+    assert least_room(grids[0]) < -0.1 and least_room(grids[1]) >= 0.0
+    tol = route_module.ROW_TOL
+    turn = np.abs(np.angle(np.exp(1j * np.diff(np.r_[route[:, 2], route[0, 2]]))))
+    step = np.linalg.norm(np.diff(np.vstack([route[:, :2], route[:1, :2]]), axis=0), axis=1)
+    assert turn.max() <= sc.omega_max * sc.dt + tol and step.max() <= d.route_speed * sc.dt + tol
+    clear = np.array([o.distance(route[:, :2], sc.robot_radius) for o in sc.obstacles])
+    assert np.all(clear >= tube[:n, None] - tol)
 
 
 def test_an_unconverged_route_nlp_is_the_route_where_its_iterate_keeps_every_row(monkeypatch):

@@ -138,13 +138,16 @@ def strays(scenario: Scenario, d: CECDesign, positions: np.ndarray) -> bool:
 
 def plan_design_route(scenario: Scenario, s: CECSettings, d: CECDesign, weights: Weights) -> np.ndarray | None:
     """The route (P, 3) tracked instead of the planned reference where the design says so,
-    keeping each obstacle's and side's largest margin (:func:`~trajtrack.controllers.route.plan_route`);
-    None: the reference. Where none exists, ``route`` True raises ConfigError naming it;
-    "auto" warns and tracks the reference."""
+    keeping each obstacle's and side's largest margin, its second start waiting with room to
+    turn (each obstacle's first-stage margin plus the nose) over stretches longer than the
+    tube's steps (:func:`~trajtrack.controllers.route.plan_route`); None: the reference.
+    Where none exists, ``route`` True raises ConfigError naming it; "auto" warns and tracks
+    the reference."""
     if not d.routed:
         return None
     route = plan_route(scenario, d.planned, d.margins.max(axis=1), _route_stage(scenario, s, d, weights),
-                       d.route_speed)
+                       d.route_speed, room=d.margins[:len(scenario.obstacles), 0] + d.nose_length,
+                       tube_steps=d.cap_steps or d.margins.shape[1])
     if route is None:
         why = f"no free route along the reference keeps the plan's margins (up to {d.margins.max():.3f} m)"
         if s.route is True:

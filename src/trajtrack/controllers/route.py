@@ -21,6 +21,15 @@ period of P steps is
    on a point that is feasible after all), its last iterate is the route when it misses no
    row by more than ``ROW_TOL`` (CEC tracks the route under its own margins, so a row
    missed by a centimetre costs no safety).
+3. where step 2 finds no route (the cell path knows no headings: it may wait in a nook
+   where the robot cannot turn with its nose clear, which no drivable path can follow),
+   step 1 again with turn room where the route waits, and step 2 from there: over each
+   stretch of more than the tube's steps whose r_t is not free, a cell without turn room
+   (nearer an obstacle than its first-stage margin plus the nose: a robot standing there,
+   facing it, could not turn to take back what the noise moved it, as it cannot reverse)
+   costs more than any cycle's tracking, so that cell path waits in the open. The NLP
+   may bring the wait closer again, drivably. Should it fail too, the route is that cell
+   path.
 
 The route's top speed v_top is below v_max (CEC's ``route_speed``, "auto": v_max − z·σ_1/Δ)
 so that the tracker keeps the speed to take back a first-stage deviation z·σ_1 in one
@@ -97,21 +106,29 @@ def crosses_closed_gap(scenario: Scenario, positions: np.ndarray, margin: float)
 
 
 def plan_route(scenario: Scenario, table: np.ndarray, margins: np.ndarray, stage: Stage,
-               top_speed: float) -> np.ndarray | None:
+               top_speed: float, room: np.ndarray | None = None, tube_steps: int = 0) -> np.ndarray | None:
     """The route (module docstring) along the reference states ``table`` (P, 3) of one
     period, at most ``top_speed`` v_top (m/s, within [v_min, v_max]), keeping ``margins``
     (m; obstacles then the 4 sides, as CEC's tables), with
     ``stage(x, u, r)`` -> (x', rows ≥ 0, cost) the plan's stage (CasADi SX; x, r (3,),
     u (2,)): states (P, 3), headings in (−π, π]; None where no free cyclic path exists.
-    Should the NLP neither converge nor stop close to feasible, the route is the grid's
-    path itself, headed along its central differences (free at the cells, not smoothed; a
-    warning says so): still a way round, where the reference would lead through the
-    closed gap."""
-    cells = _grid_path(scenario, scenario.v_max * scenario.dt,
-                       top_speed * scenario.dt, table[:, :2], np.asarray(margins, dtype=float))
+    Where the NLP finds no route from the cell path, it starts again from a cell path that
+    waits (over stretches of more than ``tube_steps`` whose r_t is not free) as far from
+    each obstacle as its ``room`` (m, per obstacle; None: no second start). Should the NLP
+    neither converge nor stop close to feasible, the route is the (last) grid's path itself,
+    headed along its central differences (free at the cells, not smoothed; a warning says
+    so): still a way round, where the reference would lead through the closed gap."""
+    def grid(*turn_room):
+        return _grid_path(scenario, scenario.v_max * scenario.dt, top_speed * scenario.dt, table[:, :2],
+                          np.asarray(margins, dtype=float), *turn_room)
+
+    cells = grid()
     if cells is None:
         return None
     route = _trajectory(scenario, table, cells, stage, top_speed)
+    if route is None and room is not None:
+        cells = grid(room, tube_steps)
+        route = _trajectory(scenario, table, cells, stage, top_speed)
     if route is None:
         warnings.warn("CEC's route: its NLP did not converge; tracking the grid's path around the closed gaps",
                       stacklevel=3)
@@ -121,9 +138,13 @@ def plan_route(scenario: Scenario, table: np.ndarray, margins: np.ndarray, stage
 
 
 def _grid_path(scenario: Scenario, full: float, reach: float, ref: np.ndarray,
-               margins: np.ndarray) -> np.ndarray | None:
+               margins: np.ndarray, room: np.ndarray | None = None, tube_steps: int = 0) -> np.ndarray | None:
     """Step 1: the cyclic cell path (P, 2) in m, each step within ``reach`` (m) on a grid
-    of ``full`` / GRID_MOVES (``full`` = v_max·Δ), or None if no free cycle through p_0 exists."""
+    of ``full`` / GRID_MOVES (``full`` = v_max·Δ), or None if no free cycle through p_0 exists.
+    With ``room``, at the steps of a stretch of more than ``tube_steps`` whose r_t is not free
+    (within an obstacle's or side's ``margins``), a cell nearer an obstacle than its ``room``
+    costs more than any cycle's tracking: the fewest such steps first, then the least
+    tracking cost."""
     box = tuple(scenario.workspace)
     x0, x1, y0, y1 = box
     P = len(ref)
@@ -145,6 +166,14 @@ def _grid_path(scenario: Scenario, full: float, reach: float, ref: np.ndarray,
         return J
 
     cost = [(X - ref[t, 0]) ** 2 + (Y - ref[t, 1]) ** 2 for t in range(P)]
+    if room is not None:
+        n = len(scenario.obstacles)
+        cramped = np.logical_or.reduce([c < r for c, r in zip(clear[:n], room)])
+        at_ref = [o.distance(ref, scenario.robot_radius) for o in scenario.obstacles] + workspace_clearances(
+            ref[:, 0], ref[:, 1], box)
+        waits = _long_runs(np.logical_or.reduce([c < m for c, m in zip(at_ref, margins)]), tube_steps)
+        price = P * ((x1 - x0) ** 2 + (y1 - y0) ** 2)      # above any cycle's Σ_t ‖p_t − r_t‖²
+        cost = [c + price * cramped if wait else c for c, wait in zip(cost, waits)]
     start = np.unravel_index(np.argmin(np.where(blocked, np.inf, cost[0])), X.shape)
     to_go = [np.empty(0)] * (P + 1)                 # to_go[t]: least cost of t … P−1 ending at p_0
     to_go[P] = np.full(X.shape, np.inf)
@@ -164,6 +193,24 @@ def _grid_path(scenario: Scenario, full: float, reach: float, ref: np.ndarray,
         path.append((a + box_i.start, b + box_j.start))
     i, j = np.array(path).T
     return np.column_stack([xs[i], ys[j]])
+
+
+def _long_runs(flags: np.ndarray, longest: int) -> np.ndarray:
+    """``flags`` (P,) bool, cyclic, kept only in runs of more than ``longest`` True in a row."""
+    P, out = len(flags), np.zeros(len(flags), dtype=bool)
+    if flags.all():
+        return flags & (P > longest)
+    first = int(np.argmin(flags))                   # a False: the runs start after it
+    order = (np.arange(P) + first) % P
+    run: list[int] = []
+    for i in [*order, order[0]]:
+        if flags[i]:
+            run.append(i)
+        else:
+            if len(run) > longest:
+                out[run] = True
+            run = []
+    return out
 
 
 def _initial_states(scenario: Scenario, table: np.ndarray, cells: np.ndarray,
