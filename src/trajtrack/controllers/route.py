@@ -152,9 +152,18 @@ def _grid_path(scenario: Scenario, full: float, reach: float, ref: np.ndarray,
     moves = max(1, int(round(reach / h)))
     xs, ys = np.arange(x0, x1 + 0.5 * h, h), np.arange(y0, y1 + 0.5 * h, h)
     X, Y = np.meshgrid(xs, ys, indexing="ij")
-    XY = np.stack([X, Y], axis=-1)
-    clear = [o.distance(XY, scenario.robot_radius) for o in scenario.obstacles] + workspace_clearances(X, Y, box)
-    blocked = np.logical_or.reduce([c < m for c, m in zip(clear, margins)])
+
+    def clearances(p: np.ndarray) -> list[np.ndarray]:
+        """Each obstacle's, then each side's clearance (m) of the points p (..., 2)."""
+        return ([o.distance(p, scenario.robot_radius) for o in scenario.obstacles]
+                + workspace_clearances(p[..., 0], p[..., 1], box))
+
+    def within(clear: list[np.ndarray]) -> np.ndarray:
+        """Where some clearance is below its margin."""
+        return np.logical_or.reduce([c < m for c, m in zip(clear, margins)])
+
+    clear = clearances(np.stack([X, Y], axis=-1))
+    blocked = within(clear)
     if blocked.all():
         return None
 
@@ -169,9 +178,7 @@ def _grid_path(scenario: Scenario, full: float, reach: float, ref: np.ndarray,
     if room is not None:
         n = len(scenario.obstacles)
         cramped = np.logical_or.reduce([c < r for c, r in zip(clear[:n], room)])
-        at_ref = [o.distance(ref, scenario.robot_radius) for o in scenario.obstacles] + workspace_clearances(
-            ref[:, 0], ref[:, 1], box)
-        waits = _long_runs(np.logical_or.reduce([c < m for c, m in zip(at_ref, margins)]), tube_steps)
+        waits = _long_runs(within(clearances(ref)), tube_steps)
         price = P * ((x1 - x0) ** 2 + (y1 - y0) ** 2)      # above any cycle's Σ_t ‖p_t − r_t‖²
         cost = [c + price * cramped if wait else c for c, wait in zip(cost, waits)]
     start = np.unravel_index(np.argmin(np.where(blocked, np.inf, cost[0])), X.shape)
