@@ -32,7 +32,7 @@ ROWS: list[tuple[int, list[str | None]]] = [
     (1, ["scenarios", "bound", "metrics", "plants", "progress", "interrupts", "cluster", "statistics", "artefacts"]),
     (2, ["controllers.value_kernel", "controllers.compiled", "controllers.base", "controllers.settings",
          "controllers.risk", "controllers.route"]),
-    (2, ["controllers.gpi.settings", "controllers.gpi.distributed", "controllers.gpi.kernels", "controllers.gpi.lookahead",
+    (2, ["controllers.gpi.settings", "controllers.gpi.distributed", "controllers.gpi.lookahead", "controllers.gpi.kernels",
          "controllers.gpi.model", "controllers.gpi.windows", "controllers.gpi.grid"]),
     (2, ["controllers.gpi", "controllers.gpi.dense", "controllers.gpi.policy", "controllers.gpi.solve",
          "controllers.gpi.memory", "controllers.gpi.cache", "controllers.gpi.stats"]),

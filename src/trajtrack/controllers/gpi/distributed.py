@@ -26,14 +26,6 @@ from .kernels import EPS, NumbaKernel
 from .model import Model
 
 
-def _frozen(a: np.ndarray) -> np.ndarray:
-    """A read-only view of ``a``: the arrays from the object store are read-only, so the
-    actor passes every array read-only and Numba compiles one specialisation only."""
-    view = a.view()
-    view.setflags(write=False)
-    return view
-
-
 class ShardActor:
     """A Ray actor: the Numba kernel of ``model`` (from the object store), with ``threads``
     Numba threads.
@@ -47,7 +39,6 @@ class ShardActor:
 
         numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
         self.kernel = NumbaKernel(model)
-        self.kernel.tables = tuple(_frozen(a) for a in self.kernel.tables)
         none = np.empty(0, dtype=np.int64)
         V0, P0 = np.zeros(model.shape[1:]), np.zeros((0,) + model.shape[2:], dtype=np.int32)
         self.improve(0, V0, none, P0)
@@ -59,12 +50,12 @@ class ShardActor:
 
     @staticmethod
     def _args(V_next: np.ndarray, thetas: np.ndarray, rows: np.ndarray) -> tuple:
-        """Read-only kernel arguments; the policy ``rows`` (len(thetas), nx, ny) of the
-        shard placed in a (ntheta, nx, ny) slice, as the kernels index it by θ̃ node."""
+        """The kernel arguments; the policy ``rows`` (len(thetas), nx, ny) of the shard
+        placed in a (ntheta, nx, ny) slice, as the kernels index it by θ̃ node."""
         thetas = np.asarray(thetas, dtype=np.int64)
         pol = np.zeros(V_next.shape, dtype=np.int32)
         pol[thetas] = rows
-        return _frozen(V_next), _frozen(thetas), _frozen(pol)
+        return V_next, thetas, pol
 
     def improve(self, t: int, V_next: np.ndarray, thetas: np.ndarray, pol_rows: np.ndarray,
                 eps: float = EPS) -> tuple[np.ndarray, np.ndarray]:

@@ -29,6 +29,15 @@ from .model import Model
 EPS = 1e-12
 
 
+def frozen(a: np.ndarray) -> np.ndarray:
+    """A read-only view of ``a``. The Numba kernels take every input read-only, as Ray's
+    object store hands arrays over, so a process compiles (or loads from Numba's cache) one
+    specialisation of each, whether it solves locally or as a Ray actor."""
+    view = np.asarray(a).view()
+    view.setflags(write=False)
+    return view
+
+
 def _tables(m: Model) -> tuple:
     return (m.x.lo, m.x.cnt, m.x.w, m.y.lo, m.y.cnt, m.y.w, m.th.lo, m.th.cnt, m.th.w,
             m.state_cost, m.penalty, m.control_cost, m.pos)
@@ -276,23 +285,25 @@ def _evaluate_nb(t, V_next, thetas, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw,
 
 
 class NumbaKernel:
-    """The fused, parallel (prange over the θ̃ shard) Numba kernels."""
+    """The fused, parallel (prange over the θ̃ shard) Numba kernels; inputs passed read-only
+    (:func:`frozen`)."""
 
     def __init__(self, model: Model) -> None:
         self.m = model
-        self.tables = _tables(model)
+        self.tables = tuple(frozen(a) for a in _tables(model))
 
     def improve(self, t: int, V_next: np.ndarray, thetas: np.ndarray, pol_old: np.ndarray,
                 eps: float = EPS) -> tuple[np.ndarray, np.ndarray]:
         shape = (len(thetas),) + V_next.shape[1:]
         V_out, P_out = np.empty(shape), np.empty(shape, dtype=np.int32)
-        _improve_nb(t, V_next, np.asarray(thetas, dtype=np.int64), *self.tables, self.m.gamma,
-                    pol_old, eps, V_out, P_out)
+        _improve_nb(t, frozen(V_next), frozen(np.asarray(thetas, dtype=np.int64)), *self.tables, self.m.gamma,
+                    frozen(pol_old), eps, V_out, P_out)
         return V_out, P_out
 
     def evaluate(self, t: int, V_next: np.ndarray, thetas: np.ndarray, pol: np.ndarray) -> np.ndarray:
         V_out = np.empty((len(thetas),) + V_next.shape[1:])
-        _evaluate_nb(t, V_next, np.asarray(thetas, dtype=np.int64), *self.tables, self.m.gamma, pol, V_out)
+        _evaluate_nb(t, frozen(V_next), frozen(np.asarray(thetas, dtype=np.int64)), *self.tables, self.m.gamma,
+                     frozen(pol), V_out)
         return V_out
 
 

@@ -25,6 +25,7 @@ import numpy as np
 
 from ... import dynamics
 from ...shapes import Disc
+from .kernels import frozen
 from .model import off_grid_weight
 from .windows import EDGE_TOL, interp_window, ndtr
 
@@ -199,7 +200,8 @@ class Lookahead:
     (nv', nω'), control costs (nv', nω'), the cost ``weights`` (γ, and κ of the off-grid
     cost), per-step risk ε (None: no filter).
     Holds its buffers, reused every call (not thread-safe); a pickled copy makes its own
-    where it is loaded (Ray hands large arrays over read-only)."""
+    where it is loaded. Its tables are read-only (:func:`~.kernels.frozen`) here and
+    wherever it is loaded, so :func:`_choose` has one specialisation."""
 
     def __init__(self, scenario, V, nodes, v, om, pos, control_costs, weights, risk) -> None:
         xn, yn, thn = (np.ascontiguousarray(n, dtype=float) for n in nodes)
@@ -219,10 +221,13 @@ class Lookahead:
                        float(weights.gamma), np.array(sides, dtype=float).reshape(-1, 3),
                        np.array([(*o.center, o.radius + rr) for o in discs], dtype=float).reshape(-1, 3))
         self.sizes = (npos, nw, na, nx, ny, len(v), len(discs))
-        self.no_risks = np.zeros(0)
         self._allocate()
 
     def _allocate(self) -> None:
+        """The read-only tables and the call's buffers."""
+        self.V, self.table = frozen(self.V), frozen(self.scenario.reference_table)
+        self.static = tuple(frozen(a) if isinstance(a, np.ndarray) else a for a in self.static)
+        self.no_risks = frozen(np.zeros(0))
         npos, nw, na, nx, ny, nv, nd = self.sizes
         self.windows = (np.zeros(npos, np.int64), np.zeros(npos, np.int64), np.zeros((npos, nx)),
                         np.zeros(npos, np.int64), np.zeros(npos, np.int64), np.zeros((npos, ny)),
@@ -233,7 +238,7 @@ class Lookahead:
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        del state["windows"], state["tables"]
+        del state["windows"], state["tables"], state["table"], state["no_risks"]
         return state
 
     def __setstate__(self, state: dict) -> None:
@@ -241,8 +246,8 @@ class Lookahead:
         self._allocate()
 
     def _ref(self, t: int) -> tuple[np.ndarray, np.ndarray, int]:
-        table, n = self.scenario.reference_table, self.scenario.period_steps
-        return table[t % n], table[(t + 1) % n], (t + 1) % n
+        n = self.scenario.period_steps
+        return self.table[t % n], self.table[(t + 1) % n], (t + 1) % n
 
     def q_values(self, t: int, e: np.ndarray) -> np.ndarray:
         """Q(u) of every lookahead control at error state e (3,) and step t, (nv', nω')."""
@@ -256,7 +261,7 @@ class Lookahead:
         −1 where the kernel cannot be certain (:func:`_choose`); ``risks`` (P',) the position
         factors' risks where :attr:`fast_risk` is False."""
         r, rn, t1 = self._ref(t)
-        given = self.no_risks if risks is None else risks
+        given = self.no_risks if risks is None else frozen(risks)
         return int(_choose(x, r, rn, self.V[t1], self.vmax[t1], self.eps, given, *self.static,
                            *self.windows, *self.tables))
 
