@@ -1,6 +1,8 @@
-"""How long the test suite takes: `make test`'s command (a worker per core, pytest-xdist)
+"""How long the test suite takes: `make test`'s command (a worker per core, pytest-xdist),
+warm and with Numba's cache empty (as in a fresh clone: NUMBA_CACHE_DIR a new folder),
 against the same suite run serially in the same script; wall and CPU seconds (the
-children's user + system time), each run once per --repeats, median.
+children's user + system time, pytest's start included), each run once per --repeats,
+median.
 
     python benchmarks/bench_tests.py [--repeats 1] [--out results/tests.md]
 """
@@ -13,6 +15,7 @@ import resource
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -20,18 +23,23 @@ from provenance import emit, provenance
 
 ROOT = Path(__file__).resolve().parents[1]
 PYTEST = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider"]
-CASES = {"serial (baseline)": [*PYTEST, "-n", "0"],
-         "make test: -n auto --dist worksteal": [*PYTEST, "-n", "auto", "--dist", "worksteal"]}
+XDIST = [*PYTEST, "-n", "auto", "--dist", "worksteal"]
+# name: (command, whether Numba's cache starts empty)
+CASES = {"serial (baseline)": ([*PYTEST, "-n", "0"], False),
+         "make test: -n auto --dist worksteal": (XDIST, False),
+         "make test, Numba's cache empty": (XDIST, True)}
 TARGET_S = 180.0
 
 
-def run(argv: list[str]) -> tuple[float, float, str]:
+def run(argv: list[str], cold: bool) -> tuple[float, float, str]:
     """Wall seconds, CPU seconds and pytest's summary line of one run (its failures, if
-    any, are in that line and in the table)."""
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    t0 = time.perf_counter()
-    proc = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True)
-    wall = time.perf_counter() - t0
+    any, are in that line and in the table); ``cold``: with Numba's cache in a new folder."""
+    with tempfile.TemporaryDirectory() as numba_cache:
+        env = {**os.environ, **({"NUMBA_CACHE_DIR": numba_cache} if cold else {})}
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t0 = time.perf_counter()
+        proc = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, env=env)
+        wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     return wall, cpu, proc.stdout.strip().splitlines()[-1]
@@ -42,7 +50,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--out", type=Path, help="results file (relative to benchmarks/)")
     args = ap.parse_args()
-    runs = {name: [run(argv) for _ in range(args.repeats)] for name, argv in CASES.items()}
+    runs = {name: [run(argv, cold) for _ in range(args.repeats)] for name, (argv, cold) in CASES.items()}
     base = statistics.median(r[0] for r in runs["serial (baseline)"])
     lines = ["# Test suite time", "", *provenance(), "",
              f"The whole suite, wall and CPU seconds, median of {args.repeats} run(s) each "
