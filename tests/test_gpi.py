@@ -278,6 +278,45 @@ def test_numba_threads_change_no_bit_of_the_solution(short, tmp_path):
         np.testing.assert_array_equal(other["V"], here.V)
 
 
+ONE_SPECIALISATION = """
+import pickle
+import numpy as np
+from trajtrack import Scenario
+from trajtrack.controllers import GPI
+from trajtrack.controllers.gpi import Grid, build_model, kernels, lookahead, solve_policy
+from trajtrack.controllers.gpi.distributed import ShardActor
+from trajtrack.references import Circle
+
+sc = Scenario(reference=Circle(period=4.0), x0=(1.5, 0.0, 0.0))
+grid = Grid(nx=5, ny=5, ntheta=4, nv=2, nomega=3, lookahead_nv=3, lookahead_nomega=3)
+solve_policy(sc, grid=grid, cache=False, progress=False)                      # local, writable arrays
+model = build_model(sc, grid, "interp")
+V = np.zeros(model.shape[1:]); V.setflags(write=False)                        # as the object store gives it
+pol = np.zeros((2,) + model.shape[2:], dtype=np.int32); pol.setflags(write=False)
+actor = ShardActor(model, 1)
+actor.improve(0, V, np.arange(2), pol); actor.evaluate(0, V, np.arange(2), pol)
+ctrl = GPI(sc, grid=grid, cache=False, progress=False)
+ctrl(0, np.array(sc.x0))
+state = ctrl._look.__getstate__()
+for value in state.values():
+    if isinstance(value, np.ndarray):
+        value.setflags(write=False)
+copy = pickle.loads(pickle.dumps(ctrl))
+copy._look.__setstate__(state)                                                # read-only tables, as from Ray
+copy(1, np.array(sc.x0))
+print(len(kernels._improve_nb.signatures), len(kernels._evaluate_nb.signatures), len(lookahead._choose.signatures))
+"""
+
+
+def test_a_local_solve_and_ray_inputs_share_one_compiled_kernel():
+    """A local solve, the Ray actor's read-only inputs and a lookahead loaded with read-only
+    tables call one specialisation of each Numba kernel (a second would be compiled, and
+    cached, again), in a process of its own."""
+    out = subprocess.run([sys.executable, "-c", ONE_SPECIALISATION], capture_output=True, text=True, check=True,
+                         timeout=300)
+    assert out.stdout.split() == ["1", "1", "1"], out.stdout + out.stderr
+
+
 def test_value_iteration_and_gpi_agree(short):
     a = solve_policy(short, grid=SMALL, evaluations=0, tol=1e-8, cache=False, progress=False)
     b = solve_policy(short, grid=SMALL, evaluations=5, tol=1e-8, cache=False, progress=False)
