@@ -17,7 +17,7 @@ from trajtrack.controllers import CEC
 from trajtrack.controllers.cec import REHEARSAL_SEED
 from trajtrack.controllers.cec_design import LOST_CELL, plan_design_route, resolve, strays
 from trajtrack.controllers.cec_settings import CECSettings
-from trajtrack.controllers import route as route_module
+from trajtrack.controllers import cec_design, route as route_module
 from trajtrack.controllers.route import closed_gaps, crosses_closed_gap
 from trajtrack.metrics import is_unsafe
 from trajtrack.problem import obstacle_arrays, segment_clearance
@@ -64,8 +64,9 @@ def test_course2026_route_keeps_the_margin_and_goes_around(course):
     route, margin, tube = ctrl.route, ctrl.design.first_margin, ctrl.design.margins.max(axis=1)
     P = course.period_steps
     assert route.shape == (P, 3)
-    ref = ctrl.reference_window(0)[:1]      # the table starts from the route
-    np.testing.assert_allclose(ref[0, :2], route[0, :2])
+    # the first period runs from x_0 onto the route; from the second on, the table is the route
+    np.testing.assert_allclose(ctrl.reference_window(0)[0, :2], course.x0[:2])
+    np.testing.assert_allclose(ctrl.reference_window(P)[0, :2], route[0, :2])
     p, q = route[:, :2], np.roll(route[:, :2], -1, axis=0)
     # every point and every step's midpoint keeps each disc's and wall's largest margin in
     # the plan (the NLP's rows; at T = 2, z·σ_2 = 0.252 m by the discs with a closed gap,
@@ -289,7 +290,7 @@ def test_a_route_nlp_that_fails_from_a_nook_starts_again_from_room_to_turn(monke
     grid_path, trajectory = route_module._grid_path, route_module._trajectory
     monkeypatch.setattr(route_module, "_grid_path", lambda *a: grids.append(grid_path(*a)) or grids[-1])
     monkeypatch.setattr(route_module, "_trajectory", lambda *a: routes.append(trajectory(*a)) or routes[-1])
-    route = plan_design_route(sc, s, d, CEC.weights_of(sc, s))
+    route, _ = plan_design_route(sc, s, d, CEC.weights_of(sc, s))
     assert len(grids) == 2 and routes[0] is None and routes[1] is route
     n = len(sc.obstacles)
     room = d.margins[:n, 0] + d.nose_length
@@ -349,11 +350,12 @@ def test_an_unconverged_route_nlp_is_the_route_where_its_iterate_keeps_every_row
 
     monkeypatch.setattr(route_module.ca, "nlpsol", Unconverged)
     monkeypatch.setattr(route_module, "_grid_path", once)
+    monkeypatch.setattr(cec_design, "start_route", lambda sc, table, route, *args: route)   # one NLP: the cycle's
     tol = route_module.ROW_TOL
     for miss, routed in [(0.0, True), (0.5 * tol, True), (2 * tol, False)]:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            route = plan_design_route(sc, s, d, CEC.weights_of(sc, s))
+            route, _ = plan_design_route(sc, s, d, CEC.weights_of(sc, s))
         assert sum("grid's path" in str(w.message) for w in caught) == (not routed)
         P = len(route)
         iterate = solved[0][:3 * P].reshape(P, 3).copy()
@@ -408,3 +410,81 @@ def test_cec_routes_where_its_rehearsal_is_lost():
     run = simulate(sc, ctrl, seed=REHEARSAL_SEED)
     assert not run.metrics.unsafe and not strays(sc, ctrl.design, run.states[:, :2])
     assert run.metrics.aligned.error_trans / sc.steps < 0.5 * rehearsal.metrics.aligned.error_trans / sc.steps
+
+
+def _steps_within_limits(sc: Scenario, states: np.ndarray, speed: float, tol: float) -> bool:
+    """Whether each step of ``states`` (n, 3) turns at most ω_max·Δ and moves at most speed·Δ."""
+    turn = np.abs(np.angle(np.exp(1j * np.diff(states[:, 2]))))
+    step = np.linalg.norm(np.diff(states[:, :2], axis=0), axis=1)
+    return bool(turn.max() <= sc.omega_max * sc.dt + tol and step.max() <= speed * sc.dt + tol)
+
+
+@pytest.fixture(scope="module")
+def cornered():
+    """Family map 6132 and its CEC: the robot starts 0.16 m from a box's corner, facing its
+    side, within the route's margins; the route's cycle passes 0.32 m behind it."""
+    sc = random_scenario(6132)
+    return sc, CEC(sc)
+
+
+def test_the_first_period_runs_from_the_start_onto_the_route(cornered):
+    # the first period from x_0: within the control limits, out of the margins it starts in
+    # within the steps it takes to turn and drive clear, never into an obstacle, and on the
+    # cycle by the period's end; CEC's windows follow it, then the cycle
+    sc, ctrl = cornered
+    P, route, first, d = sc.period_steps, ctrl.route, ctrl.route_start, ctrl.design
+    tol = route_module.ROW_TOL
+    assert first.shape == (P, 3) and np.array_equal(first[0], np.asarray(sc.x0))
+    assert np.linalg.norm(route[0, :2] - first[0, :2]) > 0.3
+    assert _steps_within_limits(sc, np.vstack([first, route[:1]]), d.route_speed, tol)
+    n = len(sc.obstacles)
+    clear = np.array([o.distance(first[:, :2], sc.robot_radius) for o in sc.obstacles])
+    short = (clear < d.margins.max(axis=1)[:n, None] - tol).any(axis=0)
+    turn_and_go = int(np.ceil(np.pi / (sc.omega_max * sc.dt))) + 2
+    assert short[0] and not short[turn_and_go:].any() and clear.min() > 0
+    assert np.linalg.norm(first[-1, :2] - route[-1, :2]) < tol
+    T = ctrl.settings.horizon
+    same = lambda a, b: np.allclose(a[:, :2], b[:, :2]) and np.allclose(np.cos(a[:, 2] - b[:, 2]), 1.0)
+    assert same(ctrl.reference_window(0), first[:T + 1])
+    assert same(ctrl.reference_window(P - 1), np.vstack([first[-1:], route[:T]]))
+    for t in (P, P + 3, 2 * P + 1):
+        assert same(ctrl.reference_window(t), np.vstack([route, route])[t % P:t % P + T + 1])
+    for t in (0, P - 1, P):
+        assert np.all(np.abs(np.diff(ctrl.reference_window(t)[:, 2])) <= sc.omega_max * sc.dt + tol)
+
+
+def test_cec_drives_out_of_a_corner_along_the_first_period(cornered, monkeypatch):
+    # with seed 1001's noise, CEC tracking the cycle from there turned one way and the other,
+    # standing 20 steps, until the noise carried it into the box; along the first period it
+    # turns and drives clear
+    sc, ctrl = cornered
+    short = sc.replace(steps=30)
+    run = simulate(short, ctrl, seed=1001)
+    assert not run.metrics.unsafe
+    assert np.mean(run.controls[:10, 0]) > 0.2
+    assert np.linalg.norm(run.states[10:30, :2] - ctrl.route_start[10:30, :2], axis=1).mean() < 0.3
+
+
+def test_a_first_period_whose_nlp_does_not_converge_leaves_the_cycle_from_its_start(monkeypatch):
+    # ipopt stops short on the first period's NLP (here: reported so): its iterate is not
+    # taken, whatever rows its slacks keep; the cycle is tracked from its own start, with a warning
+    sc = random_scenario(6132)
+    s = CECSettings.make(None, sc)
+    d = resolve(sc, s, routed=True)
+    real, calls = route_module.ca.nlpsol, []
+
+    class SecondFails:
+        def __init__(self, *args, **kwargs):
+            self.solver, self.n = real(*args, **kwargs), len(calls)
+            calls.append(self)
+
+        def __call__(self, **kw):
+            return self.solver(**kw)
+
+        def stats(self):
+            return {"success": self.n == 0 and self.solver.stats()["success"]}
+
+    monkeypatch.setattr(route_module.ca, "nlpsol", SecondFails)
+    with pytest.warns(UserWarning, match="from its own start"):
+        route, first = plan_design_route(sc, s, d, CEC.weights_of(sc, s))
+    assert len(calls) == 2 and first is route

@@ -61,7 +61,8 @@ class CEC(Controller):
     ``design`` is the :class:`~trajtrack.controllers.cec_design.CECDesign` its options
     resolve to (with ``route`` "auto", routed too where a noisy rehearsal of the run is
     lost: :func:`~trajtrack.controllers.cec_design.strays`); ``route`` the route it tracks
-    ((P, 3) over one period, None: the reference); ``guard`` its
+    ((P, 3) over one period, None: the reference) and ``route_start`` its first period
+    from x_0 ((P, 3), :func:`~trajtrack.controllers.route.start_route`); ``guard`` its
     :class:`~trajtrack.controllers.cec_guard.Guard`. After each call, ``status`` is one of
     ``statuses`` and ``plan`` the last solved :class:`Plan` (None before the first);
     ``n_builds`` counts NLP constructions; ``build_time_s`` is the construction's time (s:
@@ -101,11 +102,12 @@ class CEC(Controller):
     def _design(self, d: CECDesign) -> None:
         """Take design ``d``: its route (planned here; None without one) or the planned
         reference, tiled into the table the reference windows are cut from."""
-        self.design, self.route = d, plan_design_route(self.scenario, self.settings, d, self.weights)
+        planned = plan_design_route(self.scenario, self.settings, d, self.weights)
+        self.design, (self.route, self.route_start) = d, planned or (None, None)
         T, P = self.settings.horizon, self.scenario.period_steps
-        table = np.tile(d.planned if self.route is None else self.route, (-(-(P + T + 1) // P), 1))[:P + T + 1].copy()
-        table[:, 2] = np.unwrap(table[:, 2])       # continuous headings along any window
-        self._table = table
+        cycle = d.planned if self.route is None else self.route
+        self._table = _continuous(np.tile(cycle, (-(-(P + T + 1) // P), 1))[:P + T + 1])
+        self._start = None if self.route is None else _continuous(np.vstack([self.route_start, self._table[:T + 1]]))
 
     def _strays(self) -> bool:
         """Whether a rehearsal, the first min(steps, REHEARSAL_STEPS) steps of a run on the
@@ -140,10 +142,13 @@ class CEC(Controller):
                                self._weight_values])
 
     def reference_window(self, t: int) -> np.ndarray:
-        """The planned reference r_{t+k−lag} (or the route), k = 0..T, (T+1, 3), headings
-        continuous."""
-        k = t % self.scenario.period_steps
-        return self._table[k:k + self.settings.horizon + 1].copy()
+        """The planned reference r_{t+k−lag} (or the route, over the first period its path
+        from x_0), k = 0..T, (T+1, 3), headings continuous."""
+        P, T = self.scenario.period_steps, self.settings.horizon
+        if self._start is not None and t < P:
+            return self._start[t:t + T + 1].copy()
+        k = t % P
+        return self._table[k:k + T + 1].copy()
 
     def _build(self) -> None:
         """Build the NLP and its solvers (:func:`~trajtrack.controllers.cec_problem.build`)."""
@@ -319,3 +324,10 @@ class CEC(Controller):
         self._guess = w
         self._age = 0
         self.plan = Plan(*self.layout.stages(w))
+
+
+def _continuous(table: np.ndarray) -> np.ndarray:
+    """A copy of the states ``table`` (n, 3) with its headings unwrapped: continuous along any window."""
+    table = table.copy()
+    table[:, 2] = np.unwrap(table[:, 2])
+    return table

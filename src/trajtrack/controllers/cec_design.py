@@ -25,7 +25,7 @@ from .cec_nlp import stage_rows
 from .cec_settings import CAP_STEPS, CECSettings
 from .compiled import compile_wanted
 from .risk import margins, position_spread, reaction_nose, reaction_steps
-from .route import Stage, crosses_closed_gap, plan_route
+from .route import Stage, crosses_closed_gap, plan_route, start_route
 from .settings import risk_level
 
 LOST_CELL = 0.05          # m: the grid of the bound a rehearsal is held to (strays) ...
@@ -136,16 +136,19 @@ def strays(scenario: Scenario, d: CECDesign, positions: np.ndarray) -> bool:
     return error > lower_bound(scenario.replace(steps=N), margin=first, cell=cell).per_step + first
 
 
-def plan_design_route(scenario: Scenario, s: CECSettings, d: CECDesign, weights: Weights) -> np.ndarray | None:
+def plan_design_route(scenario: Scenario, s: CECSettings, d: CECDesign,
+                      weights: Weights) -> tuple[np.ndarray, np.ndarray] | None:
     """The route (P, 3) tracked instead of the planned reference where the design says so,
     keeping each obstacle's and side's largest margin, its second start waiting with room to
     turn (each obstacle's first-stage margin plus the nose) over stretches longer than the
-    tube's steps (:func:`~trajtrack.controllers.route.plan_route`); None: the reference.
-    Where none exists, ``route`` True raises ConfigError naming it; "auto" warns and tracks
-    the reference."""
+    tube's steps (:func:`~trajtrack.controllers.route.plan_route`), and its first period
+    (P, 3) from x_0 (:func:`~trajtrack.controllers.route.start_route`, slack at ``s``'s ρ;
+    the route itself where that finds none); None: the reference. Where no route exists,
+    ``route`` True raises ConfigError naming it; "auto" warns and tracks the reference."""
     if not d.routed:
         return None
-    route = plan_route(scenario, d.planned, d.margins.max(axis=1), _route_stage(scenario, s, d, weights),
+    stage = _route_stage(scenario, s, d, weights)
+    route = plan_route(scenario, d.planned, d.margins.max(axis=1), stage,
                        d.route_speed, room=d.margins[:len(scenario.obstacles), 0] + d.nose_length,
                        tube_steps=d.cap_steps or d.margins.shape[1])
     if route is None:
@@ -153,7 +156,13 @@ def plan_design_route(scenario: Scenario, s: CECSettings, d: CECDesign, weights:
         if s.route is True:
             raise ConfigError("route", why)
         warnings.warn(f"CEC: {why}; tracking the reference", stacklevel=3)
-    return route
+        return None
+    first = start_route(scenario, d.planned, route, stage, d.route_speed, s.slack_weight)
+    if first is None:
+        warnings.warn("CEC's route: no path from the start to it converged; tracking it from its own start",
+                      stacklevel=3)
+        return route, route
+    return route, first
 
 
 def _route_stage(scenario: Scenario, s: CECSettings, d: CECDesign, weights: Weights) -> Stage:

@@ -30,6 +30,11 @@ period of P steps is
    costs more than any cycle's tracking, so that cell path waits in the open. The NLP
    may bring the wait closer again, drivably. Should it fail too, the route is that cell
    path.
+4. the first period from where the robot starts (:func:`start_route`): the cycle
+   minimises its own tracking, and may pass a metre from x_0; a robot put down there,
+   left to find the cycle with a T-step plan, may turn for it either way, or cut through
+   the gap the route goes round. So the first period is the plan's problem again, from x_0
+   to the route's start, each row with a slack (x_0 may be within a margin).
 
 The route's top speed v_top is below v_max (CEC's ``route_speed``, "auto": v_max − z·σ_1/Δ)
 so that the tracker keeps the speed to take back a first-stage deviation z·σ_1 in one
@@ -251,21 +256,67 @@ def _trajectory(scenario: Scenario, table: np.ndarray, cells: np.ndarray, stage:
         J += cost
         rows += [nxt - (X[:, t + 1] if t + 1 < P else X[:, 0] + whole_turns), *path]
         kinds += [True] * 3 + [False] * len(path)
-    w = ca.vertcat(ca.vec(X), ca.vec(U))
+    states = _solve(scenario, X, U, (), J, rows, kinds, np.concatenate([x0.ravel(), u0.ravel()]), top_speed)
+    if states is None:
+        return None
+    states[:, 2] = np.angle(np.exp(1j * states[:, 2]))
+    return states
+
+
+def start_route(scenario: Scenario, table: np.ndarray, route: np.ndarray, stage: Stage, top_speed: float,
+                penalty: float) -> np.ndarray | None:
+    """Step 4: the first period from the start x_0 to the route, states (P, 3) X_0 = x_0 …
+    X_{P−1}, X_P = ``route`` [0] (up to whole turns): the plan's stages along ``table``
+    (P, 3), v ≤ ``top_speed``, each path row given a slack of L1 weight ``penalty`` (x_0
+    may lie within a margin, or face an obstacle it must turn from); None where ipopt does
+    not converge. Headings continuous from θ_0."""
+    P = len(table)
+    start = np.asarray(scenario.x0, dtype=float)
+    guess = np.vstack([start, route[1:], route[:1]])        # x_0, then the route, back to its start
+    guess[:, 2] = np.unwrap(guess[:, 2])
+    step = np.diff(guess, axis=0)
+    controls = np.column_stack([np.clip(np.hypot(step[:, 0], step[:, 1]) / scenario.dt, scenario.v_min, top_speed),
+                                np.clip(step[:, 2] / scenario.dt, scenario.omega_min, scenario.omega_max)])
+    X, U = ca.SX.sym("x", 3, P - 1), ca.SX.sym("u", 2, P)
+    states = [ca.DM(start), *(X[:, t] for t in range(P - 1)), ca.DM(guess[-1])]
+    J, rows, kinds, slacks = 0, [], [], []
+    for t in range(P):
+        nxt, path, cost = stage(states[t], U[:, t], ca.DM(table[t]))
+        S = ca.SX.sym(f"s{t}", len(path))
+        J += cost + penalty * ca.sum1(S)
+        rows += [nxt - states[t + 1], *(row + S[i] for i, row in enumerate(path))]
+        kinds += [True] * 3 + [False] * len(path)
+        slacks.append(S)
+    S = ca.vertcat(*slacks)
+    w0 = np.concatenate([guess[1:-1].ravel(), controls.ravel(), np.zeros(S.numel())])
+    path = _solve(scenario, X, U, (S,), J, rows, kinds, w0, top_speed, iterate=False)
+    return None if path is None else np.vstack([start, path])
+
+
+def _solve(scenario: Scenario, X: ca.SX, U: ca.SX, extra: tuple[ca.SX, ...], J: ca.SX, rows: list,
+           kinds: list[bool], guess: np.ndarray, top_speed: float, iterate: bool = True) -> np.ndarray | None:
+    """ipopt on states X (3, n), controls U (2, m) within U (v ≤ ``top_speed``) and ``extra``
+    variables ≥ 0: objective J, ``rows`` (equalities where ``kinds``, else ≥ 0), from
+    ``guess``: the states (n, 3), or None where ipopt does not converge and (with
+    ``iterate``) its last iterate misses a row by more than ``ROW_TOL``."""
+    n, m = X.shape[1], U.shape[1]
+    w = ca.vertcat(ca.vec(X), ca.vec(U), *extra)
     g = ca.vertcat(*rows)
     eq = np.array(kinds)
     low = np.zeros(len(eq))
     high = np.where(eq, 0.0, np.inf)
-    lbx = np.concatenate([np.full(3 * P, -np.inf), np.tile(scenario.u_min, P)])
-    ubx = np.concatenate([np.full(3 * P, np.inf), np.tile([top_speed, scenario.omega_max], P)])
+    n_extra = w.numel() - 3 * n - 2 * m
+    lbx = np.concatenate([np.full(3 * n, -np.inf), np.tile(scenario.u_min, m), np.zeros(n_extra)])
+    ubx = np.concatenate([np.full(3 * n, np.inf), np.tile([top_speed, scenario.omega_max], m),
+                          np.full(n_extra, np.inf)])
     solver = ca.nlpsol("route", "ipopt", {"x": w, "f": J, "g": g},
                        {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", "max_iter": MAX_ITER}})
-    out = solver(x0=np.concatenate([x0.ravel(), u0.ravel()]), lbg=low, ubg=high, lbx=lbx, ubx=ubx)
+    out = solver(x0=guess, lbg=low, ubg=high, lbx=lbx, ubx=ubx)
     interrupts.check()                              # ipopt stops at a Ctrl-C, and may keep it
     if not solver.stats()["success"]:
+        if not iterate:
+            return None
         rows_at = np.asarray(ca.Function("rows", [w], [g])(out["x"]), dtype=float).ravel()
         if not np.max(np.maximum(low - rows_at, rows_at - high), initial=0.0) <= ROW_TOL:
             return None
-    states = np.asarray(out["x"], dtype=float)[:3 * P].reshape(P, 3)
-    states[:, 2] = np.angle(np.exp(1j * states[:, 2]))
-    return states
+    return np.asarray(out["x"], dtype=float)[:3 * n].reshape(n, 3)
