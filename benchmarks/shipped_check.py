@@ -1,8 +1,8 @@
 """CEC, GPI and the hybrid on the shipped maps, held-out seeds: unsafe runs, aligned error
 and the least clearance, per controller and map.
 
-    python benchmarks/shipped_check.py [--controllers cec,hybrid] [--seeds 1000] [--seed-start 1000]
-                                       [--out results/shipped_check.md]
+    python benchmarks/shipped_check.py [--controllers cec,hybrid] [--maps course2026,default] [--seeds 1000]
+                                       [--seed-start 1000] [--out results/shipped_check.md]
 
 Library defaults on every map, but on course2026 the hybrid with the file's
 ``[controller.hybrid]`` table (as the README's table) and GPI both ways. Runs in two
@@ -48,10 +48,14 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=1000)
     ap.add_argument("--seed-start", type=int, default=1000)
     ap.add_argument("--controllers", default="cec,hybrid")
+    ap.add_argument("--maps", default=",".join(CHOICES), help="comma-separated shipped maps (default: all)")
     ap.add_argument("--out", help="results file (relative to benchmarks/)")
     args = ap.parse_args()
+    maps = args.maps.split(",")
+    if not set(maps) <= set(CHOICES):
+        ap.error(f"--maps: unknown {sorted(set(maps) - set(CHOICES))}; choose from {', '.join(CHOICES)}")
     cells = [(c, name, table, HYBRID_SEEDS.get(name, args.seeds) if c == "hybrid" else args.seeds)
-             for c in args.controllers.split(",") for name in CHOICES
+             for c in args.controllers.split(",") for name in maps
              for table in TABLES.get((c, name), (False,))]
     jobs = [(c, name, table, args.seed_start + k, min(CHUNK, n - k))
             for c, name, table, n in cells for k in range(0, n, CHUNK)]
