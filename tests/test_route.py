@@ -42,6 +42,13 @@ def course_cec(course) -> CEC:
     return CEC(course)
 
 
+def _routed_design(map_seed: int) -> tuple[Scenario, CECSettings, cec_design.CECDesign]:
+    """Family map ``map_seed``, CEC's default settings there and their design, routed."""
+    sc = random_scenario(map_seed)
+    s = CECSettings.make(None, sc)
+    return sc, s, resolve(sc, s, routed=True)
+
+
 def test_the_route_engages_only_where_a_closed_gap_is_crossed(course):
     margin = CEC(course, horizon=2).design.first_margin
     assert margin == pytest.approx(0.178, abs=1e-3)
@@ -283,9 +290,7 @@ def test_a_route_nlp_that_fails_from_a_nook_starts_again_from_room_to_turn(monke
     # waits for it in a nook between the box and two discs, where no drivable path can turn
     # round with its nose clear: ipopt finds no route from there. The grid's path with turn
     # room waits in the open, and from it ipopt finds a route that keeps every row
-    sc = random_scenario(6063)
-    s = CECSettings.make(None, sc)
-    d = resolve(sc, s, routed=True)
+    sc, s, d = _routed_design(6063)
     grids, routes = [], []
     grid_path, trajectory = route_module._grid_path, route_module._trajectory
     monkeypatch.setattr(route_module, "_grid_path", lambda *a: grids.append(grid_path(*a)) or grids[-1])
@@ -320,9 +325,7 @@ def test_an_unconverged_route_nlp_is_the_route_where_its_iterate_keeps_every_row
     # state and reported unconverged, whatever this ipopt's own path to it
     import warnings
 
-    sc = random_scenario(31)
-    s = CECSettings.make(None, sc)
-    d = resolve(sc, s, routed=True)
+    sc, s, d = _routed_design(31)
     real, solved = route_module.ca.nlpsol, []
 
     class Unconverged:
@@ -468,9 +471,7 @@ def test_cec_drives_out_of_a_corner_along_the_first_period(cornered, monkeypatch
 def test_a_first_period_whose_nlp_does_not_converge_leaves_the_cycle_from_its_start(monkeypatch):
     # ipopt stops short on the first period's NLP (here: reported so): its iterate is not
     # taken, whatever rows its slacks keep; the cycle is tracked from its own start, with a warning
-    sc = random_scenario(6132)
-    s = CECSettings.make(None, sc)
-    d = resolve(sc, s, routed=True)
+    sc, s, d = _routed_design(6132)
     real, calls = route_module.ca.nlpsol, []
 
     class SecondFails:
