@@ -49,6 +49,13 @@ def _routed_design(map_seed: int) -> tuple[Scenario, CECSettings, cec_design.CEC
     return sc, s, resolve(sc, s, routed=True)
 
 
+def _steps_within_limits(sc: Scenario, states: np.ndarray, speed: float, tol: float) -> bool:
+    """Whether each step of ``states`` (n, 3) turns at most ω_max·Δ and moves at most speed·Δ."""
+    turn = np.abs(np.angle(np.exp(1j * np.diff(states[:, 2]))))
+    step = np.linalg.norm(np.diff(states[:, :2], axis=0), axis=1)
+    return bool(turn.max() <= sc.omega_max * sc.dt + tol and step.max() <= speed * sc.dt + tol)
+
+
 def test_the_route_engages_only_where_a_closed_gap_is_crossed(course):
     margin = CEC(course, horizon=2).design.first_margin
     assert margin == pytest.approx(0.178, abs=1e-3)
@@ -310,9 +317,7 @@ def test_a_route_nlp_that_fails_from_a_nook_starts_again_from_room_to_turn(monke
 
     assert least_room(grids[0]) < -0.1 and least_room(grids[1]) >= 0.0
     tol = route_module.ROW_TOL
-    turn = np.abs(np.angle(np.exp(1j * np.diff(np.r_[route[:, 2], route[0, 2]]))))
-    step = np.linalg.norm(np.diff(np.vstack([route[:, :2], route[:1, :2]]), axis=0), axis=1)
-    assert turn.max() <= sc.omega_max * sc.dt + tol and step.max() <= d.route_speed * sc.dt + tol
+    assert _steps_within_limits(sc, np.vstack([route, route[:1]]), d.route_speed, tol)
     clear = np.array([o.distance(route[:, :2], sc.robot_radius) for o in sc.obstacles])
     assert np.all(clear >= tube[:n, None] - tol)
 
@@ -365,9 +370,7 @@ def test_an_unconverged_route_nlp_is_the_route_where_its_iterate_keeps_every_row
         iterate[0, 0] += miss
         assert np.array_equal(route[:, :2], iterate[:, :2]) == routed
         if routed:
-            turn = np.abs(np.angle(np.exp(1j * np.diff(np.r_[route[:, 2], route[0, 2]]))))
-            step = np.linalg.norm(np.diff(np.vstack([route[:, :2], route[:1, :2]]), axis=0), axis=1)
-            assert turn.max() <= sc.omega_max * sc.dt + tol and step.max() <= d.route_speed * sc.dt + tol
+            assert _steps_within_limits(sc, np.vstack([route, route[:1]]), d.route_speed, tol)
         tube = d.margins.max(axis=1)
         clear = np.array([o.distance(route[:, :2], sc.robot_radius) for o in sc.obstacles])
         assert np.all(clear >= tube[:len(sc.obstacles), None] - tol)
@@ -413,13 +416,6 @@ def test_cec_routes_where_its_rehearsal_is_lost():
     run = simulate(sc, ctrl, seed=REHEARSAL_SEED)
     assert not run.metrics.unsafe and not strays(sc, ctrl.design, run.states[:, :2])
     assert run.metrics.aligned.error_trans / sc.steps < 0.5 * rehearsal.metrics.aligned.error_trans / sc.steps
-
-
-def _steps_within_limits(sc: Scenario, states: np.ndarray, speed: float, tol: float) -> bool:
-    """Whether each step of ``states`` (n, 3) turns at most ω_max·Δ and moves at most speed·Δ."""
-    turn = np.abs(np.angle(np.exp(1j * np.diff(states[:, 2]))))
-    step = np.linalg.norm(np.diff(states[:, :2], axis=0), axis=1)
-    return bool(turn.max() <= sc.omega_max * sc.dt + tol and step.max() <= speed * sc.dt + tol)
 
 
 @pytest.fixture(scope="module")

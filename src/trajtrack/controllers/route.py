@@ -235,10 +235,15 @@ def _initial_states(scenario: Scenario, table: np.ndarray, cells: np.ndarray,
     theta = np.where(np.hypot(*ahead.T) > 0, np.arctan2(ahead[:, 1], ahead[:, 0]), table[:, 2])
     turns = np.angle(np.exp(1j * (np.roll(theta, -1) - theta)))
     theta = theta[0] + np.concatenate([[0.0], np.cumsum(turns[:-1])])
-    step = np.linalg.norm(np.roll(cells, -1, axis=0) - cells, axis=1) / scenario.dt
-    controls = np.column_stack([np.clip(step, scenario.v_min, top_speed),
-                                np.clip(turns / scenario.dt, scenario.omega_min, scenario.omega_max)])
+    controls = _controls(scenario, np.linalg.norm(np.roll(cells, -1, axis=0) - cells, axis=1), turns, top_speed)
     return np.column_stack([cells, theta]), controls, int(round(turns.sum() / (2 * np.pi)))
+
+
+def _controls(scenario: Scenario, steps: np.ndarray, turns: np.ndarray, top_speed: float) -> np.ndarray:
+    """Controls (n, 2) within U, v at most ``top_speed``, nearest to moving ``steps`` (n,) m
+    and turning ``turns`` (n,) rad in one step Δ: a guess for a route's NLP."""
+    return np.column_stack([np.clip(steps / scenario.dt, scenario.v_min, top_speed),
+                            np.clip(turns / scenario.dt, scenario.omega_min, scenario.omega_max)])
 
 
 def _trajectory(scenario: Scenario, table: np.ndarray, cells: np.ndarray, stage: Stage,
@@ -275,8 +280,7 @@ def start_route(scenario: Scenario, table: np.ndarray, route: np.ndarray, stage:
     guess = np.vstack([start, route[1:], route[:1]])        # x_0, then the route, back to its start
     guess[:, 2] = np.unwrap(guess[:, 2])
     step = np.diff(guess, axis=0)
-    controls = np.column_stack([np.clip(np.hypot(step[:, 0], step[:, 1]) / scenario.dt, scenario.v_min, top_speed),
-                                np.clip(step[:, 2] / scenario.dt, scenario.omega_min, scenario.omega_max)])
+    controls = _controls(scenario, np.hypot(step[:, 0], step[:, 1]), step[:, 2], top_speed)
     X, U = ca.SX.sym("x", 3, P - 1), ca.SX.sym("u", 2, P)
     states = [ca.DM(start), *(X[:, t] for t in range(P - 1)), ca.DM(guess[-1])]
     J, rows, kinds, slacks = 0, [], [], []
@@ -305,7 +309,7 @@ def _solve(scenario: Scenario, X: ca.SX, U: ca.SX, extra: tuple[ca.SX, ...], J: 
     eq = np.array(kinds)
     low = np.zeros(len(eq))
     high = np.where(eq, 0.0, np.inf)
-    n_extra = w.numel() - 3 * n - 2 * m
+    n_extra = sum(e.numel() for e in extra)
     lbx = np.concatenate([np.full(3 * n, -np.inf), np.tile(scenario.u_min, m), np.zeros(n_extra)])
     ubx = np.concatenate([np.full(3 * n, np.inf), np.tile([top_speed, scenario.omega_max], m),
                           np.full(n_extra, np.inf)])
