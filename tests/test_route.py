@@ -485,3 +485,26 @@ def test_a_first_period_whose_nlp_does_not_converge_leaves_the_cycle_from_its_st
     with pytest.warns(UserWarning, match="from its own start"):
         route, first = plan_design_route(sc, s, d, CEC.weights_of(sc, s))
     assert len(calls) == 2 and first is route
+
+
+@given(st.floats(-10.0, 10.0))
+def test_the_smooth_gate_bounds_the_hinge_from_above_within_half_its_width(a):
+    gate = float(route_module.smooth_gate(a))
+    assert max(0.0, a) <= gate <= max(0.0, a) + route_module.GATE_WIDTH / 2 + 1e-12
+
+
+def test_the_route_nlps_converge_where_the_noses_kink_made_ipopt_cycle(monkeypatch):
+    # tuning map 2: with the nose's length gate max(0, 1 − v/v_n) as in CEC's plan, ipopt
+    # cycles on both the cycle's and the first period's NLP to its iteration cap (a 7-iterate
+    # loop across the kink); the route's smooth gate lets both converge
+    sc, s, d = _routed_design(2)
+    real, solvers = route_module.ca.nlpsol, []
+
+    def recorded(*args, **kwargs):
+        solvers.append(real(*args, **kwargs))
+        return solvers[-1]
+
+    monkeypatch.setattr(route_module.ca, "nlpsol", recorded)
+    route, first = plan_design_route(sc, s, d, CEC.weights_of(sc, s))
+    assert len(solvers) == 2 and all(x.stats()["success"] for x in solvers)
+    assert first is not route and np.array_equal(first[0], np.asarray(sc.x0))

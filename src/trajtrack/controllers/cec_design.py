@@ -25,7 +25,7 @@ from .cec_nlp import stage_rows
 from .cec_settings import CAP_STEPS, CECSettings
 from .compiled import compile_wanted
 from .risk import margins, position_spread, reaction_nose, reaction_steps
-from .route import Stage, crosses_closed_gap, plan_route, start_route
+from .route import Stage, crosses_closed_gap, plan_route, smooth_gate, start_route
 from .settings import risk_level
 
 LOST_CELL = 0.05          # m: the grid of the bound a rehearsal is held to (strays) ...
@@ -167,13 +167,14 @@ def plan_design_route(scenario: Scenario, s: CECSettings, d: CECDesign,
 
 def _route_stage(scenario: Scenario, s: CECSettings, d: CECDesign, weights: Weights) -> Stage:
     """A stage of the route's NLP, ``stage(x, u, r)``: CEC's, at each obstacle's and side's
-    largest margin, without slack or risk cost; its cost ℓ(x − r, u) in ``weights``."""
+    largest margin, its nose's speed gate smooth, without slack or risk cost; its cost
+    ℓ(x − r, u) in ``weights``."""
     s = dataclasses.replace(s, soft=False, risk_weight=0.0)
     tube = d.margins.max(axis=1, keepdims=True)
 
     def stage(x: ca.SX, u: ca.SX, r: ca.DM) -> tuple[ca.SX, list, ca.SX]:
         nxt, rows, _ = stage_rows(s, scenario, 0, x, u, margins=tube, mid_margins=tube[:len(scenario.obstacles)],
-                                  nose=d.nose_length, nose_speed=d.nose_speed, spread=1.0)
+                                  nose=d.nose_length, nose_speed=d.nose_speed, spread=1.0, gate=smooth_gate)
         return nxt, rows, state_cost(x - r, weights, ca.cos) + control_cost(u, weights)
 
     return stage

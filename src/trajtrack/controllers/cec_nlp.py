@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Callable
 
 import casadi as ca
 import numpy as np
@@ -92,8 +92,14 @@ def path_constraints(sc: Scenario, nose: bool, midpoint: bool) -> tuple[Clearanc
     return (*rows, *(Clearance(side, n + j, "centre", 0.0, offset=True) for j, side in enumerate(sc.sides)))
 
 
+def hinge(a: Any) -> Any:
+    """max(0, a): the nose's length gate in CEC's plan."""
+    return ca.fmax(0.0, a)
+
+
 def stage_rows(s: Settings, sc: Scenario, k: int, x: ca.SX, u: ca.SX, *, margins: Any, mid_margins: Any,
-               nose: float, nose_speed: float, spread: float) -> tuple[ca.SX, list, Any]:
+               nose: float, nose_speed: float, spread: float,
+               gate: Callable[[Any], Any] = hinge) -> tuple[ca.SX, list, Any]:
     """Stage k (x (3,), u) of a CEC with settings ``s``: the successor under the scenario's
     kinematic model (``sc.model``: Euler, or exact for the exact and MuJoCo plants), its
     path rows (:func:`path_constraints`, ≥ 0 when clear; with ``s.soft``, each point's
@@ -103,10 +109,11 @@ def stage_rows(s: Settings, sc: Scenario, k: int, x: ca.SX, u: ca.SX, *, margins
     centre's clearances c_i, σ_k = ``spread`` (m).
 
     The nose point p + L(cos θ, sin θ), L = ``nose`` (m), keeps the first-stage margin
-    margins[:, 0] (shortened to nothing at ``nose_speed`` m/s, 0: a fixed nose): facing an
-    obstacle the centre keeps L more, tangent to it none (risk.reaction_nose)."""
+    margins[:, 0] (shortened to nothing at ``nose_speed`` m/s, 0: a fixed nose: L·gate(1 − v /
+    ``nose_speed``), ``gate`` max(0, ·) or a smooth bound of it): facing an obstacle the
+    centre keeps L more, tangent to it none (risk.reaction_nose)."""
     nxt = casadi_step(x, u, sc.dt, sc.model)
-    length = nose * ca.fmax(0.0, 1.0 - u[0] / nose_speed) if nose_speed > 0 else nose
+    length = nose * gate(1.0 - u[0] / nose_speed) if nose_speed > 0 else nose
     at = Points(k, (nxt[0], nxt[1]), nxt[:2] + length * ca.vertcat(ca.cos(nxt[2]), ca.sin(nxt[2])),
                 0.5 * (x[:2] + nxt[:2]), margins, mid_margins)
     squared = s.obstacle_form == "squared"

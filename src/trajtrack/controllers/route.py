@@ -15,12 +15,13 @@ period of P steps is
    stages (cost, kinematics, control bounds and path rows: centre, step midpoint and nose
    against every obstacle, the sides) at each one's largest margin in the plan (the tube
    a plan keeps along its horizon), without slack, cyclic (x_P = x_0 up to whole turns of
-   θ), its speed at most v_top. Its states, with their headings, are the route: a path
-   the robot can drive (turn rate, v ≥ v_min) that keeps every row of the plan. Where
-   ipopt stops short of convergence (its iteration cap; a restoration phase that gives up
-   on a point that is feasible after all), its last iterate is the route when it misses no
-   row by more than ``ROW_TOL`` (CEC tracks the route under its own margins, so a row
-   missed by a centimetre costs no safety).
+   θ), its speed at most v_top, the nose's speed gate max(0, a) smoothed
+   (:func:`smooth_gate`: at the kink ipopt cycles without converging). Its states, with
+   their headings, are the route: a path the robot can drive (turn rate, v ≥ v_min) that
+   keeps every row of the plan. Where ipopt stops short of convergence (its iteration cap;
+   a restoration phase that gives up on a point that is feasible after all), its last
+   iterate is the route when it misses no row by more than ``ROW_TOL`` (CEC tracks the
+   route under its own margins, so a row missed by a centimetre costs no safety).
 3. where step 2 finds no route (the cell path knows no headings: it may wait in a nook
    where the robot cannot turn with its nose clear, which no drivable path can follow),
    step 1 again with turn room where the route waits, and step 2 from there: over each
@@ -63,8 +64,15 @@ GRID_MOVES = 20          # grid moves in one step at v_max: h = v_max·Δ/20 (0.
 MAX_CELL_STEPS = 2e7     # grid cells × P held by the programme (160 MB): a coarser h beyond
 MAX_ITER = 500           # ipopt iterations of step 2
 ROW_TOL = 0.01           # m (rad): the most step 2's last iterate may miss a row by and still be the route
+GATE_WIDTH = 0.02        # the smooth nose gate's width: the route's nose at most 1 % of L longer than CEC's
 
 Stage = Callable[[Any, Any, Any], tuple[Any, list, Any]]
+
+
+def smooth_gate(a: Any) -> Any:
+    """½(a + √(a² + w²)), w = ``GATE_WIDTH``: a smooth bound of max(0, a) from above, at
+    most w/2 over it (at a = 0)."""
+    return 0.5 * (a + ca.sqrt(a * a + GATE_WIDTH ** 2))
 
 
 def closed_gaps(scenario: Scenario, margin: float) -> list[tuple[np.ndarray, np.ndarray]]:
