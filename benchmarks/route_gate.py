@@ -78,8 +78,9 @@ def main(argv: list[str] | None = None) -> int:
     lines = [f"# The route's NLPs: the nose's gate max(0, a) against the smooth gate, maps "
              f"{args.map_seed}–{args.map_seed + args.maps - 1}", "", *provenance(), "",
              "Per map whose reference crosses a closed gap (CEC's design routes it), each gate: "
-             "the route's NLPs in order (cycle, a second start where the first finds none, first period; ok: converged, stop@n: ipopt stopped at "
-             "iteration n), whether the first period from x_0 converged, the route's CPU seconds.", "",
+             "the route's NLPs in order (cycle, a second start where the first finds none, first "
+             "period; ok: converged, stop@n: ipopt stopped at iteration n), whether the first "
+             "period from x_0 converged, the route's CPU seconds.", "",
              "| map | " + " | ".join(f"{g}: NLPs | {g}: first | {g}: s" for g in names) + " |",
              "| --- |" + " --- | --- | --- |" * len(names)]
     times: dict[str, list[float]] = {g: [] for g in names}

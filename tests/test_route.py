@@ -495,8 +495,8 @@ def test_the_smooth_gate_bounds_the_hinge_from_above_within_half_its_width(a):
 
 def test_the_route_nlps_converge_where_the_noses_kink_made_ipopt_cycle(monkeypatch):
     # tuning map 2: with the nose's length gate max(0, 1 − v/v_n) as in CEC's plan, ipopt
-    # cycles on both the cycle's and the first period's NLP to its iteration cap (a 7-iterate
-    # loop across the kink); the route's smooth gate lets both converge
+    # stops at its iteration cap on both the cycle's and the first period's NLP, its steps
+    # crossing the kink and back; the route's smooth gate lets both converge
     sc, s, d = _routed_design(2)
     real, solvers = route_module.ca.nlpsol, []
 
