@@ -48,15 +48,19 @@ def gate_and_solves(gate, solves: list):
         cec_design.smooth_gate, route.ca.nlpsol = kept, nlpsol
 
 
-def plan(seed: int, gate) -> tuple[str, str, float] | None:
-    """Family map ``seed``'s route with ``gate``: its NLPs' outcomes ("ok" or the iterations
-    where ipopt stopped), whether the first period converged, and the CPU seconds; None
-    where CEC's design does not route the map."""
+def design(seed: int) -> tuple | None:
+    """Family map ``seed``, CEC's default settings there and their design; None where the
+    design does not route the map."""
     sc = random_scenario(seed)
     s = CECSettings.make(None, sc)
     d = cec_design.resolve(sc, s)
-    if not d.routed:
-        return None
+    return (sc, s, d) if d.routed else None
+
+
+def plan(sc, s, d, gate) -> tuple[str, str, float]:
+    """The route of scenario ``sc`` under settings ``s`` and design ``d`` with ``gate``: its
+    NLPs' outcomes ("ok" or the iterations where ipopt stopped), whether the first period
+    converged, and the CPU seconds."""
     solves: list = []
     with gate_and_solves(gate, solves), warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -87,9 +91,10 @@ def main(argv: list[str] | None = None) -> int:
     firsts = {g: 0 for g in names}
     cycles = {g: 0 for g in names}
     for seed in range(args.map_seed, args.map_seed + args.maps):
-        got = {g: plan(seed, GATES[g]) for g in names}
-        if got[names[0]] is None:
+        routed = design(seed)
+        if routed is None:
             continue
+        got = {g: plan(*routed, GATES[g]) for g in names}
         cells = []
         for g in names:
             outcomes, first, seconds = got[g]

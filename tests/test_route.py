@@ -452,7 +452,7 @@ def test_the_first_period_runs_from_the_start_onto_the_route(cornered):
         assert np.all(np.abs(np.diff(ctrl.reference_window(t)[:, 2])) <= sc.omega_max * sc.dt + tol)
 
 
-def test_cec_drives_out_of_a_corner_along_the_first_period(cornered, monkeypatch):
+def test_cec_drives_out_of_a_corner_along_the_first_period(cornered):
     # with seed 1001's noise, CEC tracking the cycle from there turned one way and the other,
     # standing 20 steps, until the noise carried it into the box; along the first period it
     # turns and drives clear
