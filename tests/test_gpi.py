@@ -127,6 +127,27 @@ def test_many_means_are_windowed_in_parallel_blocks_as_one_at_a_time():
         assert not many.w[idx][one.w.shape[1]:K].any()
 
 
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(3, 30), extent=st.floats(0.5, 4.0), spacing=st.sampled_from(("uniform", "quadratic")),
+       sigma=st.floats(0.0, 0.5), seed=st.integers(0, 2**16))
+def test_position_windows_of_shifted_nodes_are_each_means_own(n, extent, spacing, sigma, seed):
+    """The windows of the means shift + nodes: each mean's own (axis_weights), exactly on
+    quadratic nodes; on uniform ones the same spans, and the weights shared between the
+    windows that the border does not clip within 1e-13; shifts from none to past the grid."""
+    nodes = Grid(nx=n, ny=n, extent=extent, spacing=spacing).x_nodes
+    shift = np.random.default_rng(seed).uniform(-1.5 * extent, 1.5 * extent, (3, 4))
+    shift[0, 0] = 0.0
+    fast = windows.position_weights(shift, nodes, sigma, "interp")
+    own = axis_weights(shift[..., None] + nodes, nodes, sigma, "interp")
+    np.testing.assert_array_equal(fast.lo, own.lo)
+    np.testing.assert_array_equal(fast.cnt, own.cnt)
+    assert fast.w.shape == own.w.shape
+    if spacing == "uniform":
+        np.testing.assert_allclose(fast.w, own.w, rtol=0, atol=1e-13)
+    else:
+        np.testing.assert_array_equal(fast.w, own.w)
+
+
 def test_gaussian_weights_are_the_three_nearest_likelihoods_with_the_border_mass_merged():
     rng = np.random.default_rng(8)
     nodes = np.cumsum(rng.uniform(0.05, 0.4, 9)) - 1.0
@@ -201,7 +222,9 @@ def test_auto_margin_is_the_chord_dip_plus_one_and_a_half_sigma():
 # ---------------------------------------------------------------- kernels
 @pytest.mark.parametrize("scheme, plant, sigma_theta, grid", [
     ("gaussian", "euler", None, SMALL), ("interp", "euler", None, SMALL), ("interp", "exact", None, SMALL),
-    ("interp", "euler", 0.3, SMALL), ("interp", "exact", None, Grid(nx=7, ny=4, ntheta=6, nv=2, nomega=3))])  # nx > ny
+    ("interp", "euler", 0.3, SMALL),      # fewer controls than θ̃ nodes per factor: θ̃ sums first, as under exact
+    ("interp", "euler", 0.3, Grid(nx=5, ny=6, ntheta=6, nv=2, nomega=9)),   # more: node contractions, long windows
+    ("interp", "exact", None, Grid(nx=7, ny=4, ntheta=6, nv=2, nomega=3))])  # nx > ny
 def test_kernels_match_the_sparse_matrix(short, scheme, plant, sigma_theta, grid):
     sc = short.replace(plant=plant)
     if sigma_theta is not None:                         # θ̃ windows longer than 3 nodes

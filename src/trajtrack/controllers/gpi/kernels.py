@@ -16,7 +16,9 @@ applied per (v, ω), costing nx·ny·(Kx + Ky) per control instead of nx·ny·Kx
 Numba kernel contracts each position factor c once (X_c V Y_cᵀ for every θ̃ node its
 controls reach) and shares it among the controls with pos[k, l] = c (all ω under the Euler
 model); it lays the reached nodes side by side, so each contraction's inner loop runs
-over all of them at once.
+over all of them at once. A factor with fewer controls than nodes (one control under the
+exact model, whose window spans 2–3 nodes) instead sums each control's θ̃ window of
+V_next first and contracts that one (nx, ny) sum.
 """
 
 from __future__ import annotations
@@ -134,6 +136,37 @@ def _combine(dst, src, first, count, w, L):
             dst[q] += wk * row[q]
 
 
+@nb.njit(cache=True, inline="always")
+def _position_contract(G, nr, xlo, xcnt, xw, ylo, ycnt, yw, T, Tt, MY, M):
+    """M[r, j·nx + i] = (X G_r Yᵀ)[i, j] for the nr blocks G_r = G[:, r·ny:(r+1)·ny] side by
+    side in G (nx, ≥ nr·ny); xlo, xcnt, xw (and y…): one position factor's windows."""
+    nx, ny = xlo.shape[0], ylo.shape[0]
+    for i in range(nx):
+        _combine(T[i], G, xlo[i], xcnt[i], xw[i], nr * ny)
+    for i in range(nx):
+        for r in range(nr):
+            for j in range(ny):
+                Tt[j, r * nx + i] = T[i, r * ny + j]
+    for j in range(ny):
+        _combine(MY[j], Tt, ylo[j], ycnt[j], yw[j], nr * nx)
+    for j in range(ny):
+        for r in range(nr):
+            for i in range(nx):
+                M[r, j * nx + i] = MY[j, r * nx + i]
+
+
+@nb.njit(cache=True, inline="always")
+def _compare(u32, cu, base, M0, M1, M2, w0, w1, w2, best, arg, q_old, old):
+    """Q = base + cu + ((w0·M0 + w1·M1) + w2·M2) of control u32 against the best so far; a
+    missing term has weight 0, and 0·M or 1·Q changes nothing in a finite sum."""
+    for p in range(base.shape[0]):
+        q = base[p] + cu + ((w0 * M0[p] + w1 * M1[p]) + w2 * M2[p])
+        b = best[p]
+        arg[p] = u32 if q < b else arg[p]
+        best[p] = min(q, b)
+        q_old[p] = q if old[p] == u32 else q_old[p]
+
+
 @nb.njit(parallel=True, cache=True)
 def _improve_nb(t, V_next, thetas, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw,
                 scost, pen, ccost, pos, gamma, pol_old, eps, V_out, P_out):
@@ -170,10 +203,12 @@ def _improve_nb(t, V_next, thetas, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw,
             # the θ̃ nodes that the controls of factor c reach (every ω under Euler)
             slot[:] = -1
             nr = 0
+            nu = 0
             for u in range(nv * nw):
                 l = u % nw
                 if pos[u // nw, l] != c:
                     continue
+                nu += 1
                 for ka in range(tcnt[t, a, l]):
                     a2 = (tlo[t, a, l] + ka) % na
                     if slot[a2] < 0:
@@ -181,6 +216,30 @@ def _improve_nb(t, V_next, thetas, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw,
                         nodes[nr] = a2
                         nr += 1
             if nr == 0:
+                continue
+            xl, xc, xwc = xlo[t, a, c], xcnt[t, a, c], xw[t, a, c]
+            yl, yc, ywc = ylo[t, a, c], ycnt[t, a, c], yw[t, a, c]
+            if nu < nr:
+                # fewer controls than nodes (one ω per factor under the exact model): each
+                # control's θ̃ sum Σ Θ·V_next first, then the one position contraction of it
+                nheld = 0
+                for u in range(nv * nw):
+                    k = u // nw
+                    l = u % nw
+                    if pos[k, l] != c:
+                        continue
+                    for i in range(nx):
+                        for j in range(ny):
+                            G[i, j] = 0.0
+                    for ka in range(tcnt[t, a, l]):
+                        w = tw[t, a, l, ka]
+                        a2 = (tlo[t, a, l] + ka) % na
+                        for i in range(nx):
+                            for j in range(ny):
+                                G[i, j] += w * V_next[a2, i, j]
+                    _position_contract(G, 1, xl, xc, xwc, yl, yc, ywc, T, Tt, MY, M)
+                    _compare(np.int32(u), ccost[k, l], base, M[0], M[0], M[0], gamma, 0.0, 0.0,
+                             best, arg, q_old, old)
                 continue
             same = nr == nheld
             for r in range(nr):
@@ -192,27 +251,14 @@ def _improve_nb(t, V_next, thetas, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw,
                             G[i, r * ny + j] = V_next[nodes[r], i, j]
                 held[:nr] = nodes[:nr]
                 nheld = nr
-            for i in range(nx):
-                _combine(T[i], G, xlo[t, a, c, i], xcnt[t, a, c, i], xw[t, a, c, i], nr * ny)
-            for i in range(nx):
-                for r in range(nr):
-                    for j in range(ny):
-                        Tt[j, r * nx + i] = T[i, r * ny + j]
-            for j in range(ny):
-                _combine(MY[j], Tt, ylo[t, a, c, j], ycnt[t, a, c, j], yw[t, a, c, j], nr * nx)
-            for j in range(ny):
-                for r in range(nr):
-                    for i in range(nx):
-                        M[r, j * nx + i] = MY[j, r * nx + i]
+            _position_contract(G, nr, xl, xc, xwc, yl, yc, ywc, T, Tt, MY, M)
             for u in range(nv * nw):
                 k = u // nw
                 l = u % nw
                 if pos[k, l] != c:
                     continue
-                cu = ccost[k, l]
-                u32 = np.int32(u)
                 nk = tcnt[t, a, l]
-                if nk <= 3:          # Q = γ Σ Θ M in the comparison; a missing term has weight 0
+                if nk <= 3:          # Q = γ Σ Θ M in the comparison
                     M0 = M[slot[tlo[t, a, l] % na]]
                     M1 = M[slot[(tlo[t, a, l] + min(1, nk - 1)) % na]]
                     M2 = M[slot[(tlo[t, a, l] + nk - 1) % na]]
@@ -231,12 +277,7 @@ def _improve_nb(t, V_next, thetas, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw,
                                 Q[p] += w * Mr[p]
                     M0, M1, M2 = Q, Q, Q
                     w0, w1, w2 = 1.0, 0.0, 0.0
-                for p in range(n):   # 0·M and 1·Q change nothing in a finite sum
-                    q = base[p] + cu + ((w0 * M0[p] + w1 * M1[p]) + w2 * M2[p])
-                    b = best[p]
-                    arg[p] = u32 if q < b else arg[p]
-                    best[p] = min(q, b)
-                    q_old[p] = q if old[p] == u32 else q_old[p]
+                _compare(np.int32(u), ccost[k, l], base, M0, M1, M2, w0, w1, w2, best, arg, q_old, old)
         for i in range(nx):
             for j in range(ny):
                 p = j * nx + i

@@ -9,8 +9,8 @@ diagonal, so the successor distribution factors per axis:
 
 with c = pos[k, l] the control's *position factor*: under the Euler model the position
 shift depends on v only (c = k, nv factors); under the exact model it depends on (v, ω),
-the chord turning by ωΔ/2 (c = k·nω + l, nv·nω factors, so the position contractions of
-a sweep cost nω times more).
+the chord turning by ωΔ/2 (c = k·nω + l, nv·nω factors: an improvement contracts nv·nω
+position sums per (t, a) instead of nv × the θ̃ nodes that all ω reach).
 
 Each factor is stored as windows of consecutive nodes under a scheme ("gaussian" or
 "interp", :mod:`~trajtrack.controllers.gpi.windows`).
@@ -27,7 +27,7 @@ from ...dynamics import MODELS, error_step
 from ...problem import control_cost, state_cost, unsafe_positions
 from ...scenario import Scenario, Weights
 from .grid import Grid
-from .windows import SCHEMES, Factor, axis_weights
+from .windows import SCHEMES, Factor, axis_weights, position_weights
 
 
 def off_grid_weight(weights: Weights) -> float:
@@ -160,8 +160,8 @@ def build_model(scenario: Scenario, grid: Grid, scheme: str = "interp", weights:
 
     # from p̃ = 0 (the shifts do not depend on p̃), every t at once: (nt, na, P, 2), (nt, na, nω)
     shift, heading = separable_means(e0, v, om, ref[:, None, None], r_next[:, None, None], scenario.dt, scenario.model)
-    x = axis_weights(shift[..., 0, None] + xn, xn, sx, scheme)
-    y = axis_weights(shift[..., 1, None] + yn, yn, sy, scheme)
+    x = position_weights(shift[..., 0], xn, sx, scheme)
+    y = position_weights(shift[..., 1], yn, sy, scheme)
     th = axis_weights(heading, th_nodes, st, scheme, period=2 * np.pi)
     E = np.stack(np.broadcast_arrays(xn[None, :, None], yn[None, None, :], th_nodes[:, None, None]), axis=-1)
     U = np.stack(np.meshgrid(v, om, indexing="ij"), axis=-1)

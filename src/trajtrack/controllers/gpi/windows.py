@@ -84,11 +84,17 @@ def interp_span(mu, nodes, sigma):
     """The "interp" window of mean mu over increasing nodes (n,): (lo, cnt, uncertain), from
     the node at or below mu − 4σ to the node at or above mu + 4σ, clamped to the grid;
     uncertain where an end lies within EDGE_TOL of a node."""
-    n = nodes.shape[0]
     ia, near_a = _search(nodes, mu - TAIL_SIGMAS * sigma, True)
     ib, near_b = _search(nodes, mu + TAIL_SIGMAS * sigma, False)
+    lo, cnt = _clamped(ia, ib, nodes.shape[0])
+    return lo, cnt, near_a or near_b
+
+
+@nb.njit(cache=True, inline="always")
+def _clamped(ia, ib, n):
+    """(lo, cnt) of the window from node ia − 1 to node ib, clamped to n nodes."""
     lo = min(max(ia - 1, 0), n - 1)
-    return lo, max(min(max(ib, 0), n - 1), lo) - lo + 1, near_a or near_b
+    return lo, max(min(max(ib, 0), n - 1), lo) - lo + 1
 
 
 @nb.njit(cache=True)
@@ -163,6 +169,64 @@ def _interp_window(mu: np.ndarray, nodes: np.ndarray, sigma: float) -> Factor:
     spans(flat, nodes, sigma, lo, cnt, 0, n)
     w = np.zeros(flat.shape + (int(cnt.max()),))
     weights(flat, nodes, sigma, lo, cnt, w, 0, n)
+    return Factor(lo.reshape(mu.shape), cnt.reshape(mu.shape), w.reshape(mu.shape + w.shape[-1:]))
+
+
+@nb.njit(parallel=True, cache=True)
+def _shifted_spans(mu, nodes, sigma, lo, cnt):
+    """lo, cnt (G, n) of the "interp" windows of the means mu (G, n), each row increasing
+    (shift + nodes): :func:`interp_span`'s searches, as two indices that only advance."""
+    n = nodes.shape[0]
+    for g in nb.prange(mu.shape[0]):
+        ia, ib = 0, 0
+        for i in range(n):
+            below, above = mu[g, i] - TAIL_SIGMAS * sigma, mu[g, i] + TAIL_SIGMAS * sigma
+            while ia < n and nodes[ia] <= below:
+                ia += 1
+            while ib < n and nodes[ib] < above:
+                ib += 1
+            lo[g, i], cnt[g, i] = _clamped(ia, ib, n)
+
+
+@nb.njit(parallel=True, cache=True)
+def _shifted_weights(mu, nodes, sigma, lo, cnt, w, shared):
+    """The "interp" weights of the means mu (G, n) over their windows into w (G, n, K).
+    ``shared`` (uniform nodes): in each row the middle node's window is filled, and every
+    node whose window is that run of nodes shifted by as many nodes as the node (a window
+    the border does not clip) takes its weights; the others are filled."""
+    n = nodes.shape[0]
+    r = n // 2
+    for g in nb.prange(mu.shape[0]):
+        interp_fill(mu[g, r], nodes, sigma, lo[g, r], cnt[g, r], w[g], r)
+        for i in range(n):
+            if i == r:
+                continue
+            if shared and lo[g, i] - i == lo[g, r] - r and cnt[g, i] == cnt[g, r]:
+                for k in range(cnt[g, r]):
+                    w[g, i, k] = w[g, r, k]
+            else:
+                interp_fill(mu[g, i], nodes, sigma, lo[g, i], cnt[g, i], w[g], i)
+
+
+def uniform(nodes: np.ndarray) -> bool:
+    """Whether increasing ``nodes`` (n,) are evenly spaced, to 1e-12 of their spacing."""
+    h = np.diff(nodes)
+    return len(nodes) > 2 and bool(np.all(np.abs(h - h.mean()) <= 1e-12 * h.mean()))
+
+
+def position_weights(shift: np.ndarray, nodes: np.ndarray, sigma: float, scheme: str) -> Factor:
+    """The factor of the means shift[..., None] + nodes (shape shift.shape + (n,)), m, as
+    :func:`axis_weights` gives it. Under "interp" on uniform nodes, a window that the border
+    does not clip is the middle node's shifted, and takes its weights (the same to within
+    1e-14, rounding); the spans are exact, and on other nodes so are the weights."""
+    mu = np.ascontiguousarray(shift[..., None] + nodes, dtype=float)
+    if scheme != "interp":
+        return axis_weights(mu, nodes, sigma, scheme)
+    flat, sigma = mu.reshape(-1, len(nodes)), float(sigma)
+    lo, cnt = np.empty(flat.shape, dtype=np.int32), np.empty(flat.shape, dtype=np.int32)
+    _shifted_spans(flat, nodes, sigma, lo, cnt)
+    w = np.zeros(flat.shape + (int(cnt.max()),))
+    _shifted_weights(flat, nodes, sigma, lo, cnt, w, uniform(nodes))
     return Factor(lo.reshape(mu.shape), cnt.reshape(mu.shape), w.reshape(mu.shape + w.shape[-1:]))
 
 
