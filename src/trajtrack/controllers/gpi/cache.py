@@ -13,7 +13,7 @@ from typing import Any
 
 # Bump whenever the file layout, the key or the numbers a solve gives change: every older
 # file then counts as a miss.
-FORMAT_VERSION = 4
+FORMAT_VERSION = 5
 
 
 def cache_key(parts: dict[str, Any]) -> str:
