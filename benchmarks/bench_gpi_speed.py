@@ -2,11 +2,14 @@
 (the grid its file gives GPI and the hybrid), against the NumPy reference kernels on the
 same tables and sweeps, in the same process.
 
-    python benchmarks/bench_gpi_speed.py [--repeats 3] [--slices 3] [--out results/gpi_speed.md]
+    python benchmarks/bench_gpi_speed.py [--repeats 3] [--slices 3] [--family N [--map-seed M]]
+        [--out results/gpi_speed.md]
 
 Each case is solved --repeats times (cache off, Numba's JIT warmed up first): wall and CPU
 seconds (this process's threads), median. The reference is timed on --slices time slices of
 one improvement and one evaluation backup and projected to the solve's sweep counts.
+--family N adds the first N maps of the scenario family from --map-seed on whose plant is
+exact (the model whose position factors are nv·nω), each with GPI's defaults (no target).
 """
 
 from __future__ import annotations
@@ -25,15 +28,25 @@ ROOT = Path(__file__).resolve().parents[1]
 TARGETS = {"default": 1.0, "fine": 8.0, "course2026": 15.0}
 
 
-def cases():
-    """(name, scenario, solver options) of each case."""
+def cases(family: int = 0, map_seed: int = 1000):
+    """(name, scenario, solver options) of each case: the three with targets, then the first
+    ``family`` exact-plant maps of the family from ``map_seed`` on."""
     from trajtrack import Scenario
     from trajtrack.config import load_config
+    from trajtrack.scenarios import random_scenario
 
     course, tables = load_config(ROOT / "examples" / "scenarios" / "course2026.toml")
-    return [("default", Scenario.default(), {"grid": "default"}),
-            ("fine", Scenario.default(), {"grid": "fine"}),
-            ("course2026", course, dict(tables["gpi"]))]
+    out = [("default", Scenario.default(), {"grid": "default"}),
+           ("fine", Scenario.default(), {"grid": "fine"}),
+           ("course2026", course, dict(tables["gpi"]))]
+    seed = map_seed
+    while family > 0:
+        scenario = random_scenario(seed)
+        if scenario.model == "exact":
+            out.append((f"family-{seed}", scenario, {}))
+            family -= 1
+        seed += 1
+    return out
 
 
 def reference_s(scenario, options, sweeps: dict, slices: int) -> float:
@@ -68,6 +81,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--slices", type=int, default=3, help="time slices the reference is timed on")
+    ap.add_argument("--family", type=int, default=0, help="exact-plant family maps to add")
+    ap.add_argument("--map-seed", type=int, default=1000, help="the family's first map seed")
     ap.add_argument("--out", type=Path, help="results file (relative to benchmarks/)")
     args = ap.parse_args()
     from trajtrack.controllers.gpi.solve import solve_policy, warm_up
@@ -81,7 +96,7 @@ def main() -> None:
              "| case | states × controls | sweeps improve/eval | precompute s | improve s | evaluate s | "
              "**solve s** (min–max) | CPU s | target s | NumPy reference s | ratio | policy digest |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
-    for name, scenario, options in cases():
+    for name, scenario, options in cases(args.family, args.map_seed):
         runs = []
         for _ in range(args.repeats):
             cpu = time.process_time()
@@ -97,7 +112,7 @@ def main() -> None:
         lines.append(f"| {name} | {sol.V.size:,} × {len(sol.v) * len(sol.omega)} | {sweeps['improve']}/{sweeps['evaluate']} | "
                      f"{med['precompute']:.2f} | {med['improve']:.2f} | {med['evaluate']:.2f} | **{med['solve']:.2f}** "
                      f"({min(walls):.2f}–{max(walls):.2f}) | {statistics.median(r[1] for r in runs):.2f} | "
-                     f"≤ {TARGETS[name]:g} | {ref:.0f} | {ref / med['solve']:.0f}× | `{digests.pop()}` |")
+                     f"{'≤ %g' % TARGETS[name] if name in TARGETS else '–'} | {ref:.0f} | {ref / med['solve']:.0f}× | `{digests.pop()}` |")
         print(lines[-1], flush=True)
     emit(lines, args.out)
 
