@@ -151,8 +151,7 @@ def _position_contract(G, nr, xlo, xcnt, xw, ylo, ycnt, yw, T, Tt, MY, M):
         _combine(MY[j], Tt, ylo[j], ycnt[j], yw[j], nr * nx)
     for j in range(ny):
         for r in range(nr):
-            for i in range(nx):
-                M[r, j * nx + i] = MY[j, r * nx + i]
+            M[r, j * nx:(j + 1) * nx] = MY[j, r * nx:(r + 1) * nx]
 
 
 @nb.njit(cache=True, inline="always")
