@@ -267,6 +267,30 @@ def test_a_signal_in_the_import_window_is_one_line(tmp_path, sig, status):
     assert not out.exists()
 
 
+def test_a_signal_that_an_import_turns_into_its_own_error_is_one_line(monkeypatch, capsys):
+    """A SIGINT inside a C extension's import can surface as that import's error (numpy's
+    ImportError when it lands in PyCapsule_Import): outside the command's own error
+    handling, it still ends the command as an interrupt. Another error is left alone."""
+    from trajtrack import cli
+
+    def importing(argv):
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(5)                       # the handler raises here
+        except KeyboardInterrupt as exc:
+            raise ImportError("PyCapsule_Import could not import module \"datetime\"") from exc
+
+    monkeypatch.setattr(cli, "_main", importing)
+    assert cli.main([]) == 130
+    assert capsys.readouterr().err.strip().splitlines() == ["trajtrack: interrupted"]
+    def broken(argv):
+        raise ImportError("broken")
+
+    monkeypatch.setattr(cli, "_main", broken)
+    with pytest.raises(ImportError, match="broken"):
+        cli.main([])
+
+
 @pytest.mark.parametrize("exit_call, status", [("sys.exit(130)", -signal.SIGINT), ("cli._exit_now(130)", 130)])
 def test_an_interrupted_command_keeps_its_status_after_a_native_librarys_ctrl_c(tmp_path, exit_call, status):
     """A KeyboardInterrupt out of Python code that native code ran marks the interpreter,

@@ -37,9 +37,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _main(argv)
     except KeyboardInterrupt:
         status = _interrupted()
-        if argv is None:
-            _exit_now(status)
-        return status
+    except Exception:
+        if not interrupts.interrupted():
+            raise
+        status = _interrupted()   # a signal that surfaced as another error (numpy's ImportError)
+    if argv is None:
+        _exit_now(status)
+    return status
 
 
 def _main(argv: Sequence[str] | None) -> int:
