@@ -283,6 +283,7 @@ def test_a_signal_that_an_import_turns_into_its_own_error_is_one_line(monkeypatc
     monkeypatch.setattr(cli, "_main", importing)
     assert cli.main([]) == 130
     assert capsys.readouterr().err.strip().splitlines() == ["trajtrack: interrupted"]
+
     def broken(argv):
         raise ImportError("broken")
 

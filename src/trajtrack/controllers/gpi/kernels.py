@@ -184,6 +184,7 @@ def _improve_nb(t, V_next, thetas, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw,
         nheld = 0
         slot = np.empty(na, dtype=np.int64)      # θ̃ node -> its row block in G and M
         G = np.empty((nx, most * ny))            # G[i, r·ny + j] = V_next[nodes[r], i, j]
+        W = np.empty((nx, ny))                   # one control's θ̃ sum Σ Θ·V_next
         T = np.empty((nx, most * ny))            # X_c G
         Tt = np.empty((ny, most * nx))           # Tt[j, r·nx + i] = T[i, r·ny + j]
         MY = np.empty((ny, most * nx))           # Y_c Tt
@@ -221,22 +222,19 @@ def _improve_nb(t, V_next, thetas, xlo, xcnt, xw, ylo, ycnt, yw, tlo, tcnt, tw,
             if nu < nr:
                 # fewer controls than nodes (one ω per factor under the exact model): each
                 # control's θ̃ sum Σ Θ·V_next first, then the one position contraction of it
-                nheld = 0
                 for u in range(nv * nw):
                     k = u // nw
                     l = u % nw
                     if pos[k, l] != c:
                         continue
-                    for i in range(nx):
-                        for j in range(ny):
-                            G[i, j] = 0.0
+                    W[:, :] = 0.0
                     for ka in range(tcnt[t, a, l]):
                         w = tw[t, a, l, ka]
                         a2 = (tlo[t, a, l] + ka) % na
                         for i in range(nx):
                             for j in range(ny):
-                                G[i, j] += w * V_next[a2, i, j]
-                    _position_contract(G, 1, xl, xc, xwc, yl, yc, ywc, T, Tt, MY, M)
+                                W[i, j] += w * V_next[a2, i, j]
+                    _position_contract(W, 1, xl, xc, xwc, yl, yc, ywc, T, Tt, MY, M)
                     _compare(np.int32(u), ccost[k, l], base, M[0], M[0], M[0], gamma, 0.0, 0.0,
                              best, arg, q_old, old)
                 continue
